@@ -1,0 +1,1 @@
+"""The shared lumped-parameter reducer engine (model/data split, numba kernel)."""

@@ -1,0 +1,243 @@
+"""Lay out a reducer from components and compile it to a :class:`Model`.
+
+A reducer builder (see ``reducer_fmu.reducers``) creates bodies, then connects
+them with force elements (meshes, shafts, bearings) and friction elements.
+Every force element has a deflection that is a linear combination of the
+coordinates; a gear mesh's combination is the projection of both gears'
+motion on the line of action (for a torsional model: r_a*theta_a - r_b*theta_b,
+or theta_in/ratio - theta_out at the output side).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .checks import check_range
+from .model import Model, ModelArrays
+
+INF = float("inf")
+
+
+@dataclass(frozen=True)
+class Curve:
+    """Odd, piecewise-linear stiffness curve of an element.
+
+    ``k`` = (K1, K2, K3) slopes, ``s`` = (s1, s2) elastic deflections where the
+    slope changes. Build with :meth:`linear` or :meth:`catalogue`.
+    """
+
+    k: tuple
+    s: tuple
+
+    @classmethod
+    def linear(cls, k: float) -> "Curve":
+        check_range("stiffness", k, 0.0, INF, lo_open=True)
+        return cls((k, k, k), (INF, INF))
+
+    @classmethod
+    def catalogue(cls, K1, K2, K3, T1, T2) -> "Curve":
+        """Harmonic-Drive-style three-segment curve: deflection T/K1 up to
+        torque T1, then slope 1/K2 up to T2, then 1/K3 [N*m/rad, N*m]."""
+        for name, val in (("K1", K1), ("K2", K2), ("K3", K3)):
+            check_range(name, val, 0.0, INF, lo_open=True)
+        check_range("T1", T1, 0.0, INF, lo_open=True)
+        check_range("T2", T2, T1, INF, lo_open=False)
+        s1 = T1 / K1
+        s2 = s1 + (T2 - T1) / K2
+        return cls((K1, K2, K3), (s1, s2))
+
+    def deflection(self, force: float) -> float:
+        """Inverse of the curve: elastic deflection at ``force``."""
+        k1, k2, k3 = self.k
+        s1, s2 = self.s
+        f = abs(force)
+        f1 = k1 * s1 if s1 < INF else INF
+        if f <= f1:
+            d = f / k1
+        else:
+            f2 = f1 + k2 * (s2 - s1) if s2 < INF else INF
+            d = s1 + (f - f1) / k2 if f <= f2 else s2 + (f - f2) / k3
+        return d if force >= 0 else -d
+
+    @property
+    def k_initial(self) -> float:
+        return self.k[0]
+
+
+class ModelBuilder:
+    """Collects components; :meth:`compile` turns them into flat arrays."""
+
+    def __init__(self, name: str):
+        self.name = name
+        self._dofs = []      # (name, mass, prescribed)
+        self._cmbs = []      # (terms [(dof, coef)], offset)
+        self._els = []       # dicts
+        self._ripple = []    # (el, order, amp, phase)
+        self._te = []        # (el, cmb, order, amp, phase)
+        self._fric = []      # (terms, cv, tc, ueps)
+
+    # ---- bodies -----------------------------------------------------------
+    def body(self, name: str, mass: float, prescribed: bool = False) -> int:
+        """Add a DOF with inertia [kg*m^2] (or mass [kg]); returns its index."""
+        check_range(f"{name}.inertia", mass, 0.0, INF, lo_open=True)
+        if any(d[0] == name for d in self._dofs):
+            raise ValueError(f"DOF {name!r} defined twice")
+        self._dofs.append((name, float(mass), bool(prescribed)))
+        return len(self._dofs) - 1
+
+    def combination(self, terms, offset: float = 0.0) -> int:
+        """A linear combination sum(coef * q[dof]) + offset; returns its index."""
+        terms = [(int(d), float(c)) for d, c in terms]
+        self._cmbs.append((terms, float(offset)))
+        return len(self._cmbs) - 1
+
+    # ---- force elements ---------------------------------------------------
+    def element(self, name: str, terms, curve: Curve, *, backlash: float = 0.0,
+                damping: float = 0.0, offset: float = 0.0, efficiency: float = 1.0,
+                phase=None, ripple=(), te=(), deflection_scale: float | None = None,
+                loss_force_eps: float = 1.0, loss_speed_eps: float = 1e-3) -> int:
+        """Add a force element.
+
+        terms: [(dof, coef, drives)] -- deflection = sum(coef*q) + offset + TE;
+            ``drives`` marks the driving side, whose reaction carries the losses.
+        backlash: total backlash or diametral clearance (dead zone width).
+        damping: viscous coefficient on the deflection rate.
+        efficiency: mesh efficiency in (0, 1].
+        phase: combination index (or term list) whose value is the mesh phase
+            [rad]; harmonics ``ripple`` = [(order, amplitude, phase)] multiply
+            the stiffness by 1 + sum(a*cos(order*phase + ph)).
+        te: [(combination or term list, order, amplitude, phase)] adds
+            a*sin(order*value + ph) to the deflection (static transmission error).
+        deflection_scale: elastic deflection that counts as "large" for error
+            control (default: the curve's first break, or 1e-3 of the unit).
+        """
+        check_range(f"{name}.backlash", backlash, 0.0, INF)
+        check_range(f"{name}.damping", damping, 0.0, INF)
+        check_range(f"{name}.efficiency", efficiency, 0.0, 1.0, lo_open=True)
+        check_range(f"{name}.loss_force_eps", loss_force_eps, 0.0, INF, lo_open=True)
+        check_range(f"{name}.loss_speed_eps", loss_speed_eps, 0.0, INF, lo_open=True)
+        terms = [(int(d), float(c), bool(dr)) for d, c, dr in terms]
+        if isinstance(phase, (list, tuple)):
+            phase = self.combination(phase)
+        idx = len(self._els)
+        amp_sum = 0.0
+        for order, amp, ph in ripple:
+            if phase is None:
+                raise ValueError(f"{name}: stiffness ripple needs a mesh phase")
+            amp_sum += abs(amp)
+            self._ripple.append((idx, float(order), float(amp), float(ph)))
+        if amp_sum >= 1.0:
+            raise ValueError(f"{name}.ripple: sum of |amplitudes| = {amp_sum:g} must be < 1 "
+                             "(stiffness would become negative)")
+        for ref, order, amp, ph in te:
+            cmb = self.combination(ref) if isinstance(ref, (list, tuple)) else int(ref)
+            self._te.append((idx, cmb, float(order), float(amp), float(ph)))
+        if deflection_scale is None:
+            deflection_scale = curve.s[0] if curve.s[0] < INF else 1e-3
+        deflection_scale = max(deflection_scale, backlash / 2.0)
+        self._els.append(dict(name=name, terms=terms, curve=curve, gap=0.5 * float(backlash),
+                              damp=float(damping), e0=float(offset), eta=float(efficiency),
+                              feps=float(loss_force_eps), veps=float(loss_speed_eps),
+                              phase=-1 if phase is None else int(phase),
+                              scale=float(deflection_scale)))
+        return idx
+
+    def friction(self, terms, viscous: float = 0.0, coulomb: float = 0.0,
+                 speed_eps: float = 1e-3) -> int:
+        """Friction on the speed sum(coef*v[dof]): tau = viscous*w + coulomb*tanh(w/speed_eps)."""
+        check_range("viscous friction", viscous, 0.0, INF)
+        check_range("coulomb friction", coulomb, 0.0, INF)
+        check_range("friction speed_eps", speed_eps, 0.0, INF, lo_open=True)
+        self._fric.append(([(int(d), float(c)) for d, c in terms], float(viscous), float(coulomb),
+                           float(speed_eps)))
+        return len(self._fric) - 1
+
+    # ---- compile ----------------------------------------------------------
+    def stiffness_matrix(self, use_max: bool = False) -> np.ndarray:
+        """Linearised stiffness matrix at the initial (or largest) slope of
+        every element with the mean stiffness factor (ripple averages to 1)."""
+        n = len(self._dofs)
+        K = np.zeros((n, n))
+        for el in self._els:
+            k = max(el["curve"].k) if use_max else el["curve"].k[0]
+            if use_max:
+                k *= 1.0 + sum(abs(a) for e, _, a, _ in self._ripple if self._els[e] is el)
+            c = np.zeros(n)
+            for d, coef, _ in el["terms"]:
+                c[d] += coef
+            K += k * np.outer(c, c)
+        return K
+
+    def compile(self, ports: dict, ratio: float, meta: dict | None = None) -> Model:
+        n = len(self._dofs)
+        if n == 0:
+            raise ValueError("model has no DOFs")
+        mass = np.array([d[1] for d in self._dofs])
+        prescribed = np.array([1 if d[2] else 0 for d in self._dofs], dtype=np.int64)
+        free = prescribed == 0
+        K = self.stiffness_matrix(use_max=True)
+        omega_max = highest_frequency(K[np.ix_(free, free)], mass[free]) if free.any() else 0.0
+
+        pos_scale = np.full(n, np.inf)
+        for el in self._els:
+            for d, coef, _ in el["terms"]:
+                if coef != 0.0:
+                    pos_scale[d] = min(pos_scale[d], el["scale"] / abs(coef))
+        pos_scale[~np.isfinite(pos_scale)] = 1.0
+        vel_scale = pos_scale * max(omega_max, 1.0)
+
+        def csr(rows, width):
+            ptr = np.zeros(len(rows) + 1, dtype=np.int64)
+            cols = [[] for _ in range(width)]
+            for r, terms in enumerate(rows):
+                ptr[r + 1] = ptr[r] + len(terms)
+                for t in terms:
+                    for w in range(width):
+                        cols[w].append(t[w])
+            return ptr, cols
+
+        cmb_ptr, (cmb_dof, cmb_coef) = csr([c[0] for c in self._cmbs], 2)
+        el_ptr, (el_dof, el_coef, el_drive) = csr([e["terms"] for e in self._els], 3)
+        fr_ptr, (fr_dof, fr_coef) = csr([f[0] for f in self._fric], 2)
+
+        def f64(x, shape=None):
+            a = np.array(x, dtype=np.float64)
+            return a.reshape(shape) if shape is not None else a
+
+        def i64(x):
+            return np.array(x, dtype=np.int64)
+
+        ne = len(self._els)
+        A = ModelArrays(
+            mass=mass, prescribed=prescribed, pos_scale=pos_scale, vel_scale=vel_scale,
+            cmb_ptr=cmb_ptr, cmb_dof=i64(cmb_dof), cmb_coef=f64(cmb_coef),
+            cmb_off=f64([c[1] for c in self._cmbs]),
+            el_ptr=el_ptr, el_dof=i64(el_dof), el_coef=f64(el_coef), el_drive=i64(el_drive),
+            el_k=f64([e["curve"].k for e in self._els], (ne, 3)),
+            el_s=f64([e["curve"].s for e in self._els], (ne, 2)),
+            el_gap=f64([e["gap"] for e in self._els]), el_damp=f64([e["damp"] for e in self._els]),
+            el_e0=f64([e["e0"] for e in self._els]), el_eta=f64([e["eta"] for e in self._els]),
+            el_feps=f64([e["feps"] for e in self._els]), el_veps=f64([e["veps"] for e in self._els]),
+            el_phase=i64([e["phase"] for e in self._els]),
+            rp_el=i64([r[0] for r in self._ripple]), rp_order=f64([r[1] for r in self._ripple]),
+            rp_amp=f64([r[2] for r in self._ripple]), rp_ph=f64([r[3] for r in self._ripple]),
+            te_el=i64([r[0] for r in self._te]), te_cmb=i64([r[1] for r in self._te]),
+            te_order=f64([r[2] for r in self._te]), te_amp=f64([r[3] for r in self._te]),
+            te_ph=f64([r[4] for r in self._te]),
+            fr_ptr=fr_ptr, fr_dof=i64(fr_dof), fr_coef=f64(fr_coef),
+            fr_cv=f64([f[1] for f in self._fric]), fr_tc=f64([f[2] for f in self._fric]),
+            fr_ueps=f64([f[3] for f in self._fric]),
+        )
+        for a in A:
+            a.setflags(write=False)
+        return Model(name=self.name, arrays=A, dof_names=tuple(d[0] for d in self._dofs),
+                     element_names=tuple(e["name"] for e in self._els), ports=dict(ports),
+                     ratio=float(ratio), omega_max=omega_max, meta=dict(meta or {}))
+
+
+def highest_frequency(K: np.ndarray, mass: np.ndarray) -> float:
+    """Largest natural frequency [rad/s] of K x = w^2 diag(mass) x."""
+    s = 1.0 / np.sqrt(mass)
+    w2 = np.linalg.eigvalsh(K * np.outer(s, s))
+    return float(np.sqrt(max(w2.max(), 0.0)))

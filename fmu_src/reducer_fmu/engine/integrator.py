@@ -1,0 +1,144 @@
+"""Error-controlled Dormand-Prince 5(4) integrator, compiled with the RHS.
+
+Error control: after each trial step of size h the embedded 4th-order
+solution gives an error estimate per component; the step is accepted when
+the RMS of ``err_i / sc_i`` is <= 1, with
+
+    sc_i = tol * pos_scale_i                       (coordinates)
+    sc_i = tol * (vel_scale_i + max|v_i|)          (velocities)
+
+``pos_scale`` is the elastic deflection scale each DOF sees (from the model),
+so ``tol`` is a relative tolerance on deflections, which is what transmission
+error, mesh forces and contact detection depend on. Absolute angles grow
+without bound in a running reducer and are deliberately *not* in the scale.
+The work accumulators ride along without error control. Steps are limited to
+``h_max`` (a fraction of the period of the fastest mode) so that no contact
+or mesh event is stepped over, and are clipped to end exactly at ``t1``.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._jit import njit
+from .kernel import N_EL_OUT, rhs
+
+OK, NONFINITE, STEP_UNDERFLOW, TOO_MANY_STEPS = 0, 1, 2, 3
+STATUS_TEXT = {
+    OK: "ok",
+    NONFINITE: "state became non-finite (simulation diverged)",
+    STEP_UNDERFLOW: "step size fell below 1e-14 s (simulation diverged or is too stiff)",
+    TOO_MANY_STEPS: "step budget exhausted before the end of the interval",
+}
+
+# Dormand-Prince coefficients
+A21 = 1.0 / 5.0
+A31, A32 = 3.0 / 40.0, 9.0 / 40.0
+A41, A42, A43 = 44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0
+A51, A52, A53, A54 = 19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0
+A61, A62, A63, A64, A65 = 9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0
+B1, B3, B4, B5, B6 = 35.0 / 384.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0
+E1, E3, E4, E5, E6, E7 = (71.0 / 57600.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253.0 / 339200.0,
+                          22.0 / 525.0, -1.0 / 40.0)
+
+
+@njit
+def advance(A, y, u, t0, t1, tol, h, h_max, max_steps):
+    """Integrate ``y`` in place from ``t0`` to ``t1`` with external forces ``u``.
+
+    ``h`` is the proposed first step (<= 0: pick one from ``h_max``).
+    Returns ``(status, t_reached, h_next, n_accepted, n_rejected)``; on any
+    status other than OK, ``y`` holds the last accepted state at ``t_reached``.
+    """
+    n = A.mass.shape[0]
+    m = y.shape[0]
+    nc = 2 * n  # error-controlled components
+    Q = np.zeros(n)
+    el_out = np.zeros((A.el_eta.shape[0], N_EL_OUT))
+    k1 = np.empty(m)
+    k2 = np.empty(m)
+    k3 = np.empty(m)
+    k4 = np.empty(m)
+    k5 = np.empty(m)
+    k6 = np.empty(m)
+    k7 = np.empty(m)
+    yt = np.empty(m)
+    yn = np.empty(m)
+    if h <= 0.0:
+        h = 0.1 * h_max
+    t = t0
+    acc = 0
+    rej = 0
+    h_next = h
+    rhs(A, y, u, k1, Q, el_out)
+    while t < t1:
+        if acc + rej >= max_steps:
+            return TOO_MANY_STEPS, t, h_next, acc, rej
+        h = min(h, h_max)
+        h_prop = h
+        last = False
+        if t + h >= t1 - 1e-15 * max(1.0, abs(t1)):
+            h = t1 - t
+            last = True
+        if h < 1e-14:
+            if last:
+                t = t1
+                break
+            return STEP_UNDERFLOW, t, h, acc, rej
+        for i in range(m):
+            yt[i] = y[i] + h * A21 * k1[i]
+        rhs(A, yt, u, k2, Q, el_out)
+        for i in range(m):
+            yt[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i])
+        rhs(A, yt, u, k3, Q, el_out)
+        for i in range(m):
+            yt[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i])
+        rhs(A, yt, u, k4, Q, el_out)
+        for i in range(m):
+            yt[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i])
+        rhs(A, yt, u, k5, Q, el_out)
+        for i in range(m):
+            yt[i] = y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i])
+        rhs(A, yt, u, k6, Q, el_out)
+        for i in range(m):
+            yn[i] = y[i] + h * (B1 * k1[i] + B3 * k3[i] + B4 * k4[i] + B5 * k5[i] + B6 * k6[i])
+        rhs(A, yn, u, k7, Q, el_out)
+        err = 0.0
+        finite = True
+        for i in range(nc):
+            ei = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i])
+            if i < n:
+                sc = tol * A.pos_scale[i]
+            else:
+                sc = tol * (A.vel_scale[i - n] + max(abs(y[i]), abs(yn[i])))
+            r = ei / sc
+            err += r * r
+            if not math.isfinite(yn[i]):
+                finite = False
+        err = math.sqrt(err / nc)
+        if not finite or not math.isfinite(err):
+            # a non-finite trial is treated as a failed step; a finite state
+            # that cannot be advanced at any step size has diverged
+            if h < 1e-12:
+                return NONFINITE, t, h, acc, rej
+            h *= 0.1
+            rej += 1
+            continue
+        if err <= 1.0:
+            t = t1 if last else t + h
+            for i in range(m):
+                y[i] = yn[i]
+                k1[i] = k7[i]
+            acc += 1
+            fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** -0.2))
+            if last:
+                # a step clipped to the interval end keeps the unclipped proposal
+                h_next = max(h_prop, h * fac)
+                break
+            h = h * fac
+            h_next = h
+        else:
+            h = h * max(0.2, 0.9 * err ** -0.2)
+            rej += 1
+    return OK, t, h_next, acc, rej

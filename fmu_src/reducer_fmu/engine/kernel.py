@@ -1,0 +1,166 @@
+"""Right-hand side of the equations of motion, assembled from the components.
+
+For every free DOF i::
+
+    mass[i] * dv_i/dt = Q_i(q, v) + u_i
+
+with ``Q`` the generalised forces of all force elements and friction elements
+and ``u`` the external forces of the step. A prescribed DOF has dv/dt = 0;
+the source holding it supplies the reaction ``-(Q_i + u_i)``.
+See docs/engine.md for the element equations.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._jit import njit
+from .laws import (contact_force, curve_energy, curve_force, curve_slope, dead_zone,
+                   friction_force, loss_factor)
+
+# columns of the per-element probe array
+EL_DEFLECTION, EL_FORCE, EL_SIDE, EL_KSCALE, EL_RATE, EL_STIFFNESS = range(6)
+N_EL_OUT = 6
+
+
+@njit
+def _combination(A, c, y, n):
+    """Value and rate of linear combination ``c`` of the coordinates."""
+    val = A.cmb_off[c]
+    rate = 0.0
+    for j in range(A.cmb_ptr[c], A.cmb_ptr[c + 1]):
+        d = A.cmb_dof[j]
+        val += A.cmb_coef[j] * y[d]
+        rate += A.cmb_coef[j] * y[n + d]
+    return val, rate
+
+
+@njit
+def internal_forces(A, y, Q, el_out):
+    """Fill ``Q`` with the generalised forces of all elements at state ``y``.
+
+    Writes deflection, force, contact side, stiffness factor, deflection rate
+    and current stiffness of each element into ``el_out``. Returns the
+    dissipated power and the power pumped in by parametric stiffness.
+    """
+    n = A.mass.shape[0]
+    n_el = A.el_eta.shape[0]
+    for i in range(n):
+        Q[i] = 0.0
+    p_diss = 0.0
+    p_par = 0.0
+    # stiffness factor and its rate from the ripple harmonics
+    kscale = np.ones(n_el)
+    kdot = np.zeros(n_el)
+    for r in range(A.rp_el.shape[0]):
+        e = A.rp_el[r]
+        psi, psid = _combination(A, A.el_phase[e], y, n)
+        arg = A.rp_order[r] * psi + A.rp_ph[r]
+        kscale[e] += A.rp_amp[r] * math.cos(arg)
+        kdot[e] -= A.rp_amp[r] * A.rp_order[r] * math.sin(arg) * psid
+    # transmission error: deflection offset and its rate
+    te = np.zeros(n_el)
+    ted = np.zeros(n_el)
+    for r in range(A.te_el.shape[0]):
+        e = A.te_el[r]
+        psi, psid = _combination(A, A.te_cmb[r], y, n)
+        arg = A.te_order[r] * psi + A.te_ph[r]
+        te[e] += A.te_amp[r] * math.sin(arg)
+        ted[e] += A.te_amp[r] * A.te_order[r] * math.cos(arg) * psid
+    for e in range(n_el):
+        d = A.el_e0[e] + te[e]
+        dd = ted[e]
+        wdrive = 0.0
+        for j in range(A.el_ptr[e], A.el_ptr[e + 1]):
+            k = A.el_dof[j]
+            d += A.el_coef[j] * y[k]
+            dd += A.el_coef[j] * y[n + k]
+            if A.el_drive[j]:
+                wdrive += A.el_coef[j] * y[n + k]
+        gap = A.el_gap[e]
+        s, side = dead_zone(d, gap)
+        k1 = A.el_k[e, 0] * kscale[e]
+        k2 = A.el_k[e, 1] * kscale[e]
+        k3 = A.el_k[e, 2] * kscale[e]
+        s1 = A.el_s[e, 0]
+        s2 = A.el_s[e, 1]
+        fc = curve_force(s, k1, k2, k3, s1, s2)
+        fd = A.el_damp[e] * dd
+        has_gap = gap > 0.0
+        if has_gap and side == 0:
+            fd = 0.0
+        f = contact_force(fc, fd, side, has_gap)
+        g = loss_factor(f, wdrive, A.el_eta[e], A.el_feps[e], A.el_veps[e])
+        for j in range(A.el_ptr[e], A.el_ptr[e + 1]):
+            k = A.el_dof[j]
+            if A.el_drive[j]:
+                Q[k] -= f * g * A.el_coef[j]
+            else:
+                Q[k] -= f * A.el_coef[j]
+        # the transmission error moves the contact with the angles it depends on
+        for r in range(A.te_el.shape[0]):
+            if A.te_el[r] != e:
+                continue
+            c = A.te_cmb[r]
+            psi, _ = _combination(A, c, y, n)
+            grad = A.te_amp[r] * A.te_order[r] * math.cos(A.te_order[r] * psi + A.te_ph[r])
+            for j in range(A.cmb_ptr[c], A.cmb_ptr[c + 1]):
+                Q[A.cmb_dof[j]] -= f * grad * A.cmb_coef[j]
+        p_diss += (f - fc) * dd + (g - 1.0) * f * wdrive
+        if kdot[e] != 0.0:
+            p_par += kdot[e] / kscale[e] * curve_energy(s, k1, k2, k3, s1, s2)
+        el_out[e, EL_DEFLECTION] = d
+        el_out[e, EL_FORCE] = f
+        el_out[e, EL_SIDE] = side
+        el_out[e, EL_KSCALE] = kscale[e]
+        el_out[e, EL_RATE] = dd
+        el_out[e, EL_STIFFNESS] = 0.0 if (has_gap and side == 0) else curve_slope(s, k1, k2, k3, s1, s2)
+    for r in range(A.fr_cv.shape[0]):
+        w = 0.0
+        for j in range(A.fr_ptr[r], A.fr_ptr[r + 1]):
+            w += A.fr_coef[j] * y[n + A.fr_dof[j]]
+        tau = friction_force(w, A.fr_cv[r], A.fr_tc[r], A.fr_ueps[r])
+        for j in range(A.fr_ptr[r], A.fr_ptr[r + 1]):
+            Q[A.fr_dof[j]] -= tau * A.fr_coef[j]
+        p_diss += tau * w
+    return p_diss, p_par
+
+
+@njit
+def rhs(A, y, u, dy, Q, el_out):
+    """Time derivative ``dy`` of the state vector (see model.py for layout)."""
+    n = A.mass.shape[0]
+    p_diss, p_par = internal_forces(A, y, Q, el_out)
+    for i in range(n):
+        v = y[n + i]
+        dy[i] = v
+        if A.prescribed[i]:
+            dy[n + i] = 0.0
+            dy[2 * n + i] = -Q[i] * v
+        else:
+            dy[n + i] = (Q[i] + u[i]) / A.mass[i]
+            dy[2 * n + i] = u[i] * v
+    dy[3 * n] = p_diss
+    dy[3 * n + 1] = p_par
+
+
+@njit
+def energy(A, y):
+    """Kinetic plus potential energy [J] at state ``y`` (ripple factor at its
+    current value; prescribed DOFs count with their inertia too)."""
+    n = A.mass.shape[0]
+    n_el = A.el_eta.shape[0]
+    Q = np.zeros(n)
+    el_out = np.zeros((n_el, N_EL_OUT))
+    internal_forces(A, y, Q, el_out)
+    t_kin = 0.0
+    for i in range(n):
+        t_kin += 0.5 * A.mass[i] * y[n + i] ** 2
+    v_pot = 0.0
+    for e in range(n_el):
+        s, _ = dead_zone(el_out[e, EL_DEFLECTION], A.el_gap[e])
+        ks = el_out[e, EL_KSCALE]
+        v_pot += curve_energy(s, A.el_k[e, 0] * ks, A.el_k[e, 1] * ks, A.el_k[e, 2] * ks,
+                              A.el_s[e, 0], A.el_s[e, 1])
+    return t_kin + v_pot

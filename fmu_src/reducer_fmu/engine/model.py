@@ -1,0 +1,171 @@
+"""Compiled reducer model (immutable flat arrays) and its mutable state.
+
+The split follows MuJoCo's mjModel/mjData: a :class:`Model` holds topology and
+parameters as flat, read-only numpy arrays (bundled in :class:`ModelArrays`,
+the only thing the numba kernel sees), a :class:`State` holds what changes
+during a run. Many states may share one model.
+
+Coordinates and signs
+---------------------
+Every degree of freedom (DOF) ``q[i]`` is a rotation [rad] or a translation [m]
+in its own positive direction; ``v[i]`` is its rate. ``mass[i]`` is the inertia
+[kg*m^2] or mass [kg] on that DOF (the mass matrix is diagonal).
+
+A *prescribed* DOF follows a velocity given for each step (a speed source, or
+the load model's flange); its acceleration is zero inside a step and the
+engine reports the reaction the source must supply.
+
+Integrated state vector ``y`` (length ``2*n + n + 2``)::
+
+    y[0:n]        q, generalised coordinates
+    y[n:2n]       v, generalised velocities
+    y[2n:3n]      W_ext[i], work done on DOF i by external torques/forces and
+                  by the source that prescribes it [J]
+    y[3n]         W_diss, energy dissipated by damping, friction and mesh losses [J]
+    y[3n+1]       W_par, work pumped in by parametric (time-varying) stiffness [J]
+
+Energy balance (exact for the continuous system, to integration accuracy for
+the discrete one)::
+
+    sum(W_ext) + W_par = (T + V)(t) - (T + V)(0) + W_diss
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+
+
+class ModelArrays(NamedTuple):
+    """Flat arrays the compiled kernel reads. All float arrays are float64, all
+    index arrays int64. Per-element arrays have length ``n_el``; ``*_ptr`` arrays
+    are CSR row pointers into the matching term arrays."""
+
+    # degrees of freedom
+    mass: np.ndarray          # [n] inertia or mass on each DOF
+    prescribed: np.ndarray    # [n] 1 = velocity prescribed per step, 0 = free
+    pos_scale: np.ndarray     # [n] error-control length scale of each coordinate
+    vel_scale: np.ndarray     # [n] error-control velocity scale
+    # linear combinations of coordinates (used for mesh phases and TE references)
+    cmb_ptr: np.ndarray
+    cmb_dof: np.ndarray
+    cmb_coef: np.ndarray
+    cmb_off: np.ndarray       # [n_cmb] constant offset of each combination
+    # force elements (meshes, shafts, bearings): deflection = sum(c_j q_j) + e0 + TE
+    el_ptr: np.ndarray
+    el_dof: np.ndarray
+    el_coef: np.ndarray
+    el_drive: np.ndarray      # [terms] 1 if the term is on the element's driving side
+    el_k: np.ndarray          # [n_el, 3] segment stiffnesses K1, K2, K3
+    el_s: np.ndarray          # [n_el, 2] segment break deflections s1 <= s2 (after backlash)
+    el_gap: np.ndarray        # [n_el] half backlash / clearance (>= 0)
+    el_damp: np.ndarray       # [n_el] viscous damping coefficient
+    el_e0: np.ndarray         # [n_el] constant deflection offset (mean TE, preload)
+    el_eta: np.ndarray        # [n_el] efficiency (1 = lossless)
+    el_feps: np.ndarray       # [n_el] force scale of the power-flow regularisation
+    el_veps: np.ndarray       # [n_el] speed scale of the power-flow regularisation
+    el_phase: np.ndarray      # [n_el] combination giving the mesh phase, -1 = none
+    # stiffness ripple harmonics: k *= 1 + sum amp*cos(order*phase + ph)
+    rp_el: np.ndarray
+    rp_order: np.ndarray
+    rp_amp: np.ndarray
+    rp_ph: np.ndarray
+    # transmission-error harmonics: deflection += amp*sin(order*cmb + ph)
+    te_el: np.ndarray
+    te_cmb: np.ndarray
+    te_order: np.ndarray
+    te_amp: np.ndarray
+    te_ph: np.ndarray
+    # friction on a velocity combination: tau = cv*u + tc*tanh(u/ueps)
+    fr_ptr: np.ndarray
+    fr_dof: np.ndarray
+    fr_coef: np.ndarray
+    fr_cv: np.ndarray
+    fr_tc: np.ndarray
+    fr_ueps: np.ndarray
+
+
+@dataclass(frozen=True)
+class Model:
+    """An immutable compiled reducer model.
+
+    ``arrays`` is what the kernel integrates; the rest names things so that
+    tools (FMU, CLI, analysis) can find their ports without knowing the layout.
+    """
+
+    name: str
+    arrays: ModelArrays
+    dof_names: tuple
+    element_names: tuple
+    ports: dict                       # e.g. {"input": 0, "output": 1, "flange": 1}
+    ratio: float                      # signed: w_in = ratio * w_out (rigid)
+    omega_max: float                  # highest natural frequency [rad/s], prescribed DOFs held
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def n_dof(self) -> int:
+        return int(self.arrays.mass.shape[0])
+
+    @property
+    def n_state(self) -> int:
+        return 3 * self.n_dof + 2
+
+    def dof(self, name: str) -> int:
+        try:
+            return self.dof_names.index(name)
+        except ValueError:
+            raise KeyError(f"model {self.name!r} has no DOF {name!r}; it has {self.dof_names}") from None
+
+    def element(self, name: str) -> int:
+        try:
+            return self.element_names.index(name)
+        except ValueError:
+            raise KeyError(f"model {self.name!r} has no element {name!r}; it has {self.element_names}") from None
+
+
+@dataclass
+class State:
+    """Mutable simulation state for one :class:`Model`.
+
+    ``y`` is the integrated vector laid out as described in the module
+    docstring; ``u`` holds the external generalised force on each DOF for the
+    current step; ``h`` is the step size the integrator proposes next (kept so
+    that a restored state repeats a step bit for bit).
+    """
+
+    y: np.ndarray
+    u: np.ndarray
+    t: float = 0.0
+    h: float = 0.0
+    n_steps: int = 0
+    n_rejected: int = 0
+
+    @classmethod
+    def initial(cls, model: Model, q0=None, v0=None) -> "State":
+        n = model.n_dof
+        y = np.zeros(model.n_state)
+        if q0 is not None:
+            y[:n] = np.asarray(q0, dtype=float)
+        if v0 is not None:
+            y[n:2 * n] = np.asarray(v0, dtype=float)
+        return cls(y=y, u=np.zeros(n))
+
+    def copy(self) -> "State":
+        return State(self.y.copy(), self.u.copy(), self.t, self.h, self.n_steps, self.n_rejected)
+
+    def q(self, model: Model) -> np.ndarray:
+        return self.y[:model.n_dof]
+
+    def v(self, model: Model) -> np.ndarray:
+        n = model.n_dof
+        return self.y[n:2 * n]
+
+    def to_dict(self) -> dict:
+        return {"y": self.y.tolist(), "u": self.u.tolist(), "t": self.t, "h": self.h,
+                "n_steps": self.n_steps, "n_rejected": self.n_rejected}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "State":
+        return cls(np.array(d["y"], dtype=float), np.array(d["u"], dtype=float), float(d["t"]),
+                   float(d["h"]), int(d["n_steps"]), int(d["n_rejected"]))

@@ -1,0 +1,56 @@
+"""Linearised modal analysis: (K - w^2 M) phi = 0 at the mean mesh stiffness.
+
+K is assembled from every element's deflection combination (including the
+constant part of any DOF coupling) at the initial slope of its curve, with the
+stiffness ripple at its mean (factor 1) and backlash closed (teeth in contact).
+Prescribed DOFs are held (removed), so for the FMU's co-simulation layout the
+output flange is clamped and the input is free.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from .model import Model
+
+
+@dataclass
+class Modes:
+    frequencies_hz: np.ndarray   # ascending, rigid-body modes included as 0
+    shapes: np.ndarray           # columns = mass-normalised mode shapes over all DOFs
+    free_dofs: np.ndarray        # indices of the DOFs that were free
+    dof_names: tuple
+
+
+def stiffness_matrix(model: Model) -> np.ndarray:
+    A = model.arrays
+    n = model.n_dof
+    K = np.zeros((n, n))
+    for e in range(len(model.element_names)):
+        c = np.zeros(n)
+        for j in range(A.el_ptr[e], A.el_ptr[e + 1]):
+            c[A.el_dof[j]] += A.el_coef[j]
+        K += A.el_k[e, 0] * np.outer(c, c)
+    return K
+
+
+def modes(model: Model, hold=None) -> Modes:
+    """Natural frequencies and mass-normalised mode shapes.
+
+    hold: DOF indices to clamp; default = the model's prescribed DOFs.
+    """
+    A = model.arrays
+    n = model.n_dof
+    held = set(np.flatnonzero(A.prescribed).tolist() if hold is None else hold)
+    free = np.array([i for i in range(n) if i not in held], dtype=int)
+    K = stiffness_matrix(model)[np.ix_(free, free)]
+    M = np.diag(A.mass[free])
+    w2, phi = scipy.linalg.eigh(K, M)
+    w2 = np.clip(w2, 0.0, None)
+    f = np.sqrt(w2) / (2 * np.pi)
+    f[f < 1e-6 * max(f.max(), 1.0)] = 0.0
+    shapes = np.zeros((n, len(free)))
+    shapes[free, :] = phi
+    return Modes(f, shapes, free, model.dof_names)

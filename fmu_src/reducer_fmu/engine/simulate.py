@@ -1,0 +1,204 @@
+"""Plain-function API over the compiled kernel: step, probe, simulate.
+
+The FMU, the analysis tools and the co-simulation all advance a
+:class:`~reducer_fmu.engine.model.State` with :func:`step` and read it with
+:func:`probe`; :func:`simulate` is a convenience loop over the two.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import integrator
+from .kernel import EL_DEFLECTION, EL_FORCE, EL_SIDE, EL_STIFFNESS, N_EL_OUT, energy, internal_forces
+from .model import Model, State
+
+DEFAULT_TOL = 1e-6
+
+
+class SimulationDiverged(RuntimeError):
+    """The integrator could not advance: the state diverged or became too stiff."""
+
+    def __init__(self, t: float, status: int, model: str):
+        self.t = t
+        self.status = status
+        super().__init__(f"{model}: {integrator.STATUS_TEXT[status]} at t = {t:.9g} s")
+
+
+def h_max(model: Model) -> float:
+    """Longest integrator step: a tenth of the fastest mode's period."""
+    return 2.0 * math.pi / max(model.omega_max, 1e-9) / 10.0
+
+
+def step(model: Model, state: State, h: float, *, tol: float = DEFAULT_TOL,
+         max_steps: int = 10_000_000) -> int:
+    """Advance ``state`` by ``h`` seconds with its current external forces
+    ``state.u`` and prescribed velocities. Returns the integrator status
+    (0 = ok); on failure the state holds the last accepted point."""
+    if not (h > 0.0 and math.isfinite(h)):
+        raise ValueError(f"step size h = {h!r} must be a finite number > 0")
+    if not (0.0 < tol < 1.0):
+        raise ValueError(f"tol = {tol!r} is outside the allowed range (0, 1)")
+    status, t_reached, h_next, acc, rej = integrator.advance(
+        model.arrays, state.y, state.u, state.t, state.t + h, tol, state.h, h_max(model), max_steps)
+    state.t = t_reached if status else state.t + h
+    state.h = h_next
+    state.n_steps += acc
+    state.n_rejected += rej
+    return status
+
+
+@dataclass
+class Probe:
+    """Instantaneous quantities at a state."""
+
+    Q: np.ndarray            # generalised internal force on each DOF
+    reaction: np.ndarray     # force a prescribed DOF's source supplies (0 for free DOFs)
+    deflection: np.ndarray   # per element
+    force: np.ndarray        # per element
+    side: np.ndarray         # per element: +1 / 0 (gap) / -1
+    stiffness: np.ndarray    # per element: current local stiffness
+
+
+def probe(model: Model, state: State) -> Probe:
+    A = model.arrays
+    n = model.n_dof
+    Q = np.zeros(n)
+    el = np.zeros((len(model.element_names), N_EL_OUT))
+    internal_forces(A, state.y, Q, el)
+    reaction = np.where(A.prescribed == 1, -(Q + state.u), 0.0)
+    return Probe(Q, reaction, el[:, EL_DEFLECTION].copy(), el[:, EL_FORCE].copy(),
+                 el[:, EL_SIDE].astype(int), el[:, EL_STIFFNESS].copy())
+
+
+def total_energy(model: Model, state: State) -> float:
+    """Kinetic + potential energy [J]."""
+    return float(energy(model.arrays, state.y))
+
+
+@dataclass
+class Result:
+    """Time series from :func:`simulate` (rows = output times)."""
+
+    model: Model
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    Q: np.ndarray
+    reaction: np.ndarray
+    deflection: np.ndarray
+    force: np.ndarray
+    side: np.ndarray
+    work_ext: np.ndarray
+    work_diss: np.ndarray
+    work_par: np.ndarray
+    energy: np.ndarray
+    n_steps: int
+    state: State
+
+    def dof(self, name: str):
+        """(q, v) columns of the DOF called ``name``."""
+        i = self.model.dof(name)
+        return self.q[:, i], self.v[:, i]
+
+
+class Progress:
+    """Prints a one-line progress bar to stderr for runs longer than ``after`` s."""
+
+    def __init__(self, total: float, label: str = "simulating", after: float = 2.0, stream=None):
+        self.total, self.label, self.after = total, label, after
+        self.stream = stream or sys.stderr
+        self.t0 = time.perf_counter()
+        self.last = self.t0
+        self.shown = False
+
+    def __call__(self, done: float):
+        now = time.perf_counter()
+        if now - self.t0 < self.after or (now - self.last < 0.5 and done < self.total):
+            return
+        self.last = now
+        self.shown = True
+        frac = min(done / self.total, 1.0) if self.total > 0 else 1.0
+        bar = "#" * int(30 * frac)
+        self.stream.write(f"\r{self.label} [{bar:<30}] {100 * frac:5.1f}%  {now - self.t0:6.1f} s")
+        self.stream.flush()
+
+    def close(self):
+        if self.shown:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def simulate(model: Model, t_end: float, dt: float, *, forces=None, motion=None,
+             state: State | None = None, tol: float = DEFAULT_TOL, progress: bool = False) -> Result:
+    """Integrate ``model`` from ``state`` (default: at rest) for ``t_end`` seconds,
+    holding the inputs over each output interval ``dt`` (as an FMU master does).
+
+    forces: external generalised force per DOF, an array or ``f(t, state) -> array``.
+    motion: ``{dof: f(t) -> (q or None, v)}`` for prescribed DOFs: the velocity
+        (and optionally the position) they take at the start of each interval.
+    Raises :class:`SimulationDiverged` if the integrator fails.
+    """
+    if not (t_end > 0 and math.isfinite(t_end)):
+        raise ValueError(f"t_end = {t_end!r} must be a finite number > 0")
+    if not (dt > 0 and math.isfinite(dt)):
+        raise ValueError(f"dt = {dt!r} must be a finite number > 0")
+    state = State.initial(model) if state is None else state
+    motion = motion or {}
+    for d in motion:
+        if not model.arrays.prescribed[d]:
+            raise ValueError(f"DOF {model.dof_names[d]!r} is not prescribed in model {model.name!r}")
+    n_out = int(round(t_end / dt)) + 1
+    n, ne = model.n_dof, len(model.element_names)
+    rec = {k: np.zeros((n_out, n)) for k in ("q", "v", "Q", "reaction", "work_ext")}
+    rec.update({k: np.zeros((n_out, ne)) for k in ("deflection", "force", "side")})
+    wd, wp, en, tt = (np.zeros(n_out) for _ in range(4))
+    t0 = state.t
+    bar = Progress(t_end, f"{model.name}") if progress else None
+
+    def apply_inputs(t):
+        if forces is not None:
+            state.u[:] = forces(t, state) if callable(forces) else forces
+        for d, f in motion.items():
+            q, v = f(t)
+            if q is not None:
+                state.y[d] = q
+            state.y[n + d] = v
+
+    def record(k):
+        p = probe(model, state)
+        tt[k] = state.t
+        rec["q"][k] = state.y[:n]
+        rec["v"][k] = state.y[n:2 * n]
+        rec["Q"][k] = p.Q
+        rec["reaction"][k] = p.reaction
+        rec["work_ext"][k] = state.y[2 * n:3 * n]
+        rec["deflection"][k] = p.deflection
+        rec["force"][k] = p.force
+        rec["side"][k] = p.side
+        wd[k] = state.y[3 * n]
+        wp[k] = state.y[3 * n + 1]
+        en[k] = total_energy(model, state)
+
+    apply_inputs(state.t)
+    record(0)
+    for k in range(1, n_out):
+        t_next = t0 + k * dt
+        status = step(model, state, t_next - state.t, tol=tol)
+        if status:
+            if bar:
+                bar.close()
+            raise SimulationDiverged(state.t, status, model.name)
+        apply_inputs(state.t)
+        record(k)
+        if bar:
+            bar(state.t - t0)
+    if bar:
+        bar.close()
+    return Result(model, tt, rec["q"], rec["v"], rec["Q"], rec["reaction"], rec["deflection"],
+                  rec["force"], rec["side"].astype(int), rec["work_ext"], wd, wp, en,
+                  state.n_steps, state)

@@ -1,0 +1,1 @@
+"""FMU plumbing shared by every reducer: ports, slave, build."""

@@ -1,0 +1,77 @@
+"""The FMI variables of a reducer FMU: the contract's ports, the bench
+inputs, the reducer's parameters and its extra outputs.
+
+One table drives both the slave (which registers the variables) and the
+build (which writes units, display units and min/max into
+modelDescription.xml), so the two can never disagree.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ..params import Param
+
+INF = math.inf
+
+
+@dataclass(frozen=True)
+class Var:
+    name: str
+    causality: str            # "parameter" | "input" | "output"
+    unit: str
+    description: str
+    start: float = 0.0
+    display: str | None = None
+    integer: bool = False
+    lo: float = -INF
+    hi: float = INF
+
+
+INPUTS = (
+    Var("tau_in", "input", "N.m", "motor torque on the input shaft (drive_mode 0)"),
+    Var("phi_out", "input", "rad", "output flange angle imposed by the load model (load_mode 0)",
+        display="deg"),
+    Var("w_out", "input", "rad/s", "output flange speed imposed by the load model (load_mode 0)",
+        display="rpm"),
+    Var("w_in_ref", "input", "rad/s", "input shaft speed of the bench speed source (drive_mode 1)",
+        display="rpm"),
+    Var("tau_load", "input", "N.m", "bench brake torque on the output, positive resists +phi_out "
+        "(load_mode 1)"),
+)
+
+OUTPUTS = (
+    Var("tau_out", "output", "N.m", "torque the reducer applies to the load at the output flange "
+        "(positive accelerates the load in +phi_out)"),
+    Var("phi_in", "output", "rad", "input shaft angle", display="deg"),
+    Var("w_in", "output", "rad/s", "input shaft speed", display="rpm"),
+    Var("te", "output", "rad", "transmission error at the output, phi_out - phi_in/ratio from the "
+        "assembly position at start (positive when the output leads)", display="arcmin"),
+    Var("tau_motor", "output", "N.m", "torque the motor applies to the input shaft (equals tau_in in "
+        "drive_mode 0; the speed source's torque in drive_mode 1)"),
+    Var("phi_load", "output", "rad", "actual output flange angle (the load's angle)", display="deg"),
+    Var("w_load", "output", "rad/s", "actual output flange speed", display="rpm"),
+    Var("P_in", "output", "W", "input power tau_motor * w_in"),
+    Var("P_out", "output", "W", "output power tau_out * w_load delivered to the load"),
+    Var("E_loss", "output", "J", "energy dissipated inside the reducer since start (damping, "
+        "friction, mesh losses)"),
+)
+
+SOLVER_PARAMS = (
+    Param("tolerance", 1e-6, "1", "relative tolerance of the error-controlled integrator on "
+          "deflections (overridden by the importer's setupExperiment tolerance when given)",
+          "chosen: deflection errors ~1e-6 of the elastic scale", lo=1e-12, hi=1e-2),
+)
+
+
+def param_var(p: Param) -> Var:
+    return Var(p.name, "parameter", p.unit, f"{p.description} [source: {p.source}]",
+               start=p.default, display=p.display, integer=p.integer, lo=p.lo, hi=p.hi)
+
+
+def variables(spec) -> tuple:
+    """All FMI variables of the reducer ``spec`` in value-reference order."""
+    extra = tuple(Var(o.name, "output", o.unit, o.description, display=o.display, integer=o.integer)
+                  for o in spec.outputs)
+    params = tuple(param_var(p) for p in spec.all_params + SOLVER_PARAMS)
+    return INPUTS + OUTPUTS + extra + params

@@ -1,0 +1,231 @@
+"""Shared FMU plumbing: one pythonfmu slave class serves every reducer.
+
+A reducer's FMU script only names its spec::
+
+    from reducer_fmu.fmu.slave import ReducerSlave as Fmi2Slave
+    class CompactReducer(Fmi2Slave):
+        spec = get("CompactReducer")
+
+(pythonfmu's loader finds the model class with the regex
+``class X(Fmi2Slave):``, hence the alias.)
+
+Life cycle: parameters are checked when set and the model is compiled in
+``exit_initialization_mode``; each ``do_step`` applies the inputs to the
+engine state and advances it with the error-controlled integrator.
+
+Error reporting (pythonfmu turns every Python exception into fmi2Fatal, and
+offers no other way for a setter to fail): a bad value is rejected *before*
+it is stored, with one log line at fmi2Error naming the variable, its value
+and the allowed range; the call then returns fmi2Fatal. The instance is
+unchanged and can be reset (fmi2Reset) and reused. A bad step size or a
+diverging integration makes ``do_step`` return fmi2Discard with a log line
+and leaves the state at the start of the step.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pythonfmu import Fmi2Slave
+from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
+from pythonfmu.variables import Integer, Real
+
+from ..engine import integrator
+from ..engine.checks import ParameterError
+from ..engine.model import State
+from ..engine.simulate import probe, step
+from ..params import resolve
+from .ports import INPUTS, SOLVER_PARAMS, variables
+
+STEP_BUDGET = 5_000_000
+
+
+class FmuInputError(ValueError):
+    pass
+
+
+class ReducerSlave(Fmi2Slave):
+    spec = None  # set by each FMU script
+
+    author = "reducer-fmu"
+    license = "MIT"
+    version = "0.1.0"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        spec = type(self).spec
+        self.modelName = spec.fmu_name
+        self.description = spec.description
+        self._vars = variables(spec)
+        self._table = {p.name: p for p in spec.all_params + SOLVER_PARAMS}
+        self._par = {p.name: p.default for p in self._table.values()}
+        self._in = {v.name: v.start for v in INPUTS}
+        self._out = {v.name: 0.0 for v in self._vars if v.causality == "output"}
+        self._initialized = False
+        self._fmi_tol = None
+        self.model = None
+        self.state = None
+        self._te0 = 0.0
+        from pythonfmu.default_experiment import DefaultExperiment
+        self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=0.5, step_size=1e-4)
+        for v in self._vars:
+            self.register_variable(self._fmi_variable(v))
+
+    # ---- registration -----------------------------------------------------
+    def _fmi_variable(self, v):
+        cls = Integer if v.integer else Real
+        if v.causality == "parameter":
+            return cls(v.name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+                       description=v.description, getter=lambda n=v.name: self._par[n],
+                       setter=lambda x, n=v.name: self._set_param(n, x))
+        if v.causality == "input":
+            return cls(v.name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
+                       description=v.description, getter=lambda n=v.name: self._in[n],
+                       setter=lambda x, n=v.name: self._set_input(n, x))
+        var = Fmi2Variability.discrete if v.integer else Fmi2Variability.continuous
+        return cls(v.name, causality=Fmi2Causality.output, variability=var,
+                   description=v.description, getter=lambda n=v.name: self._out[n])
+
+    def _fail(self, msg: str):
+        self.log(msg, Fmi2Status.error)
+        raise FmuInputError(msg)
+
+    def _set_param(self, name, value):
+        if self._initialized:
+            self._fail(f"{name}: parameter is fixed after initialization (set it before "
+                       "fmi2EnterInitializationMode or call fmi2Reset)")
+        try:
+            self._par[name] = self._table[name].check(value)
+        except ParameterError as e:
+            self._fail(str(e))
+
+    def _set_input(self, name, value):
+        if not math.isfinite(value):
+            self._fail(f"{name} = {value!r} is outside the allowed range (-inf, inf): "
+                       "inputs must be finite")
+        self._in[name] = float(value)
+
+    # ---- life cycle ---------------------------------------------------------
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self._t_start = float(start_time or 0.0)
+        if tolerance is not None and tolerance > 0:
+            self._fmi_tol = float(tolerance)
+
+    def exit_initialization_mode(self):
+        try:
+            values = {k: v for k, v in self._par.items() if k != "tolerance"}
+            self.model = type(self).spec.build(values)
+        except (ParameterError, KeyError, ValueError) as e:
+            self._fail(str(e))
+        self.tol = self._fmi_tol if self._fmi_tol is not None else self._par["tolerance"]
+        if self._fmi_tol is not None:
+            self.log(f"integrator tolerance {self.tol:g} from setupExperiment", Fmi2Status.ok)
+        self.state = self._assemble()
+        self._initialized = True
+        self._update_outputs()
+
+    def _assemble(self) -> State:
+        """Rigid-kinematics start: every DOF at its kinematic position and speed
+        for the given output angle and speed (or the speed source)."""
+        m = self.model
+        kin = m.meta.get("kinematics")
+        if kin is None:
+            kin = np.array([m.ratio if i == m.ports["input"] else 1.0 for i in range(m.n_dof)])
+        w_out = self._in["w_out"] if self._par["load_mode"] == 0 else 0.0
+        if self._par["drive_mode"] == 1:
+            w_out = self._in["w_in_ref"] / m.ratio if self._par["load_mode"] == 1 else w_out
+        phi_out = self._in["phi_out"] if self._par["load_mode"] == 0 else 0.0
+        st = State.initial(m, q0=kin * phi_out, v0=kin * w_out)
+        st.t = getattr(self, "_t_start", 0.0)
+        self._apply_inputs(st)
+        self._te0 = 0.0
+        self._te0 = self._te(st)
+        return st
+
+    def _apply_inputs(self, st: State):
+        m = self.model
+        n = m.n_dof
+        i_in, i_fl = m.ports["input"], m.ports["flange"]
+        st.u[:] = 0.0
+        if self._par["drive_mode"] == 0:
+            st.u[i_in] = self._in["tau_in"]
+        else:
+            st.y[n + i_in] = self._in["w_in_ref"]
+        if self._par["load_mode"] == 0:
+            st.y[i_fl] = self._in["phi_out"]
+            st.y[n + i_fl] = self._in["w_out"]
+        else:
+            st.u[i_fl] -= self._in["tau_load"]
+
+    def _te(self, st: State) -> float:
+        m = self.model
+        return st.y[m.ports["flange"]] - st.y[m.ports["input"]] / m.ratio - self._te0
+
+    def _update_outputs(self):
+        m, st = self.model, self.state
+        n = m.n_dof
+        i_in, i_fl = m.ports["input"], m.ports["flange"]
+        pr = probe(m, st)
+        o = self._out
+        o["tau_out"] = pr.Q[i_fl]
+        o["phi_in"] = st.y[i_in]
+        o["w_in"] = st.y[n + i_in]
+        o["te"] = self._te(st)
+        o["tau_motor"] = self._in["tau_in"] if self._par["drive_mode"] == 0 else pr.reaction[i_in]
+        o["phi_load"] = st.y[i_fl]
+        o["w_load"] = st.y[n + i_fl]
+        o["P_in"] = o["tau_motor"] * o["w_in"]
+        o["P_out"] = o["tau_out"] * o["w_load"]
+        o["E_loss"] = st.y[3 * n]
+        for out in type(self).spec.outputs:
+            val = out.value(m, st, pr)
+            o[out.name] = int(val) if out.integer else float(val)
+
+    def do_step(self, current_time, step_size):
+        if not self._initialized:
+            self.log("doStep called before initialization", Fmi2Status.error)
+            return False
+        if not (step_size > 0.0 and math.isfinite(step_size)):
+            self.log(f"communicationStepSize = {step_size!r} is outside the allowed range (0, inf)",
+                     Fmi2Status.error)
+            return False
+        gap = current_time - self.state.t
+        if abs(gap) > 1e-9 * max(1.0, abs(current_time)):
+            self.log(f"currentCommunicationPoint = {current_time!r} does not continue from the "
+                     f"FMU time {self.state.t!r} (steps must be consecutive; restore a state to go back)",
+                     Fmi2Status.error)
+            return False
+        saved = self.state.copy()
+        self._apply_inputs(self.state)
+        self.state.t = current_time
+        status = step(self.model, self.state, step_size, tol=self.tol, max_steps=STEP_BUDGET)
+        if status != integrator.OK:
+            t_fail = self.state.t
+            self.state = saved
+            self.log(f"simulation diverged: {integrator.STATUS_TEXT[status]} at t = {t_fail:.9g} s "
+                     f"(step from {current_time:.9g} s of {step_size:g} s); state kept at the step start",
+                     Fmi2Status.error)
+            return False
+        self._update_outputs()
+        return True
+
+    # ---- FMU state ----------------------------------------------------------
+    def _get_fmu_state(self):
+        return {"par": dict(self._par), "in": dict(self._in), "initialized": self._initialized,
+                "fmi_tol": self._fmi_tol, "te0": self._te0,
+                "state": self.state.to_dict() if self.state is not None else None}
+
+    def _set_fmu_state(self, s):
+        rebuild = s["par"] != self._par or self.model is None
+        self._par = dict(s["par"])
+        self._in = dict(s["in"])
+        self._fmi_tol = s["fmi_tol"]
+        self._te0 = s["te0"]
+        self._initialized = s["initialized"]
+        if self._initialized:
+            if rebuild:
+                values = {k: v for k, v in self._par.items() if k != "tolerance"}
+                self.model = type(self).spec.build(values)
+            self.tol = self._fmi_tol if self._fmi_tol is not None else self._par["tolerance"]
+            self.state = State.from_dict(s["state"])
+            self._update_outputs()

@@ -1,0 +1,16 @@
+"""Reducer builders. Each module defines ``SPEC`` (a :class:`ReducerSpec`)."""
+from .base import BENCH_PARAMS, ReducerSpec
+from . import compact
+
+REGISTRY = {s.name: s for s in (compact.SPEC,)}
+
+
+def get(name: str) -> ReducerSpec:
+    """Reducer spec by CLI name ("compact") or FMU name ("CompactReducer")."""
+    for s in REGISTRY.values():
+        if name in (s.name, s.fmu_name):
+            return s
+    raise KeyError(f"unknown reducer {name!r}; available: {', '.join(REGISTRY)}")
+
+
+__all__ = ["BENCH_PARAMS", "ReducerSpec", "REGISTRY", "get"]

@@ -1,0 +1,160 @@
+"""CompactReducer: a catalogue-driven joint reducer in two or three rotational DOFs.
+
+Layout (DOFs)::
+
+    input  (rotor + input gear, J_in) --[reducer compliance]-- output (J_out)
+           --[output shaft k_out_shaft, optional]-- flange
+
+The reducer compliance is one torsional element expressed at the output:
+deflection ``d = phi_in/ratio + TE - phi_out`` [rad], torque ``T(d)`` from the
+catalogue curve with backlash, stiffness ripple locked to the input angle,
+Modelica-ElastoBacklash damping, and mesh efficiency on the input side. With
+``k_out_shaft = 0`` the output member *is* the flange (2 DOFs); in load_mode 0
+its inertia then moves with the load model and belongs to the link.
+"""
+from __future__ import annotations
+
+import math
+
+from ..engine.builder import Curve, ModelBuilder
+from ..engine.checks import ParameterError
+from ..params import Param, resolve
+from .base import BENCH_PARAMS, Output, ReducerSpec
+
+ARCMIN = math.pi / (180.0 * 60.0)
+ARCSEC = ARCMIN / 60.0
+
+# Mesh stage-1 order of the paper-B planetary: f_m = (n_s - n_c) z_s / 60 with
+# i_1 = 1 + z_r/z_s = 1 + 72/18 = 5, so per input revolution z_s (1 - 1/i_1) = 14.4.
+MESH_ORDER = 18 * (1.0 - 1.0 / 5.0)
+
+PARAMS = (
+    Param("ratio", 25.0, "1", "signed ratio, w_in = ratio * w_out under rigid kinematics",
+          "chosen: humanoid-knee planetary class; paper B's 90AF25 two-stage planetary has 25 "
+          "(reducers.md B), Unitree G1 knee 22.5 (Menagerie, anchors.md)", lo=-1000.0, hi=1000.0),
+    Param("efficiency", 0.95, "1", "mesh efficiency (1 = lossless), applied per power-flow direction",
+          "chosen: typical catalogue efficiency of a two-stage planetary at rated load (0.90-0.97)",
+          lo=0.0, hi=1.0, lo_open=True),
+    Param("J_in", 0.0251 / 22.5 ** 2, "kg.m2", "inertia of motor rotor + input gear",
+          "Menagerie Unitree G1 knee: armature 0.0251 kg*m^2 / N^2 with N = 22.5 (anchors.md)",
+          lo=0.0, lo_open=True, display="kg.mm2"),
+    Param("J_out", 144.21e-6, "kg.m2", "inertia of the output member (carrier)",
+          "paper B Table 1, stage-2 carrier 144.21 kg*mm^2 (reducers.md B)",
+          lo=0.0, lo_open=True, display="kg.mm2"),
+    Param("stiffness_curve", 1, "", "0: linear stiffness K1; 1: three-segment catalogue curve",
+          "chosen: catalogue curve by default", lo=0, hi=1, integer=True),
+    Param("K1", 6.7e4, "N.m/rad", "torsional stiffness at the output, first segment",
+          "Harmonic-Drive-style catalogue example (anchors.md)", lo=0.0, lo_open=True),
+    Param("K2", 1.1e5, "N.m/rad", "torsional stiffness, second segment",
+          "Harmonic-Drive-style catalogue example (anchors.md)", lo=0.0, lo_open=True),
+    Param("K3", 1.2e5, "N.m/rad", "torsional stiffness, third segment",
+          "Harmonic-Drive-style catalogue example (anchors.md)", lo=0.0, lo_open=True),
+    Param("T1", 29.0, "N.m", "output torque where the slope changes from K1 to K2",
+          "Harmonic-Drive-style catalogue example (anchors.md)", lo=0.0, lo_open=True),
+    Param("T2", 108.0, "N.m", "output torque where the slope changes from K2 to K3 (>= T1)",
+          "Harmonic-Drive-style catalogue example (anchors.md)", lo=0.0, lo_open=True),
+    Param("backlash", 0.2 * math.pi / 180.0, "rad", "total backlash at the output",
+          "planetary robot actuators measure about +-0.1 deg (anchors.md)", lo=0.0, hi=0.1,
+          display="arcmin"),
+    Param("ripple", 0.05, "1", "stiffness ripple amplitude (fraction of the mean stiffness)",
+          "chosen: a few percent; three phased planets average most of the contact-ratio variation",
+          lo=0.0, hi=1.0, hi_open=True, display="%"),
+    Param("ripple_order", MESH_ORDER, "1", "stiffness ripple cycles per input revolution",
+          "paper B stage-1 mesh order z_s(1 - 1/i_1) = 14.4 (reducers.md B formulas)", lo=0.0, hi=1e4),
+    Param("ripple_phase", 0.0, "rad", "phase of the stiffness ripple", "chosen: 0",
+          lo=-2 * math.pi, hi=2 * math.pi),
+    Param("te1_amp", 10.0 * ARCSEC, "rad", "transmission-error harmonic 1 amplitude at the output",
+          "chosen: once-per-output-revolution run-out, well inside a 1 arcmin catalogue accuracy",
+          lo=0.0, hi=0.01, display="arcsec"),
+    Param("te1_order", 1.0, "1", "TE harmonic 1 cycles per revolution of its reference shaft",
+          "chosen: once per revolution", lo=0.0, hi=1e4),
+    Param("te1_ref", 1, "", "TE harmonic 1 reference: 0 = per input revolution, 1 = per output "
+          "revolution", "chosen: output (carrier run-out)", lo=0, hi=1, integer=True),
+    Param("te1_phase", 0.0, "rad", "TE harmonic 1 phase", "chosen: 0", lo=-2 * math.pi, hi=2 * math.pi),
+    Param("te2_amp", 3.0 * ARCSEC, "rad", "transmission-error harmonic 2 amplitude at the output",
+          "chosen: mesh-frequency TE of a grade-5 gear stage, a few arcsec",
+          lo=0.0, hi=0.01, display="arcsec"),
+    Param("te2_order", MESH_ORDER, "1", "TE harmonic 2 cycles per revolution of its reference shaft",
+          "paper B stage-1 mesh order (reducers.md B)", lo=0.0, hi=1e4),
+    Param("te2_ref", 0, "", "TE harmonic 2 reference: 0 = per input revolution, 1 = per output "
+          "revolution", "chosen: input (mesh order)", lo=0, hi=1, integer=True),
+    Param("te2_phase", 0.0, "rad", "TE harmonic 2 phase", "chosen: 0", lo=-2 * math.pi, hi=2 * math.pi),
+    Param("zeta", 0.05, "1", "damping ratio of the reducer compliance against a held output",
+          "Kahraman & Singh typical mesh damping ratio 0.05 (anchors.md)", lo=0.0, hi=2.0),
+    Param("tau_coulomb", 0.05, "N.m", "Coulomb friction torque at the input",
+          "chosen: ~1 % of a 6 N*m knee motor (G1 knee 139 N*m / 22.5, anchors.md)", lo=0.0, hi=1e3),
+    Param("c_viscous", 2e-5, "N.m.s/rad", "viscous friction at the input",
+          "chosen: 2 mN*m at 100 rad/s", lo=0.0, hi=1e3),
+    Param("w_eps", 0.1, "rad/s", "speed scale of the Coulomb friction regularisation (tanh)",
+          "chosen: ~1 rpm at the motor, no stiffer than the reducer mode", lo=0.0, lo_open=True,
+          hi=1e3, display="rpm"),
+    Param("k_out_shaft", 0.0, "N.m/rad", "output shaft/flange stiffness; 0 = rigid (2 DOFs)",
+          "chosen: rigid", lo=0.0, hi=1e12),
+)
+
+
+def curve_from(p: dict) -> Curve:
+    if p["stiffness_curve"] == 0:
+        return Curve.linear(p["K1"])
+    if p["T2"] < p["T1"]:
+        raise ParameterError("T2", p["T2"], f"[T1 = {p['T1']:g}, inf)")
+    return Curve.catalogue(p["K1"], p["K2"], p["K3"], p["T1"], p["T2"])
+
+
+def build(values: dict | None = None):
+    """Compile a CompactReducer model from parameter overrides (SI units)."""
+    p = resolve(PARAMS + BENCH_PARAMS, values)
+    N = p["ratio"]
+    if abs(N) < 1.0:
+        raise ParameterError("ratio", N, "[-1000, -1] or [1, 1000]")
+    curve = curve_from(p)
+    lm1 = p["load_mode"] == 1
+    rigid = p["k_out_shaft"] == 0.0
+    b = ModelBuilder("CompactReducer")
+    i_in = b.body("input", p["J_in"], prescribed=p["drive_mode"] == 1)
+    j_out = p["J_out"] + (p["J_load"] if (rigid and lm1) else 0.0)
+    i_out = b.body("output", j_out, prescribed=rigid and not lm1)
+    i_fl = i_out if rigid else b.body("flange", p["J_load"], prescribed=not lm1)
+
+    j_motor = p["J_in"] * N * N
+    d_mesh = 2.0 * p["zeta"] * math.sqrt(curve.k_initial * j_motor)
+    refs = {0: [(i_in, 1.0)], 1: [(i_out, 1.0)]}
+    te = [(refs[p[f"te{k}_ref"]], p[f"te{k}_order"], p[f"te{k}_amp"], p[f"te{k}_phase"])
+          for k in (1, 2) if p[f"te{k}_amp"] > 0.0]
+    ripple = [(p["ripple_order"], p["ripple"], p["ripple_phase"])] if p["ripple"] > 0.0 else []
+    b.element("mesh", [(i_in, 1.0 / N, True), (i_out, -1.0, False)], curve,
+              backlash=p["backlash"], damping=d_mesh, efficiency=p["efficiency"],
+              phase=[(i_in, 1.0)], ripple=ripple, te=te,
+              loss_force_eps=1e-3 * p["T1"], loss_speed_eps=1e-3)
+    if not rigid:
+        j_red = p["J_out"] * p["J_load"] / (p["J_out"] + p["J_load"]) if lm1 else p["J_out"]
+        b.element("out_shaft", [(i_out, 1.0, True), (i_fl, -1.0, False)], Curve.linear(p["k_out_shaft"]),
+                  damping=2.0 * p["zeta"] * math.sqrt(p["k_out_shaft"] * j_red),
+                  deflection_scale=curve.s[0] if curve.s[0] < math.inf else 1e-3)
+    if p["tau_coulomb"] > 0.0 or p["c_viscous"] > 0.0:
+        b.friction([(i_in, 1.0)], viscous=p["c_viscous"], coulomb=p["tau_coulomb"], speed_eps=p["w_eps"])
+    return b.compile(ports={"input": i_in, "output": i_out, "flange": i_fl}, ratio=N,
+                     meta={"params": p, "curve": curve, "mesh_damping": d_mesh})
+
+
+def _mesh(probe_fn):
+    return lambda model, state, pr: probe_fn(model, pr, model.element("mesh"))
+
+
+OUTPUTS = (
+    Output("mesh_deflection", "rad", "reducer deflection at the output, phi_in/ratio + TE - phi_out "
+           "(positive when the input drives forward)", _mesh(lambda m, pr, e: pr.deflection[e]),
+           display="arcmin"),
+    Output("contact", "", "mesh contact state: +1 driving flank, 0 in the backlash gap, -1 reverse flank",
+           _mesh(lambda m, pr, e: pr.side[e]), integer=True),
+    Output("k_mesh", "N.m/rad", "current local torsional stiffness of the reducer at the output",
+           _mesh(lambda m, pr, e: pr.stiffness[e])),
+)
+
+SPEC = ReducerSpec(
+    name="compact", fmu_name="CompactReducer",
+    description="Compact catalogue-driven joint reducer: input inertia, nonlinear torsional "
+                "compliance with backlash, stiffness ripple and transmission error, friction and "
+                "mesh losses (humanoid-knee planetary class preset)",
+    params=PARAMS, build=build, outputs=OUTPUTS,
+)

@@ -1,0 +1,1 @@
+"""MuJoCo humanoid-leg co-simulation (see issue: leg model and master)."""
