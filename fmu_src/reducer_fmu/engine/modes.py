@@ -54,3 +54,19 @@ def modes(model: Model, hold=None) -> Modes:
     shapes = np.zeros((n, len(free)))
     shapes[free, :] = phi
     return Modes(f, shapes, free, model.dof_names)
+
+
+def static_stiffness(model: Model, at: int, hold) -> float:
+    """Static stiffness [N*m/rad or N/m] seen at DOF ``at`` with DOFs ``hold``
+    clamped and every other DOF free to find its equilibrium (at the initial
+    slope of each element, backlash closed)."""
+    n = model.n_dof
+    keep = [i for i in range(n) if i not in set(hold)]
+    if at not in keep:
+        raise ValueError(f"DOF {at} is held; cannot load it")
+    K = stiffness_matrix(model)[np.ix_(keep, keep)]
+    try:
+        flex = np.linalg.solve(K, np.eye(len(keep))[:, keep.index(at)])
+    except np.linalg.LinAlgError:
+        return 0.0
+    return float(1.0 / flex[keep.index(at)])

@@ -133,8 +133,16 @@ def build(values: dict | None = None):
                   deflection_scale=curve.s[0] if curve.s[0] < math.inf else 1e-3)
     if p["tau_coulomb"] > 0.0 or p["c_viscous"] > 0.0:
         b.friction([(i_in, 1.0)], viscous=p["c_viscous"], coulomb=p["tau_coulomb"], speed_eps=p["w_eps"])
+    per_input_rev = {0: 1.0, 1: 1.0 / abs(N)}
+    orders = {"input rotation": 1.0, "output rotation": 1.0 / abs(N)}
+    if ripple:
+        orders["mesh (stiffness ripple)"] = p["ripple_order"]
+    for k in (1, 2):
+        if p[f"te{k}_amp"] > 0.0:
+            orders[f"TE harmonic {k}"] = p[f"te{k}_order"] * per_input_rev[p[f"te{k}_ref"]]
     return b.compile(ports={"input": i_in, "output": i_out, "flange": i_fl}, ratio=N,
-                     meta={"params": p, "curve": curve, "mesh_damping": d_mesh})
+                     meta={"params": p, "curve": curve, "mesh_damping": d_mesh,
+                           "excitation_orders": orders})
 
 
 def _mesh(probe_fn):

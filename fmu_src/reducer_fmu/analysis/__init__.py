@@ -1,0 +1,1 @@
+"""Analysis tools: spectra, metrics, phase portraits, Poincare maps, plots."""

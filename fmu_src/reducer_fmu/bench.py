@@ -1,0 +1,146 @@
+"""Test-bench runs of a built FMU through fmpy: speed source at the input,
+brake at the output (the contract's drive_mode 1 / load_mode 1)."""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .analysis.signals import metrics, peaks, spectrum
+
+RPM = 2.0 * math.pi / 60.0
+ARCMIN = math.pi / (180.0 * 60.0)
+BENCH_OUTPUTS = ("tau_out", "phi_in", "w_in", "te", "tau_motor", "phi_load", "w_load")
+
+
+def fmu_parameters(fmu_path) -> dict:
+    """Start values of the FMU's parameters, from its modelDescription.xml."""
+    from fmpy import read_model_description
+    md = read_model_description(str(fmu_path))
+    out = {}
+    for v in md.modelVariables:
+        if v.causality in ("parameter", "calculatedParameter") and v.start is not None:
+            out[v.name] = int(v.start) if v.type == "Integer" else float(v.start)
+    return out
+
+
+def run_fmu(fmu_path, *, start_values: dict, stop_time: float, dt: float, outputs=BENCH_OUTPUTS,
+            progress: bool = True, label: str = "fmu"):
+    """Simulate the FMU with fmpy (co-simulation, communication step ``dt``)
+    and return fmpy's structured result array. Progress is printed to stderr
+    for runs longer than a few seconds."""
+    from fmpy import simulate_fmu
+    t_wall = time.perf_counter()
+    state = {"last": t_wall, "shown": False}
+
+    def step_finished(t, recorder):
+        now = time.perf_counter()
+        if progress and now - t_wall > 3.0 and now - state["last"] > 0.5:
+            state["last"], state["shown"] = now, True
+            frac = min(t / stop_time, 1.0)
+            sys.stderr.write(f"\r{label} [{'#' * int(30 * frac):<30}] {100 * frac:5.1f}%  "
+                             f"{now - t_wall:6.1f} s")
+            sys.stderr.flush()
+        return True
+
+    try:
+        res = simulate_fmu(str(fmu_path), validate=True, start_time=0.0, stop_time=stop_time,
+                           output_interval=dt, start_values=start_values, output=list(outputs),
+                           step_finished=step_finished)
+    finally:
+        if state["shown"]:
+            sys.stderr.write("\n")
+    return res
+
+
+@dataclass
+class BenchResult:
+    fmu: str
+    speed_rpm: float
+    load_nm: float
+    dt: float
+    t: np.ndarray
+    w_in: np.ndarray
+    w_load: np.ndarray
+    tau_out: np.ndarray
+    tau_motor: np.ndarray
+    te: np.ndarray
+    steady: np.ndarray            # mask of the samples after the transient
+    ratio: float
+    excitations: list = field(default_factory=list)
+
+    def summary(self) -> dict:
+        k = self.steady
+        te = metrics(self.te[k])
+        tq = metrics(self.tau_out[k])
+        w = metrics(self.w_load[k])
+        sw = spectrum(self.w_load[k], self.dt)
+        st = spectrum(self.tau_out[k], self.dt)
+        return {
+            "fmu": self.fmu, "speed_rpm": self.speed_rpm, "load_Nm": self.load_nm,
+            "analysed_s": float(self.t[k][-1] - self.t[k][0]), "ratio": self.ratio,
+            "mean_output_speed_rpm": w.mean / RPM,
+            "kinematic_output_speed_rpm": self.speed_rpm / self.ratio,
+            "mean_tau_out_Nm": tq.mean, "mean_tau_motor_Nm": float(self.tau_motor[k].mean()),
+            "te_mean_arcmin": te.mean / ARCMIN, "te_pp_arcmin": te.pp / ARCMIN,
+            "te_rms_arcmin": te.rms / ARCMIN,
+            "tau_out_ripple_pp_Nm": tq.pp, "tau_out_ripple_rms_Nm": tq.rms,
+            "output_speed_peaks": [{"f_Hz": f, "amp_rpm": a / RPM, "source": self.label(f, sw.df)}
+                                   for f, a in peaks(sw, 5)],
+            "tau_out_peaks": [{"f_Hz": f, "amp_Nm": a, "source": self.label(f, st.df)}
+                              for f, a in peaks(st, 5)],
+            "frequency_resolution_Hz": st.df,
+        }
+
+    def label(self, f: float, df: float) -> str:
+        """Name of the excitation (or harmonic of one) within one bin of ``f``."""
+        for name, fe in self.excitations:
+            for h in range(1, 6):
+                if abs(f - h * fe) <= 1.0 * df:
+                    return name if h == 1 else f"{h}x {name}"
+        return ""
+
+
+def excitations(spec, params: dict, speed_rpm: float) -> list:
+    """[(name, f_Hz)] of the model's excitation orders at an input speed."""
+    model = spec.build({k: v for k, v in params.items() if k in {p.name for p in spec.all_params}})
+    f_in = abs(speed_rpm) / 60.0
+    return [(name, order * f_in) for name, order in model.meta.get("excitation_orders", {}).items()
+            if order > 0]
+
+
+def testbench(fmu_path, *, speed_rpm: float, load_nm: float, duration: float, dt: float = 1e-4,
+              transient: float | None = None, start_values: dict | None = None,
+              progress: bool = True) -> BenchResult:
+    """Run the FMU on the bench: input at ``speed_rpm``, brake ``load_nm`` on
+    the output; the first ``transient`` seconds (default 40 % of the run) are
+    discarded from the metrics."""
+    for name, v, lo in (("duration", duration, 0.0), ("dt", dt, 0.0)):
+        if not (math.isfinite(v) and v > lo):
+            raise ValueError(f"{name} = {v!r} must be a finite number > {lo:g}")
+    if not math.isfinite(speed_rpm) or not math.isfinite(load_nm):
+        raise ValueError("speed_rpm and load_nm must be finite")
+    transient = 0.4 * duration if transient is None else transient
+    if not 0.0 <= transient < duration - 10 * dt:
+        raise ValueError(f"transient = {transient!r} must be in [0, duration - 10*dt)")
+    sv = dict(start_values or {})
+    sv.update({"drive_mode": 1, "load_mode": 1, "w_in_ref": speed_rpm * RPM, "tau_load": load_nm})
+    res = run_fmu(fmu_path, start_values=sv, stop_time=duration, dt=dt,
+                  label=f"{Path(fmu_path).stem} {speed_rpm:g} rpm {load_nm:g} N·m")
+    params = fmu_parameters(fmu_path)
+    params.update({k: v for k, v in sv.items() if k in params})
+    ratio = params.get("ratio", float("nan"))
+    t = res["time"]
+    exc = []
+    try:
+        from .reducers import get
+        spec = get(Path(fmu_path).stem)
+        exc = excitations(spec, params, speed_rpm)
+    except KeyError:
+        pass
+    return BenchResult(str(fmu_path), speed_rpm, load_nm, dt, t, res["w_in"], res["w_load"],
+                       res["tau_out"], res["tau_motor"], res["te"], t >= transient, ratio, exc)

@@ -1,0 +1,142 @@
+"""`reducer-fmu` command line: build, info, testbench (and demo once the leg lands)."""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+from . import reducers
+
+DEFAULT_BUILD = Path("build")
+
+
+def _fmu_path(name: str, build_dir: Path) -> Path:
+    p = Path(name)
+    if p.suffix == ".fmu":
+        return p
+    return build_dir / f"{reducers.get(name).fmu_name}.fmu"
+
+
+def cmd_build(args) -> int:
+    from .fmu.build import build_fmu, validate
+    bad = 0
+    names = args.models or list(reducers.REGISTRY)
+    for name in names:
+        spec = reducers.get(name)
+        path = build_fmu(spec, args.dest)
+        problems = validate(path)
+        status = "ok" if not problems else f"{len(problems)} problem(s)"
+        print(f"built {path}  fmpy validate: {status}")
+        for p in problems:
+            print(f"  - {p}")
+        bad += len(problems)
+    return 1 if bad else 0
+
+
+def info(name: str) -> dict:
+    from .engine.modes import modes, static_stiffness
+    spec = reducers.get(name)
+    cosim = spec.build({})
+    free_out = spec.build({"load_mode": 1})
+    md = modes(cosim)
+    i_in, i_fl = free_out.ports["input"], free_out.ports["flange"]
+    k_eff = static_stiffness(free_out, i_fl, hold=[i_in])
+    orders = cosim.meta.get("excitation_orders", {})
+    return {
+        "model": spec.fmu_name, "ratio": cosim.ratio, "n_dof": cosim.n_dof,
+        "dofs": list(cosim.dof_names),
+        "effective_output_stiffness_Nm_per_rad": k_eff,
+        "effective_output_stiffness_Nm_per_arcmin": k_eff * math.pi / (180 * 60),
+        "natural_frequencies_Hz (flange held, input free)": [float(f) for f in md.frequencies_hz[:6]],
+        "highest_frequency_Hz": cosim.omega_max / (2 * math.pi),
+        "excitation_Hz_per_1000rpm_input": {k: v * 1000.0 / 60.0 for k, v in orders.items()},
+    }
+
+
+def cmd_info(args) -> int:
+    d = info(args.model)
+    if args.json:
+        print(json.dumps(d, indent=2))
+        return 0
+    print(f"{d['model']}: signed ratio {d['ratio']:g}, {d['n_dof']} DOF ({', '.join(d['dofs'])})")
+    print(f"  effective torsional stiffness at the output (input held): "
+          f"{d['effective_output_stiffness_Nm_per_rad']:.4g} N·m/rad "
+          f"= {d['effective_output_stiffness_Nm_per_arcmin']:.4g} N·m/arcmin")
+    fr = d["natural_frequencies_Hz (flange held, input free)"]
+    print("  natural frequencies, flange held, input free [Hz]: " + ", ".join(f"{f:.1f}" for f in fr))
+    print("  excitation frequencies per 1000 rpm input [Hz]:")
+    for k, v in d["excitation_Hz_per_1000rpm_input"].items():
+        print(f"    {k:<26} {v:10.3f}")
+    return 0
+
+
+def cmd_testbench(args) -> int:
+    from .bench import testbench
+    path = _fmu_path(args.model, args.build_dir)
+    if not path.exists():
+        print(f"error: {path} does not exist; run `reducer-fmu build` first", file=sys.stderr)
+        return 2
+    res = testbench(path, speed_rpm=args.speed_rpm, load_nm=args.load_nm, duration=args.duration,
+                    dt=args.dt, transient=args.transient)
+    s = res.summary()
+    if args.plot:
+        from .analysis.plots import bench_plots
+        s["plots"] = bench_plots(res, args.plot, title=f"{path.stem} {args.speed_rpm:g} rpm, "
+                                 f"{args.load_nm:g} N·m", excitations=res.excitations)
+    if args.json:
+        print(json.dumps(s, indent=2))
+        return 0
+    print(f"{path.stem} on the bench: {s['speed_rpm']:g} rpm input, {s['load_Nm']:g} N·m brake, "
+          f"{s['analysed_s']:.3f} s analysed")
+    print(f"  mean output speed   {s['mean_output_speed_rpm']:.6f} rpm "
+          f"(kinematic {s['kinematic_output_speed_rpm']:.6f})")
+    print(f"  mean tau_out        {s['mean_tau_out_Nm']:.4f} N·m, mean motor torque "
+          f"{s['mean_tau_motor_Nm']:.5f} N·m")
+    print(f"  TE                  mean {s['te_mean_arcmin']:.4f}, p-p {s['te_pp_arcmin']:.4f}, "
+          f"RMS {s['te_rms_arcmin']:.4f} arcmin")
+    print(f"  tau_out ripple      p-p {s['tau_out_ripple_pp_Nm']:.4f}, RMS "
+          f"{s['tau_out_ripple_rms_Nm']:.4f} N·m")
+    for key, unit, lab in (("output_speed_peaks", "amp_rpm", "rpm"), ("tau_out_peaks", "amp_Nm", "N·m")):
+        print(f"  largest peaks of {key.replace('_peaks', '').replace('_', ' ')}:")
+        for p in s[key]:
+            print(f"    {p['f_Hz']:10.2f} Hz  {p[unit]:.4g} {lab}  {p['source']}")
+    for f in s.get("plots", []):
+        print(f"  wrote {f}")
+    return 0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="reducer-fmu", description=__doc__)
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    b = sub.add_parser("build", help="build every FMU into build/ and validate each with fmpy")
+    b.add_argument("models", nargs="*", help="reducer names (default: all)")
+    b.add_argument("--dest", type=Path, default=DEFAULT_BUILD)
+    b.set_defaults(func=cmd_build)
+    i = sub.add_parser("info", help="ratio, DOFs, stiffness, natural and mesh frequencies")
+    i.add_argument("model")
+    i.add_argument("--json", action="store_true")
+    i.set_defaults(func=cmd_info)
+    t = sub.add_parser("testbench", help="run a built FMU through fmpy on a speed/brake bench")
+    t.add_argument("model", help="reducer name or path to an .fmu")
+    t.add_argument("--speed-rpm", type=float, default=1000.0)
+    t.add_argument("--load-nm", type=float, default=30.0)
+    t.add_argument("--duration", type=float, default=1.0, help="simulated time [s]")
+    t.add_argument("--dt", type=float, default=1e-4, help="communication step [s]")
+    t.add_argument("--transient", type=float, default=None,
+                   help="seconds discarded before analysis (default 40%% of the run)")
+    t.add_argument("--json", action="store_true")
+    t.add_argument("--plot", type=Path, default=None, help="folder for PNG plots")
+    t.add_argument("--build-dir", type=Path, default=DEFAULT_BUILD)
+    t.set_defaults(func=cmd_testbench)
+    args = ap.parse_args(argv)
+    try:
+        return args.func(args)
+    except (KeyError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
