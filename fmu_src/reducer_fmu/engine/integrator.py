@@ -5,12 +5,16 @@ solution gives an error estimate per component; the step is accepted when
 the RMS of ``err_i / sc_i`` is <= 1, with
 
     sc_i = tol * pos_scale_i                       (coordinates)
-    sc_i = tol * (vel_scale_i + max|v_i|)          (velocities)
+    sc_i = tol * vel_scale_i                       (velocities)
 
 ``pos_scale`` is the elastic deflection scale each DOF sees (from the model),
-so ``tol`` is a relative tolerance on deflections, which is what transmission
-error, mesh forces and contact detection depend on. Absolute angles grow
-without bound in a running reducer and are deliberately *not* in the scale.
+``vel_scale = pos_scale * omega_max`` the speed of a vibration of that size at
+the highest natural frequency. So ``tol`` is a relative tolerance on
+deflections and their rates, which is what transmission error, mesh forces and
+contact detection depend on. Absolute angles and speeds (which grow large in a
+running reducer) are deliberately *not* in the scale: a relative tolerance on a
+100 rad/s shaft speed would allow deflection-rate errors far above the
+vibration being resolved.
 The work accumulators ride along without error control. Steps are limited to
 ``h_max`` (a fraction of the period of the fastest mode) so that no contact
 or mesh event is stepped over, and are clipped to end exactly at ``t1``.
@@ -22,7 +26,7 @@ import math
 import numpy as np
 
 from ._jit import njit
-from .kernel import N_EL_OUT, rhs
+from .kernel import EL_REGION, N_EL_OUT, regions, rhs
 
 OK, NONFINITE, STEP_UNDERFLOW, TOO_MANY_STEPS = 0, 1, 2, 3
 STATUS_TEXT = {
@@ -65,6 +69,13 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps):
     k7 = np.empty(m)
     yt = np.empty(m)
     yn = np.empty(m)
+    ne = A.el_eta.shape[0]
+    reg0 = np.empty(ne, dtype=np.int64)
+    reg1 = np.empty(ne, dtype=np.int64)
+    yh = np.zeros(m)
+    regions(A, y, reg0)
+    retry_event = False
+    h_resume = 0.0
     if h <= 0.0:
         h = 0.1 * h_max
     t = t0
@@ -111,7 +122,7 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps):
             if i < n:
                 sc = tol * A.pos_scale[i]
             else:
-                sc = tol * (A.vel_scale[i - n] + max(abs(y[i]), abs(yn[i])))
+                sc = tol * A.vel_scale[i - n]
             r = ei / sc
             err += r * r
             if not math.isfinite(yn[i]):
@@ -126,12 +137,61 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps):
             rej += 1
             continue
         if err <= 1.0:
+            # stop exactly where an element's law changes branch (contact,
+            # separation, damper limit, curve break): locate the switch on the
+            # cubic Hermite interpolant of the step and redo the step up to it
+            for e in range(ne):  # rhs(yn) just evaluated every law at yn
+                reg1[e] = int(el_out[e, EL_REGION])
+            changed = False
+            for e in range(ne):
+                if reg1[e] != reg0[e]:
+                    changed = True
+            if changed:
+                lo, hi = 0.0, 1.0
+                for _ in range(40):
+                    th = 0.5 * (lo + hi)
+                    h00 = (1 + 2 * th) * (1 - th) ** 2
+                    h10 = th * (1 - th) ** 2
+                    h01 = th * th * (3 - 2 * th)
+                    h11 = th * th * (th - 1)
+                    for i in range(2 * n):  # cubic Hermite on values and slopes
+                        yh[i] = h00 * y[i] + h10 * h * k1[i] + h01 * yn[i] + h11 * h * k7[i]
+                    regions(A, yh, reg1)
+                    same = True
+                    for e in range(ne):
+                        if reg1[e] != reg0[e]:
+                            same = False
+                    if same:
+                        lo = th
+                    else:
+                        hi = th
+                # refine until the step ends within 1e-12 s after the switch
+                # (each retry shortens the step, so the interpolant converges)
+                if hi * h > 1e-13 and (1.0 - hi) * h > 1e-12:
+                    if not retry_event:
+                        h_resume = h_prop
+                    h = hi * h
+                    last = False
+                    retry_event = True
+                    rej += 1
+                    continue
+        if err <= 1.0:
             t = t1 if last else t + h
             for i in range(m):
                 y[i] = yn[i]
                 k1[i] = k7[i]
             acc += 1
+            for e in range(ne):
+                reg0[e] = int(el_out[e, EL_REGION])
             fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** -0.2))
+            if retry_event:
+                # after stopping at a switch, resume with the step proposed before it
+                retry_event = False
+                h = h_resume
+                h_next = h
+                if last:
+                    break
+                continue
             if last:
                 # a step clipped to the interval end keeps the unclipped proposal
                 h_next = max(h_prop, h * fac)
@@ -140,5 +200,6 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps):
             h_next = h
         else:
             h = h * max(0.2, 0.9 * err ** -0.2)
+            retry_event = False
             rej += 1
     return OK, t, h_next, acc, rej

@@ -20,8 +20,8 @@ from .laws import (contact_force, curve_energy, curve_force, curve_slope, dead_z
                    friction_force, loss_factor)
 
 # columns of the per-element probe array
-EL_DEFLECTION, EL_FORCE, EL_SIDE, EL_KSCALE, EL_RATE, EL_STIFFNESS = range(6)
-N_EL_OUT = 6
+EL_DEFLECTION, EL_FORCE, EL_SIDE, EL_KSCALE, EL_RATE, EL_STIFFNESS, EL_REGION = range(7)
+N_EL_OUT = 7
 
 
 @njit
@@ -34,6 +34,24 @@ def _combination(A, c, y, n):
         val += A.cmb_coef[j] * y[d]
         rate += A.cmb_coef[j] * y[n + d]
     return val, rate
+
+
+@njit
+def law_region(s, side, fc, fd, has_gap, s1, s2):
+    """Index of the smooth branch an element's law is on: contact side, the
+    ElastoBacklash damper branch (released / spring+damper / damper limited)
+    and the curve segment. The force is smooth while the index stays the same;
+    the integrator stops exactly where it changes."""
+    a = abs(s)
+    seg = 0 if a <= s1 else (1 if a <= s2 else 2)
+    if not has_gap:
+        return seg
+    mode = 0
+    if side > 0:
+        mode = 0 if fc + fd <= 0.0 else (1 if fd < fc else 2)
+    elif side < 0:
+        mode = 0 if fc + fd >= 0.0 else (1 if fd > fc else 2)
+    return 9 * (side + 1) + 3 * mode + seg
 
 
 @njit
@@ -116,6 +134,7 @@ def internal_forces(A, y, Q, el_out):
         el_out[e, EL_KSCALE] = kscale[e]
         el_out[e, EL_RATE] = dd
         el_out[e, EL_STIFFNESS] = 0.0 if (has_gap and side == 0) else curve_slope(s, k1, k2, k3, s1, s2)
+        el_out[e, EL_REGION] = law_region(s, side, fc, fd, has_gap, s1, s2)
     for r in range(A.fr_cv.shape[0]):
         w = 0.0
         for j in range(A.fr_ptr[r], A.fr_ptr[r + 1]):
@@ -164,3 +183,14 @@ def energy(A, y):
         v_pot += curve_energy(s, A.el_k[e, 0] * ks, A.el_k[e, 1] * ks, A.el_k[e, 2] * ks,
                               A.el_s[e, 0], A.el_s[e, 1])
     return t_kin + v_pot
+
+
+
+@njit
+def regions(A, y, out):
+    """Branch index (see :func:`law_region`) of every element at state ``y``."""
+    Q = np.zeros(A.mass.shape[0])
+    el_out = np.zeros((A.el_eta.shape[0], N_EL_OUT))
+    internal_forces(A, y, Q, el_out)
+    for e in range(A.el_eta.shape[0]):
+        out[e] = int(el_out[e, EL_REGION])

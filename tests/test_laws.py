@@ -1,0 +1,66 @@
+"""Component laws against their definitions (Modelica ElastoBacklash, catalogue curve)."""
+import numpy as np
+import pytest
+
+from reducer_fmu.engine.builder import Curve
+from reducer_fmu.engine.laws import (contact_force, curve_energy, curve_force, dead_zone,
+                                     friction_force, loss_factor)
+
+CAT = Curve.catalogue(6.7e4, 1.1e5, 1.2e5, 29.0, 108.0)
+
+
+def test_catalogue_curve_hits_the_catalogue_points():
+    k1, k2, k3 = CAT.k
+    s1, s2 = CAT.s
+    assert curve_force(29.0 / 6.7e4, k1, k2, k3, s1, s2) == pytest.approx(29.0, rel=1e-12)
+    phi2 = 29.0 / 6.7e4 + (108.0 - 29.0) / 1.1e5
+    assert curve_force(phi2, k1, k2, k3, s1, s2) == pytest.approx(108.0, rel=1e-12)
+    phi3 = phi2 + 12.0 / 1.2e5
+    assert curve_force(-phi3, k1, k2, k3, s1, s2) == pytest.approx(-120.0, rel=1e-12)
+    for T in (5.0, 29.0, 60.0, 108.0, 150.0, -70.0):
+        assert curve_force(CAT.deflection(T), k1, k2, k3, s1, s2) == pytest.approx(T, rel=1e-12)
+
+
+def test_curve_energy_is_the_integral_of_the_force():
+    k1, k2, k3 = CAT.k
+    s1, s2 = CAT.s
+    for s in np.linspace(-3e-3, 3e-3, 41):
+        h = 1e-9
+        dE = (curve_energy(s + h, k1, k2, k3, s1, s2) - curve_energy(s - h, k1, k2, k3, s1, s2)) / (2 * h)
+        assert dE == pytest.approx(curve_force(s, k1, k2, k3, s1, s2), rel=1e-5, abs=1e-6)
+
+
+def test_dead_zone():
+    assert dead_zone(0.5, 1.0) == (0.0, 0)
+    assert dead_zone(1.5, 1.0) == (0.5, 1)
+    assert dead_zone(-1.25, 1.0) == (-0.25, -1)
+
+
+@pytest.mark.parametrize("fc,fd", [(1.0, 0.3), (1.0, 3.0), (1.0, -0.5), (1.0, -2.0), (0.0, 5.0)])
+def test_elastobacklash_never_pulls_and_limits_damping(fc, fd):
+    f = contact_force(fc, fd, 1, True)
+    assert f >= 0.0                          # no pulling force on the + flank
+    assert f <= 2 * fc + 1e-15               # damping part limited to the spring part
+    fm = contact_force(-fc, -fd, -1, True)   # mirror on the - flank
+    assert fm == -f
+    assert contact_force(fc, fd, 0, True) == 0.0
+    assert contact_force(fc, fd, 1, False) == fc + fd   # no gap: plain spring-damper
+
+
+def test_no_force_jump_at_contact():
+    # at first touch the spring force is zero, so the damper force must be too
+    assert contact_force(0.0, 10.0, 1, True) == 0.0
+
+
+def test_loss_factor_limits():
+    eta = 0.9
+    assert loss_factor(10.0, 5.0, eta, 1e-3, 1e-3) == pytest.approx(1 / eta, rel=1e-12)
+    assert loss_factor(-10.0, 5.0, eta, 1e-3, 1e-3) == pytest.approx(eta, rel=1e-12)
+    assert loss_factor(10.0, -5.0, eta, 1e-3, 1e-3) == pytest.approx(eta, rel=1e-12)
+    assert loss_factor(1.0, 1.0, 1.0, 1e-3, 1e-3) == 1.0
+
+
+def test_friction_is_odd_and_saturates():
+    assert friction_force(10.0, 0.0, 0.5, 1e-3) == pytest.approx(0.5)
+    assert friction_force(-2.0, 0.1, 0.5, 1e-3) == pytest.approx(-0.7)
+    assert friction_force(0.0, 0.1, 0.5, 1e-3) == 0.0
