@@ -44,6 +44,11 @@ from reducer_fmu.reducers import get
 
 class {fmu}(Fmi2Slave):
     spec = get("{fmu}")
+
+    # pythonfmu 0.7 runs this script in a globals dict it does not keep alive;
+    # a function defined here holds it (without one, a second instance crashes)
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
 '''
 
 BUILD_CMD = '''

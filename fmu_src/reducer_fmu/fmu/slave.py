@@ -13,13 +13,20 @@ Life cycle: parameters are checked when set and the model is compiled in
 ``exit_initialization_mode``; each ``do_step`` applies the inputs to the
 engine state and advances it with the error-controlled integrator.
 
-Error reporting (pythonfmu turns every Python exception into fmi2Fatal, and
-offers no other way for a setter to fail): a bad value is rejected *before*
-it is stored, with one log line at fmi2Error naming the variable, its value
-and the allowed range; the call then returns fmi2Fatal. The instance is
-unchanged and can be reset (fmi2Reset) and reused. A bad step size or a
-diverging integration makes ``do_step`` return fmi2Discard with a log line
-and leaves the state at the start of the step.
+Error reporting. pythonfmu turns every Python exception into fmi2Fatal
+*and releases the instance's Python objects*, so after one the instance
+cannot be reset safely; its setters have no other way to return an error
+status. Therefore nothing here raises into pythonfmu:
+
+- a bad value (non-finite input, parameter outside its range, a parameter set
+  after initialization) is *not stored*; one log line at fmi2Error status names
+  the variable, its value and the allowed range, and the instance refuses to
+  step: every ``fmi2DoStep`` returns fmi2Discard, repeating the reason, until
+  the variable is set to a valid value or the instance is reset (fmi2Reset);
+- a bad step size, a non-consecutive communication point or a diverging
+  integration makes ``fmi2DoStep`` return fmi2Discard with a log line and
+  leaves the state at the start of the step.
+Outputs are never NaN.
 """
 from __future__ import annotations
 
@@ -40,10 +47,6 @@ from .ports import INPUTS, SOLVER_PARAMS, variables
 STEP_BUDGET = 5_000_000
 
 
-class FmuInputError(ValueError):
-    pass
-
-
 class ReducerSlave(Fmi2Slave):
     spec = None  # set by each FMU script
 
@@ -62,6 +65,7 @@ class ReducerSlave(Fmi2Slave):
         self._in = {v.name: v.start for v in INPUTS}
         self._out = {v.name: 0.0 for v in self._vars if v.causality == "output"}
         self._initialized = False
+        self._errors = {}         # variable -> reason it was rejected (blocks doStep)
         self._fmi_tol = None
         self.model = None
         self.state = None
@@ -86,24 +90,26 @@ class ReducerSlave(Fmi2Slave):
         return cls(v.name, causality=Fmi2Causality.output, variability=var,
                    description=v.description, getter=lambda n=v.name: self._out[n])
 
-    def _fail(self, msg: str):
+    def _reject(self, name: str, msg: str):
+        self._errors[name] = msg
         self.log(msg, Fmi2Status.error)
-        raise FmuInputError(msg)
 
     def _set_param(self, name, value):
         if self._initialized:
-            self._fail(f"{name}: parameter is fixed after initialization (set it before "
-                       "fmi2EnterInitializationMode or call fmi2Reset)")
+            return self._reject(name, f"{name}: parameter is fixed after initialization (set it "
+                                "before fmi2EnterInitializationMode or call fmi2Reset)")
         try:
             self._par[name] = self._table[name].check(value)
+            self._errors.pop(name, None)
         except ParameterError as e:
-            self._fail(str(e))
+            self._reject(name, f"{e}; value not applied")
 
     def _set_input(self, name, value):
         if not math.isfinite(value):
-            self._fail(f"{name} = {value!r} is outside the allowed range (-inf, inf): "
-                       "inputs must be finite")
+            return self._reject(name, f"{name} = {value!r} is outside the allowed range "
+                                "(-inf, inf): inputs must be finite; value not applied")
         self._in[name] = float(value)
+        self._errors.pop(name, None)
 
     # ---- life cycle ---------------------------------------------------------
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
@@ -116,7 +122,7 @@ class ReducerSlave(Fmi2Slave):
             values = {k: v for k, v in self._par.items() if k != "tolerance"}
             self.model = type(self).spec.build(values)
         except (ParameterError, KeyError, ValueError) as e:
-            self._fail(str(e))
+            return self._reject(getattr(e, "name", "parameters"), f"cannot build the model: {e}")
         self.tol = self._fmi_tol if self._fmi_tol is not None else self._par["tolerance"]
         if self._fmi_tol is not None:
             self.log(f"integrator tolerance {self.tol:g} from setupExperiment", Fmi2Status.ok)
@@ -182,6 +188,10 @@ class ReducerSlave(Fmi2Slave):
             o[out.name] = int(val) if out.integer else float(val)
 
     def do_step(self, current_time, step_size):
+        if self._errors:
+            for msg in self._errors.values():
+                self.log(f"refusing to step: {msg}", Fmi2Status.error)
+            return False
         if not self._initialized:
             self.log("doStep called before initialization", Fmi2Status.error)
             return False
@@ -212,6 +222,7 @@ class ReducerSlave(Fmi2Slave):
     # ---- FMU state ----------------------------------------------------------
     def _get_fmu_state(self):
         return {"par": dict(self._par), "in": dict(self._in), "initialized": self._initialized,
+                "errors": dict(self._errors),
                 "fmi_tol": self._fmi_tol, "te0": self._te0,
                 "state": self.state.to_dict() if self.state is not None else None}
 
@@ -221,6 +232,7 @@ class ReducerSlave(Fmi2Slave):
         self._in = dict(s["in"])
         self._fmi_tol = s["fmi_tol"]
         self._te0 = s["te0"]
+        self._errors = dict(s["errors"])
         self._initialized = s["initialized"]
         if self._initialized:
             if rebuild:
