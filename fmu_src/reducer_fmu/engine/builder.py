@@ -15,6 +15,7 @@ import numpy as np
 
 from .checks import check_range
 from .model import Model, ModelArrays
+from .packing import pack
 
 INF = float("inf")
 
@@ -209,6 +210,13 @@ class ModelBuilder:
             return np.array(x, dtype=np.int64)
 
         ne = len(self._els)
+        ripple = sorted(self._ripple, key=lambda r: r[0])
+        te = sorted(self._te, key=lambda r: r[0])
+
+        def rows_ptr(rows):
+            counts = np.bincount([r[0] for r in rows], minlength=ne) if rows else np.zeros(ne, int)
+            return np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+
         A = ModelArrays(
             mass=mass, prescribed=prescribed, pos_scale=pos_scale, vel_scale=vel_scale,
             cmb_ptr=cmb_ptr, cmb_dof=i64(cmb_dof), cmb_coef=f64(cmb_coef),
@@ -220,11 +228,12 @@ class ModelBuilder:
             el_e0=f64([e["e0"] for e in self._els]), el_eta=f64([e["eta"] for e in self._els]),
             el_feps=f64([e["feps"] for e in self._els]), el_veps=f64([e["veps"] for e in self._els]),
             el_phase=i64([e["phase"] for e in self._els]),
-            rp_el=i64([r[0] for r in self._ripple]), rp_order=f64([r[1] for r in self._ripple]),
-            rp_amp=f64([r[2] for r in self._ripple]), rp_ph=f64([r[3] for r in self._ripple]),
-            te_el=i64([r[0] for r in self._te]), te_cmb=i64([r[1] for r in self._te]),
-            te_order=f64([r[2] for r in self._te]), te_amp=f64([r[3] for r in self._te]),
-            te_ph=f64([r[4] for r in self._te]),
+            el_rp_ptr=rows_ptr(ripple), el_te_ptr=rows_ptr(te),
+            rp_el=i64([r[0] for r in ripple]), rp_order=f64([r[1] for r in ripple]),
+            rp_amp=f64([r[2] for r in ripple]), rp_ph=f64([r[3] for r in ripple]),
+            te_el=i64([r[0] for r in te]), te_cmb=i64([r[1] for r in te]),
+            te_order=f64([r[2] for r in te]), te_amp=f64([r[3] for r in te]),
+            te_ph=f64([r[4] for r in te]),
             fr_ptr=fr_ptr, fr_dof=i64(fr_dof), fr_coef=f64(fr_coef),
             fr_cv=f64([f[1] for f in self._fric]), fr_tc=f64([f[2] for f in self._fric]),
             fr_ueps=f64([f[3] for f in self._fric]),
@@ -233,7 +242,7 @@ class ModelBuilder:
             a.setflags(write=False)
         return Model(name=self.name, arrays=A, dof_names=tuple(d[0] for d in self._dofs),
                      element_names=tuple(e["name"] for e in self._els), ports=dict(ports),
-                     ratio=float(ratio), omega_max=omega_max, meta=dict(meta or {}))
+                     ratio=float(ratio), omega_max=omega_max, meta=dict(meta or {}), packed=pack(A))
 
 
 def highest_frequency(K: np.ndarray, mass: np.ndarray) -> float:

@@ -26,7 +26,8 @@ import math
 import numpy as np
 
 from ._jit import njit
-from .kernel import EL_REGION, N_EL_OUT, regions, rhs
+from .kernel import EL_REGION, internal_forces, regions, rhs
+from .packing import unpack
 
 OK, NONFINITE, STEP_UNDERFLOW, TOO_MANY_STEPS = 0, 1, 2, 3
 STATUS_TEXT = {
@@ -48,32 +49,24 @@ E1, E3, E4, E5, E6, E7 = (71.0 / 57600.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253
 
 
 @njit
-def advance(A, y, u, t0, t1, tol, h, h_max, max_steps):
+def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
     """Integrate ``y`` in place from ``t0`` to ``t1`` with external forces ``u``.
 
     ``h`` is the proposed first step (<= 0: pick one from ``h_max``).
+    ``Q`` [n] and ``el_out`` [n_el, N_EL_OUT] receive the generalised forces
+    and element quantities at the final state.
     Returns ``(status, t_reached, h_next, n_accepted, n_rejected)``; on any
     status other than OK, ``y`` holds the last accepted state at ``t_reached``.
     """
     n = A.mass.shape[0]
     m = y.shape[0]
     nc = 2 * n  # error-controlled components
-    Q = np.zeros(n)
-    el_out = np.zeros((A.el_eta.shape[0], N_EL_OUT))
-    k1 = np.empty(m)
-    k2 = np.empty(m)
-    k3 = np.empty(m)
-    k4 = np.empty(m)
-    k5 = np.empty(m)
-    k6 = np.empty(m)
-    k7 = np.empty(m)
-    yt = np.empty(m)
-    yn = np.empty(m)
     ne = A.el_eta.shape[0]
-    reg0 = np.empty(ne, dtype=np.int64)
-    reg1 = np.empty(ne, dtype=np.int64)
-    yh = np.zeros(m)
-    regions(A, y, reg0)
+    work = np.empty((10, m))
+    k1, k2, k3, k4, k5, k6, k7, yt, yn, yh = (work[0], work[1], work[2], work[3], work[4],
+                                              work[5], work[6], work[7], work[8], work[9])
+    regs = np.empty((2, ne), dtype=np.int64)
+    reg0, reg1 = regs[0], regs[1]
     retry_event = False
     h_resume = 0.0
     if h <= 0.0:
@@ -83,6 +76,8 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps):
     rej = 0
     h_next = h
     rhs(A, y, u, k1, Q, el_out)
+    for e in range(ne):
+        reg0[e] = int(el_out[e, EL_REGION])
     while t < t1:
         if acc + rej >= max_steps:
             return TOO_MANY_STEPS, t, h_next, acc, rej
@@ -202,4 +197,13 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps):
             h = h * max(0.2, 0.9 * err ** -0.2)
             retry_event = False
             rej += 1
+    # Q and el_out must describe the final state; the last evaluation may
+    # have been a rejected trial
+    internal_forces(A, y, Q, el_out)
     return OK, t, h_next, acc, rej
+
+
+@njit
+def advance_packed(F, I, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
+    """:func:`advance` on a model given as packed buffers (see packing.py)."""
+    return advance(unpack(F, I), y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out)

@@ -16,6 +16,7 @@ import math
 import numpy as np
 
 from ._jit import njit
+from .packing import unpack
 from .laws import (contact_force, curve_energy, curve_force, curve_slope, dead_zone,
                    friction_force, loss_factor)
 
@@ -24,7 +25,7 @@ EL_DEFLECTION, EL_FORCE, EL_SIDE, EL_KSCALE, EL_RATE, EL_STIFFNESS, EL_REGION = 
 N_EL_OUT = 7
 
 
-@njit
+@njit(inline="always")
 def _combination(A, c, y, n):
     """Value and rate of linear combination ``c`` of the coordinates."""
     val = A.cmb_off[c]
@@ -58,9 +59,10 @@ def law_region(s, side, fc, fd, has_gap, s1, s2):
 def internal_forces(A, y, Q, el_out):
     """Fill ``Q`` with the generalised forces of all elements at state ``y``.
 
-    Writes deflection, force, contact side, stiffness factor, deflection rate
-    and current stiffness of each element into ``el_out``. Returns the
-    dissipated power and the power pumped in by parametric stiffness.
+    Writes deflection, force, contact side, stiffness factor, deflection rate,
+    current stiffness and law branch of each element into ``el_out``. Returns
+    the dissipated power and the power pumped in by parametric stiffness.
+    Allocation-free: it runs seven times per integrator step.
     """
     n = A.mass.shape[0]
     n_el = A.el_eta.shape[0]
@@ -68,27 +70,24 @@ def internal_forces(A, y, Q, el_out):
         Q[i] = 0.0
     p_diss = 0.0
     p_par = 0.0
-    # stiffness factor and its rate from the ripple harmonics
-    kscale = np.ones(n_el)
-    kdot = np.zeros(n_el)
-    for r in range(A.rp_el.shape[0]):
-        e = A.rp_el[r]
-        psi, psid = _combination(A, A.el_phase[e], y, n)
-        arg = A.rp_order[r] * psi + A.rp_ph[r]
-        kscale[e] += A.rp_amp[r] * math.cos(arg)
-        kdot[e] -= A.rp_amp[r] * A.rp_order[r] * math.sin(arg) * psid
-    # transmission error: deflection offset and its rate
-    te = np.zeros(n_el)
-    ted = np.zeros(n_el)
-    for r in range(A.te_el.shape[0]):
-        e = A.te_el[r]
-        psi, psid = _combination(A, A.te_cmb[r], y, n)
-        arg = A.te_order[r] * psi + A.te_ph[r]
-        te[e] += A.te_amp[r] * math.sin(arg)
-        ted[e] += A.te_amp[r] * A.te_order[r] * math.cos(arg) * psid
     for e in range(n_el):
-        d = A.el_e0[e] + te[e]
-        dd = ted[e]
+        # stiffness factor and its rate from the ripple harmonics (mesh phase)
+        kscale = 1.0
+        kdot = 0.0
+        if A.el_rp_ptr[e + 1] > A.el_rp_ptr[e]:
+            psi, psid = _combination(A, A.el_phase[e], y, n)
+            for r in range(A.el_rp_ptr[e], A.el_rp_ptr[e + 1]):
+                arg = A.rp_order[r] * psi + A.rp_ph[r]
+                kscale += A.rp_amp[r] * math.cos(arg)
+                kdot -= A.rp_amp[r] * A.rp_order[r] * math.sin(arg) * psid
+        # deflection: linear combination + offset + transmission error
+        d = A.el_e0[e]
+        dd = 0.0
+        for r in range(A.el_te_ptr[e], A.el_te_ptr[e + 1]):
+            psi, psid = _combination(A, A.te_cmb[r], y, n)
+            arg = A.te_order[r] * psi + A.te_ph[r]
+            d += A.te_amp[r] * math.sin(arg)
+            dd += A.te_amp[r] * A.te_order[r] * math.cos(arg) * psid
         wdrive = 0.0
         for j in range(A.el_ptr[e], A.el_ptr[e + 1]):
             k = A.el_dof[j]
@@ -97,17 +96,15 @@ def internal_forces(A, y, Q, el_out):
             if A.el_drive[j]:
                 wdrive += A.el_coef[j] * y[n + k]
         gap = A.el_gap[e]
+        has_gap = gap > 0.0
         s, side = dead_zone(d, gap)
-        k1 = A.el_k[e, 0] * kscale[e]
-        k2 = A.el_k[e, 1] * kscale[e]
-        k3 = A.el_k[e, 2] * kscale[e]
+        k1 = A.el_k[e, 0] * kscale
+        k2 = A.el_k[e, 1] * kscale
+        k3 = A.el_k[e, 2] * kscale
         s1 = A.el_s[e, 0]
         s2 = A.el_s[e, 1]
         fc = curve_force(s, k1, k2, k3, s1, s2)
-        fd = A.el_damp[e] * dd
-        has_gap = gap > 0.0
-        if has_gap and side == 0:
-            fd = 0.0
+        fd = 0.0 if (has_gap and side == 0) else A.el_damp[e] * dd
         f = contact_force(fc, fd, side, has_gap)
         g = loss_factor(f, wdrive, A.el_eta[e], A.el_feps[e], A.el_veps[e])
         for j in range(A.el_ptr[e], A.el_ptr[e + 1]):
@@ -117,21 +114,19 @@ def internal_forces(A, y, Q, el_out):
             else:
                 Q[k] -= f * A.el_coef[j]
         # the transmission error moves the contact with the angles it depends on
-        for r in range(A.te_el.shape[0]):
-            if A.te_el[r] != e:
-                continue
+        for r in range(A.el_te_ptr[e], A.el_te_ptr[e + 1]):
             c = A.te_cmb[r]
             psi, _ = _combination(A, c, y, n)
             grad = A.te_amp[r] * A.te_order[r] * math.cos(A.te_order[r] * psi + A.te_ph[r])
             for j in range(A.cmb_ptr[c], A.cmb_ptr[c + 1]):
                 Q[A.cmb_dof[j]] -= f * grad * A.cmb_coef[j]
         p_diss += (f - fc) * dd + (g - 1.0) * f * wdrive
-        if kdot[e] != 0.0:
-            p_par += kdot[e] / kscale[e] * curve_energy(s, k1, k2, k3, s1, s2)
+        if kdot != 0.0:
+            p_par += kdot / kscale * curve_energy(s, k1, k2, k3, s1, s2)
         el_out[e, EL_DEFLECTION] = d
         el_out[e, EL_FORCE] = f
         el_out[e, EL_SIDE] = side
-        el_out[e, EL_KSCALE] = kscale[e]
+        el_out[e, EL_KSCALE] = kscale
         el_out[e, EL_RATE] = dd
         el_out[e, EL_STIFFNESS] = 0.0 if (has_gap and side == 0) else curve_slope(s, k1, k2, k3, s1, s2)
         el_out[e, EL_REGION] = law_region(s, side, fc, fd, has_gap, s1, s2)
@@ -194,3 +189,13 @@ def regions(A, y, out):
     internal_forces(A, y, Q, el_out)
     for e in range(A.el_eta.shape[0]):
         out[e] = int(el_out[e, EL_REGION])
+
+
+@njit
+def internal_forces_packed(F, I, y, Q, el_out):
+    return internal_forces(unpack(F, I), y, Q, el_out)
+
+
+@njit
+def energy_packed(F, I, y):
+    return energy(unpack(F, I), y)

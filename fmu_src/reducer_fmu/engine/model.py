@@ -31,6 +31,7 @@ the discrete one)::
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -66,12 +67,14 @@ class ModelArrays(NamedTuple):
     el_feps: np.ndarray       # [n_el] force scale of the power-flow regularisation
     el_veps: np.ndarray       # [n_el] speed scale of the power-flow regularisation
     el_phase: np.ndarray      # [n_el] combination giving the mesh phase, -1 = none
-    # stiffness ripple harmonics: k *= 1 + sum amp*cos(order*phase + ph)
+    el_rp_ptr: np.ndarray     # [n_el+1] each element's rows of the ripple table
+    el_te_ptr: np.ndarray     # [n_el+1] each element's rows of the TE table
+    # stiffness ripple harmonics: k *= 1 + sum amp*cos(order*phase + ph), rows by element
     rp_el: np.ndarray
     rp_order: np.ndarray
     rp_amp: np.ndarray
     rp_ph: np.ndarray
-    # transmission-error harmonics: deflection += amp*sin(order*cmb + ph)
+    # transmission-error harmonics: deflection += amp*sin(order*cmb + ph), rows by element
     te_el: np.ndarray
     te_cmb: np.ndarray
     te_order: np.ndarray
@@ -102,10 +105,16 @@ class Model:
     ratio: float                      # signed: w_in = ratio * w_out (rigid)
     omega_max: float                  # highest natural frequency [rad/s], prescribed DOFs held
     meta: dict = field(default_factory=dict)
+    packed: tuple = ()                # (F, I) buffers of ``arrays`` for compiled calls (packing.py)
 
     @property
     def n_dof(self) -> int:
         return int(self.arrays.mass.shape[0])
+
+    @property
+    def h_max(self) -> float:
+        """Longest integrator step [s]: a tenth of the fastest mode's period."""
+        return 2.0 * math.pi / max(self.omega_max, 1e-9) / 10.0
 
     @property
     def n_state(self) -> int:
@@ -140,6 +149,14 @@ class State:
     h: float = 0.0
     n_steps: int = 0
     n_rejected: int = 0
+    Q: np.ndarray = None      # derived: generalised forces after the last step
+    el: np.ndarray = None     # derived: element quantities after the last step
+
+    def __post_init__(self):
+        if self.Q is None:
+            self.Q = np.zeros(self.u.shape[0])
+        if self.el is None:
+            self.el = np.zeros((0, 0))
 
     @classmethod
     def initial(cls, model: Model, q0=None, v0=None) -> "State":
@@ -149,10 +166,12 @@ class State:
             y[:n] = np.asarray(q0, dtype=float)
         if v0 is not None:
             y[n:2 * n] = np.asarray(v0, dtype=float)
-        return cls(y=y, u=np.zeros(n))
+        from .kernel import N_EL_OUT
+        return cls(y=y, u=np.zeros(n), el=np.zeros((len(model.element_names), N_EL_OUT)))
 
     def copy(self) -> "State":
-        return State(self.y.copy(), self.u.copy(), self.t, self.h, self.n_steps, self.n_rejected)
+        return State(self.y.copy(), self.u.copy(), self.t, self.h, self.n_steps, self.n_rejected,
+                     self.Q.copy(), self.el.copy())
 
     def q(self, model: Model) -> np.ndarray:
         return self.y[:model.n_dof]
@@ -166,6 +185,10 @@ class State:
                 "n_steps": self.n_steps, "n_rejected": self.n_rejected}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "State":
-        return cls(np.array(d["y"], dtype=float), np.array(d["u"], dtype=float), float(d["t"]),
-                   float(d["h"]), int(d["n_steps"]), int(d["n_rejected"]))
+    def from_dict(cls, d: dict, model: Model) -> "State":
+        st = cls.initial(model)
+        st.y[:] = d["y"]
+        st.u[:] = d["u"]
+        st.t, st.h = float(d["t"]), float(d["h"])
+        st.n_steps, st.n_rejected = int(d["n_steps"]), int(d["n_rejected"])
+        return st

@@ -14,7 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import integrator
-from .kernel import EL_DEFLECTION, EL_FORCE, EL_SIDE, EL_STIFFNESS, N_EL_OUT, energy, internal_forces
+from .kernel import (EL_DEFLECTION, EL_FORCE, EL_SIDE, EL_STIFFNESS, N_EL_OUT, energy_packed,
+                     internal_forces_packed)
 from .model import Model, State
 
 DEFAULT_TOL = 1e-6
@@ -29,11 +30,6 @@ class SimulationDiverged(RuntimeError):
         super().__init__(f"{model}: {integrator.STATUS_TEXT[status]} at t = {t:.9g} s")
 
 
-def h_max(model: Model) -> float:
-    """Longest integrator step: a tenth of the fastest mode's period."""
-    return 2.0 * math.pi / max(model.omega_max, 1e-9) / 10.0
-
-
 def step(model: Model, state: State, h: float, *, tol: float = DEFAULT_TOL,
          max_steps: int = 10_000_000) -> int:
     """Advance ``state`` by ``h`` seconds with its current external forces
@@ -43,8 +39,10 @@ def step(model: Model, state: State, h: float, *, tol: float = DEFAULT_TOL,
         raise ValueError(f"step size h = {h!r} must be a finite number > 0")
     if not (0.0 < tol < 1.0):
         raise ValueError(f"tol = {tol!r} is outside the allowed range (0, 1)")
-    status, t_reached, h_next, acc, rej = integrator.advance(
-        model.arrays, state.y, state.u, state.t, state.t + h, tol, state.h, h_max(model), max_steps)
+    F, I = model.packed
+    status, t_reached, h_next, acc, rej = integrator.advance_packed(
+        F, I, state.y, state.u, state.t, state.t + h, tol, state.h, model.h_max, max_steps,
+        state.Q, state.el)
     state.t = t_reached if status else state.t + h
     state.h = h_next
     state.n_steps += acc
@@ -64,12 +62,17 @@ class Probe:
     stiffness: np.ndarray    # per element: current local stiffness
 
 
-def probe(model: Model, state: State) -> Probe:
+def probe(model: Model, state: State, *, after_step: bool = False) -> Probe:
+    """Forces and element quantities at ``state``. With ``after_step=True`` the
+    values :func:`step` left in the state are used (valid only if ``y`` was not
+    changed since), saving one evaluation."""
     A = model.arrays
-    n = model.n_dof
-    Q = np.zeros(n)
-    el = np.zeros((len(model.element_names), N_EL_OUT))
-    internal_forces(A, state.y, Q, el)
+    if after_step:
+        Q, el = state.Q.copy(), state.el.copy()
+    else:
+        Q = np.zeros(model.n_dof)
+        el = np.zeros((len(model.element_names), N_EL_OUT))
+        internal_forces_packed(*model.packed, state.y, Q, el)
     reaction = np.where(A.prescribed == 1, -(Q + state.u), 0.0)
     return Probe(Q, reaction, el[:, EL_DEFLECTION].copy(), el[:, EL_FORCE].copy(),
                  el[:, EL_SIDE].astype(int), el[:, EL_STIFFNESS].copy())
@@ -77,7 +80,7 @@ def probe(model: Model, state: State) -> Probe:
 
 def total_energy(model: Model, state: State) -> float:
     """Kinetic + potential energy [J]."""
-    return float(energy(model.arrays, state.y))
+    return float(energy_packed(*model.packed, state.y))
 
 
 @dataclass

@@ -40,7 +40,8 @@ from pythonfmu.variables import Integer, Real
 from ..engine import integrator
 from ..engine.checks import ParameterError
 from ..engine.model import State
-from ..engine.simulate import probe, step
+from ..engine.kernel import internal_forces_packed
+from ..engine.simulate import step
 from ..params import resolve
 from .ports import INPUTS, SOLVER_PARAMS, variables
 
@@ -66,6 +67,7 @@ class ReducerSlave(Fmi2Slave):
         self._out = {v.name: 0.0 for v in self._vars if v.causality == "output"}
         self._initialized = False
         self._errors = {}         # variable -> reason it was rejected (blocks doStep)
+        self._getters = {}        # output name -> function of the current state
         self._fmi_tol = None
         self.model = None
         self.state = None
@@ -88,7 +90,12 @@ class ReducerSlave(Fmi2Slave):
                        setter=lambda x, n=v.name: self._set_input(n, x))
         var = Fmi2Variability.discrete if v.integer else Fmi2Variability.continuous
         return cls(v.name, causality=Fmi2Causality.output, variability=var,
-                   description=v.description, getter=lambda n=v.name: self._out[n])
+                   description=v.description, getter=lambda n=v.name: self._output(n))
+
+    def _output(self, name):
+        if self.state is None:
+            return self._out[name]
+        return self._getters[name]()
 
     def _reject(self, name: str, msg: str):
         self._errors[name] = msg
@@ -128,7 +135,8 @@ class ReducerSlave(Fmi2Slave):
             self.log(f"integrator tolerance {self.tol:g} from setupExperiment", Fmi2Status.ok)
         self.state = self._assemble()
         self._initialized = True
-        self._update_outputs()
+        self._bind_outputs()
+        self._refresh_derived()
 
     def _assemble(self) -> State:
         """Rigid-kinematics start: every DOF at its kinematic position and speed
@@ -167,25 +175,43 @@ class ReducerSlave(Fmi2Slave):
         m = self.model
         return st.y[m.ports["flange"]] - st.y[m.ports["input"]] / m.ratio - self._te0
 
-    def _update_outputs(self):
-        m, st = self.model, self.state
+    def _bind_outputs(self):
+        """One small function per output, reading the current state when the
+        importer asks (``state.Q``/``state.el`` hold the forces and element
+        quantities of the current state: left by the last step, or recomputed
+        after initialization or a state restore)."""
+        m = self.model
         n = m.n_dof
         i_in, i_fl = m.ports["input"], m.ports["flange"]
-        pr = probe(m, st)
-        o = self._out
-        o["tau_out"] = pr.Q[i_fl]
-        o["phi_in"] = st.y[i_in]
-        o["w_in"] = st.y[n + i_in]
-        o["te"] = self._te(st)
-        o["tau_motor"] = self._in["tau_in"] if self._par["drive_mode"] == 0 else pr.reaction[i_in]
-        o["phi_load"] = st.y[i_fl]
-        o["w_load"] = st.y[n + i_fl]
-        o["P_in"] = o["tau_motor"] * o["w_in"]
-        o["P_out"] = o["tau_out"] * o["w_load"]
-        o["E_loss"] = st.y[3 * n]
+        ratio = m.ratio
+        speed_source = self._par["drive_mode"] == 1
+        sv = self  # the state object is replaced on restore; always read self.state
+
+        def tau_motor():
+            st = sv.state
+            if speed_source:  # what holds the input at the commanded speed
+                return -float(st.Q[i_in] + st.u[i_in])
+            return sv._in["tau_in"]
+
+        g = {
+            "tau_out": lambda: float(sv.state.Q[i_fl]),
+            "phi_in": lambda: float(sv.state.y[i_in]),
+            "w_in": lambda: float(sv.state.y[n + i_in]),
+            "phi_load": lambda: float(sv.state.y[i_fl]),
+            "w_load": lambda: float(sv.state.y[n + i_fl]),
+            "te": lambda: float(sv.state.y[i_fl] - sv.state.y[i_in] / ratio - sv._te0),
+            "tau_motor": tau_motor,
+            "P_in": lambda: tau_motor() * float(sv.state.y[n + i_in]),
+            "P_out": lambda: float(sv.state.Q[i_fl] * sv.state.y[n + i_fl]),
+            "E_loss": lambda: float(sv.state.y[3 * n]),
+        }
         for out in type(self).spec.outputs:
-            val = out.value(m, st, pr)
-            o[out.name] = int(val) if out.integer else float(val)
+            conv = int if out.integer else float
+            g[out.name] = (lambda f=out.value, c=conv: c(f(m, sv.state)))
+        self._getters = g
+
+    def _refresh_derived(self):
+        internal_forces_packed(*self.model.packed, self.state.y, self.state.Q, self.state.el)
 
     def do_step(self, current_time, step_size):
         if self._errors:
@@ -205,18 +231,19 @@ class ReducerSlave(Fmi2Slave):
                      f"FMU time {self.state.t!r} (steps must be consecutive; restore a state to go back)",
                      Fmi2Status.error)
             return False
-        saved = self.state.copy()
-        self._apply_inputs(self.state)
-        self.state.t = current_time
-        status = step(self.model, self.state, step_size, tol=self.tol, max_steps=STEP_BUDGET)
+        st = self.state
+        saved = (st.y.copy(), st.t, st.h)
+        self._apply_inputs(st)
+        st.t = current_time
+        status = step(self.model, st, step_size, tol=self.tol, max_steps=STEP_BUDGET)
         if status != integrator.OK:
-            t_fail = self.state.t
-            self.state = saved
+            t_fail = st.t
+            st.y[:], st.t, st.h = saved
+            self._refresh_derived()
             self.log(f"simulation diverged: {integrator.STATUS_TEXT[status]} at t = {t_fail:.9g} s "
                      f"(step from {current_time:.9g} s of {step_size:g} s); state kept at the step start",
                      Fmi2Status.error)
             return False
-        self._update_outputs()
         return True
 
     # ---- FMU state ----------------------------------------------------------
@@ -239,5 +266,6 @@ class ReducerSlave(Fmi2Slave):
                 values = {k: v for k, v in self._par.items() if k != "tolerance"}
                 self.model = type(self).spec.build(values)
             self.tol = self._fmi_tol if self._fmi_tol is not None else self._par["tolerance"]
-            self.state = State.from_dict(s["state"])
-            self._update_outputs()
+            self.state = State.from_dict(s["state"], self.model)
+            self._bind_outputs()
+            self._refresh_derived()

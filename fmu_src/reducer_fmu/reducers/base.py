@@ -30,7 +30,9 @@ BENCH_PARAMS = (
 
 @dataclass(frozen=True)
 class Output:
-    """An extra FMU output: ``value(model, state, probe) -> float``."""
+    """An extra FMU output: ``value(model, state) -> float``; ``state.Q`` and
+    ``state.el`` hold the forces and element quantities of the state
+    (columns ``reducer_fmu.engine.kernel.EL_*``)."""
 
     name: str
     unit: str

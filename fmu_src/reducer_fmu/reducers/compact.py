@@ -18,6 +18,7 @@ import math
 
 from ..engine.builder import Curve, ModelBuilder
 from ..engine.checks import ParameterError
+from ..engine.kernel import EL_DEFLECTION, EL_SIDE, EL_STIFFNESS
 from ..params import Param, resolve
 from .base import BENCH_PARAMS, Output, ReducerSpec
 
@@ -145,18 +146,17 @@ def build(values: dict | None = None):
                            "excitation_orders": orders})
 
 
-def _mesh(probe_fn):
-    return lambda model, state, pr: probe_fn(model, pr, model.element("mesh"))
+def _mesh(column):
+    return lambda model, state: state.el[model.element("mesh"), column]
 
 
 OUTPUTS = (
     Output("mesh_deflection", "rad", "reducer deflection at the output, phi_in/ratio + TE - phi_out "
-           "(positive when the input drives forward)", _mesh(lambda m, pr, e: pr.deflection[e]),
-           display="arcmin"),
+           "(positive when the input drives forward)", _mesh(EL_DEFLECTION), display="arcmin"),
     Output("contact", "", "mesh contact state: +1 driving flank, 0 in the backlash gap, -1 reverse flank",
-           _mesh(lambda m, pr, e: pr.side[e]), integer=True),
+           _mesh(EL_SIDE), integer=True),
     Output("k_mesh", "N.m/rad", "current local torsional stiffness of the reducer at the output",
-           _mesh(lambda m, pr, e: pr.stiffness[e])),
+           _mesh(EL_STIFFNESS)),
 )
 
 SPEC = ReducerSpec(

@@ -1,0 +1,79 @@
+"""Baseline for the benchmarks: the engine's equations of motion written as a
+plain numpy right-hand side (vectorised over elements, as one would write it
+for scipy.integrate.solve_ivp), reading the same compiled ModelArrays."""
+import numpy as np
+
+
+def make_rhs(model, u):
+    A = model.arrays
+    n = model.n_dof
+    ne = len(model.element_names)
+    el_of_term = np.repeat(np.arange(ne), np.diff(A.el_ptr))
+    cmb_of_term = np.repeat(np.arange(len(A.cmb_off)), np.diff(A.cmb_ptr))
+    fr_of_term = np.repeat(np.arange(len(A.fr_cv)), np.diff(A.fr_ptr))
+    drive = A.el_drive.astype(bool)
+    has_gap = A.el_gap > 0
+    free = A.prescribed == 0
+
+    def combos(q, v):
+        val = A.cmb_off.copy()
+        rate = np.zeros_like(val)
+        np.add.at(val, cmb_of_term, A.cmb_coef * q[A.cmb_dof])
+        np.add.at(rate, cmb_of_term, A.cmb_coef * v[A.cmb_dof])
+        return val, rate
+
+    def rhs(t, y):
+        q, v = y[:n], y[n:2 * n]
+        cv, cr = combos(q, v)
+        kscale = np.ones(ne)
+        if len(A.rp_el):
+            psi = cv[A.el_phase[A.rp_el]]
+            np.add.at(kscale, A.rp_el, A.rp_amp * np.cos(A.rp_order * psi + A.rp_ph))
+        d = A.el_e0.copy()
+        dd = np.zeros(ne)
+        grad_terms = None
+        if len(A.te_el):
+            arg = A.te_order * cv[A.te_cmb] + A.te_ph
+            np.add.at(d, A.te_el, A.te_amp * np.sin(arg))
+            g = A.te_amp * A.te_order * np.cos(arg)
+            np.add.at(dd, A.te_el, g * cr[A.te_cmb])
+            grad_terms = g
+        np.add.at(d, el_of_term, A.el_coef * q[A.el_dof])
+        np.add.at(dd, el_of_term, A.el_coef * v[A.el_dof])
+        wdrive = np.zeros(ne)
+        np.add.at(wdrive, el_of_term[drive], A.el_coef[drive] * v[A.el_dof[drive]])
+        side = np.where(d > A.el_gap, 1, np.where(d < -A.el_gap, -1, 0))
+        s = np.where(side > 0, d - A.el_gap, np.where(side < 0, d + A.el_gap, 0.0))
+        a = np.abs(s)
+        k = A.el_k * kscale[:, None]
+        s1, s2 = A.el_s[:, 0], A.el_s[:, 1]
+        f1 = k[:, 0] * np.minimum(a, s1)
+        f2 = np.where(a > s1, k[:, 1] * (np.minimum(a, s2) - s1), 0.0)
+        f3 = np.where(a > s2, k[:, 2] * (a - s2), 0.0)
+        fc = np.sign(s) * (f1 + f2 + f3)
+        fd = np.where(has_gap & (side == 0), 0.0, A.el_damp * dd)
+        pos = np.where(fc + fd <= 0, 0.0, fc + np.minimum(fc, fd))
+        neg = np.where(fc + fd >= 0, 0.0, fc + np.maximum(fc, fd))
+        f = np.where(~has_gap, fc + fd, np.where(side > 0, pos, np.where(side < 0, neg, 0.0)))
+        sigma = np.tanh(f / A.el_feps) * np.tanh(wdrive / A.el_veps)
+        gfac = np.where(A.el_eta == 1.0, 1.0,
+                        0.5 * (1 / A.el_eta + A.el_eta) + 0.5 * sigma * (1 / A.el_eta - A.el_eta))
+        Q = np.zeros(n)
+        term_f = f[el_of_term] * np.where(drive, gfac[el_of_term], 1.0)
+        np.add.at(Q, A.el_dof, -term_f * A.el_coef)
+        if grad_terms is not None:
+            for r in range(len(A.te_el)):
+                c = A.te_cmb[r]
+                sl = slice(A.cmb_ptr[c], A.cmb_ptr[c + 1])
+                np.add.at(Q, A.cmb_dof[sl], -f[A.te_el[r]] * grad_terms[r] * A.cmb_coef[sl])
+        if len(A.fr_cv):
+            w = np.zeros(len(A.fr_cv))
+            np.add.at(w, fr_of_term, A.fr_coef * v[A.fr_dof])
+            tau = A.fr_cv * w + A.fr_tc * np.tanh(w / A.fr_ueps)
+            np.add.at(Q, A.fr_dof, -tau[fr_of_term] * A.fr_coef)
+        dy = np.zeros(2 * n)
+        dy[:n] = v
+        dy[n:] = np.where(free, (Q + u) / A.mass, 0.0)
+        return dy
+
+    return rhs

@@ -1,0 +1,131 @@
+"""Model arrays packed into two flat buffers for cheap kernel calls.
+
+Two costs made a tuple of 38 numpy arrays slow in the hot loop: unboxing each
+array when Python calls a compiled function, and reference counting each
+array every time the tuple is handed to a compiled function that is not
+inlined (about 600 ns per call, seven calls per integrator step). The model
+therefore also keeps its arrays packed into one float64 and one int64 buffer;
+compiled entry points take ``(F, I)`` and rebuild the tuple inside compiled
+code as raw views (``numba.carray`` on the buffers' memory) that carry no
+reference count. The views are valid while ``F`` and ``I`` are alive, i.e.
+for the duration of the compiled call that received them.
+
+Layout: ``I[3k:3k+3]`` = (offset, length, buffer: 0 = F, 1 = I) of field k of
+``ModelArrays._fields``; the fields' data follow.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import carray, types
+from numba.core import config as numba_config
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+from ._jit import njit
+from .model import ModelArrays
+
+N_FIELDS = len(ModelArrays._fields)
+
+
+def pack(arrays: ModelArrays):
+    """(F, I) buffers holding every field of ``arrays``."""
+    header = []
+    fdata, idata = [], []
+    f_len, i_len = 0, 3 * N_FIELDS
+    for a in arrays:
+        flat = np.ascontiguousarray(a).ravel()
+        if a.dtype.kind == "f":
+            header += [f_len, flat.size, 0]
+            fdata.append(flat.astype(np.float64))
+            f_len += flat.size
+        else:
+            header += [i_len, flat.size, 1]
+            idata.append(flat.astype(np.int64))
+            i_len += flat.size
+    F = np.concatenate(fdata) if fdata else np.zeros(0)
+    I = np.concatenate([np.array(header, dtype=np.int64)] + idata)
+    F.setflags(write=False)
+    I.setflags(write=False)
+    return F, I
+
+
+@intrinsic
+def _as_pointer(typingctx, address):
+    """Integer address -> void pointer (for numba.carray)."""
+    sig = types.voidptr(address)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], cgutils.voidptr_t)
+
+    return sig, codegen
+
+
+@njit
+def _f(F, I, k):
+    return carray(_as_pointer(F.ctypes.data + 8 * I[3 * k]), I[3 * k + 1], np.float64)
+
+
+@njit
+def _f2(F, I, k, ncol):
+    return carray(_as_pointer(F.ctypes.data + 8 * I[3 * k]), (I[3 * k + 1] // ncol, ncol), np.float64)
+
+
+@njit
+def _i(I, k):
+    return carray(_as_pointer(I.ctypes.data + 8 * I[3 * k]), I[3 * k + 1], np.int64)
+
+
+if numba_config.DISABLE_JIT:  # uncompiled runs: plain slices of the buffers
+    def _f(F, I, k):  # noqa: F811
+        return F[I[3 * k]:I[3 * k] + I[3 * k + 1]]
+
+    def _f2(F, I, k, ncol):  # noqa: F811
+        return _f(F, I, k).reshape((-1, ncol))
+
+    def _i(I, k):  # noqa: F811
+        return I[I[3 * k]:I[3 * k] + I[3 * k + 1]]
+
+
+@njit
+def unpack(F, I):
+    """The :class:`ModelArrays` views of packed buffers (compiled code only)."""
+    return ModelArrays(
+        mass=_f(F, I, 0),
+        prescribed=_i(I, 1),
+        pos_scale=_f(F, I, 2),
+        vel_scale=_f(F, I, 3),
+        cmb_ptr=_i(I, 4),
+        cmb_dof=_i(I, 5),
+        cmb_coef=_f(F, I, 6),
+        cmb_off=_f(F, I, 7),
+        el_ptr=_i(I, 8),
+        el_dof=_i(I, 9),
+        el_coef=_f(F, I, 10),
+        el_drive=_i(I, 11),
+        el_k=_f2(F, I, 12, 3),
+        el_s=_f2(F, I, 13, 2),
+        el_gap=_f(F, I, 14),
+        el_damp=_f(F, I, 15),
+        el_e0=_f(F, I, 16),
+        el_eta=_f(F, I, 17),
+        el_feps=_f(F, I, 18),
+        el_veps=_f(F, I, 19),
+        el_phase=_i(I, 20),
+        el_rp_ptr=_i(I, 21),
+        el_te_ptr=_i(I, 22),
+        rp_el=_i(I, 23),
+        rp_order=_f(F, I, 24),
+        rp_amp=_f(F, I, 25),
+        rp_ph=_f(F, I, 26),
+        te_el=_i(I, 27),
+        te_cmb=_i(I, 28),
+        te_order=_f(F, I, 29),
+        te_amp=_f(F, I, 30),
+        te_ph=_f(F, I, 31),
+        fr_ptr=_i(I, 32),
+        fr_dof=_i(I, 33),
+        fr_coef=_f(F, I, 34),
+        fr_cv=_f(F, I, 35),
+        fr_tc=_f(F, I, 36),
+        fr_ueps=_f(F, I, 37),
+    )

@@ -1,0 +1,79 @@
+"""Model/data structure: packed buffers, builder checks, modal analysis."""
+import math
+
+import numpy as np
+import pytest
+
+from helpers import compact
+from reducer_fmu.engine.builder import Curve, ModelBuilder
+from reducer_fmu.engine.checks import ParameterError
+from reducer_fmu.engine.model import ModelArrays
+from reducer_fmu.engine.modes import modes, static_stiffness
+from reducer_fmu.engine.packing import unpack
+
+
+def test_packed_buffers_hold_every_field():
+    m = compact(k_out_shaft=5e4, load_mode=1)
+    A = unpack(*m.packed)
+    for name in ModelArrays._fields:
+        np.testing.assert_array_equal(getattr(A, name), getattr(m.arrays, name), err_msg=name)
+
+
+def test_model_is_immutable_and_states_are_independent():
+    from reducer_fmu import State
+    m = compact()
+    with pytest.raises(ValueError):
+        m.arrays.mass[0] = 1.0
+    a, b = State.initial(m), State.initial(m)
+    a.y[0] = 1.0
+    assert b.y[0] == 0.0
+
+
+def test_two_mass_modes_match_the_analytic_frequency():
+    """Free-free two-inertia torsion: w^2 = k (1/J1 + 1/J2), plus a rigid mode."""
+    b = ModelBuilder("two")
+    J1, J2, k = 2e-3, 5e-3, 1e4
+    i = b.body("a", J1)
+    j = b.body("b", J2)
+    b.element("spring", [(i, 1.0, True), (j, -1.0, False)], Curve.linear(k))
+    m = b.compile(ports={"input": i, "flange": j}, ratio=1.0)
+    f = modes(m).frequencies_hz
+    assert f[0] == 0.0
+    assert f[1] == pytest.approx(math.sqrt(k * (1 / J1 + 1 / J2)) / (2 * math.pi), rel=1e-12)
+    assert m.omega_max == pytest.approx(2 * math.pi * f[1], rel=1e-12)
+
+
+def test_compact_output_stiffness_series_with_shaft():
+    """Input held: reducer K1 in series with the output shaft stiffness."""
+    K1, ks = 6.7e4, 2e5
+    m = compact(k_out_shaft=ks, load_mode=1)
+    k = static_stiffness(m, m.ports["flange"], hold=[m.ports["input"]])
+    assert k == pytest.approx(1 / (1 / K1 + 1 / ks), rel=1e-12)
+
+
+def test_compact_mode_with_output_held_is_reflected_rotor_on_k1():
+    m = compact()
+    N, J = 25.0, m.meta["params"]["J_in"]
+    f = modes(m).frequencies_hz
+    assert f[0] == pytest.approx(math.sqrt(6.7e4 / (J * N * N)) / (2 * math.pi), rel=1e-12)
+
+
+@pytest.mark.parametrize("name,value", [("J_in", 0.0), ("backlash", -1e-3), ("efficiency", 1.5),
+                                        ("zeta", float("nan")), ("ratio", 0.5), ("drive_mode", 2)])
+def test_bad_parameters_raise_with_the_name_and_range(name, value):
+    with pytest.raises(ParameterError) as e:
+        compact(**{name: value})
+    assert e.value.name == name and "allowed range" in str(e.value)
+
+
+def test_unknown_parameter_is_an_error():
+    with pytest.raises(KeyError, match="bakclash"):
+        compact(bakclash=1e-3)
+
+
+def test_ripple_that_would_make_stiffness_negative_is_refused():
+    b = ModelBuilder("x")
+    i, j = b.body("a", 1.0), b.body("b", 1.0)
+    with pytest.raises(ValueError, match="ripple"):
+        b.element("m", [(i, 1.0, True), (j, -1.0, False)], Curve.linear(1.0), phase=[(i, 1.0)],
+                  ripple=[(1.0, 0.7, 0.0), (2.0, 0.4, 0.0)])
