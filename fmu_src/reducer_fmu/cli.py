@@ -107,6 +107,52 @@ def cmd_testbench(args) -> int:
     return 0
 
 
+def cmd_demo(args) -> int:
+    """Build and validate every FMU, run the bench study and (when the leg is
+    available) the MuJoCo co-simulation study; write build/report/."""
+    from .fmu.build import build_fmu, validate
+    report_dir = args.build_dir / "report"
+    report_dir.mkdir(parents=True, exist_ok=True)
+    summary = {"fmus": {}, "testbench": {}}
+    bad = 0
+    for spec in reducers.REGISTRY.values():
+        path = args.build_dir / f"{spec.fmu_name}.fmu"
+        if args.rebuild or not path.exists():
+            path = build_fmu(spec, args.build_dir)
+        problems = validate(path)
+        bad += len(problems)
+        summary["fmus"][spec.fmu_name] = {"path": str(path), "fmpy_validate_problems": problems}
+        print(f"{path}: fmpy validate {'ok' if not problems else problems}")
+    if bad:
+        print("error: FMU validation failed", file=sys.stderr)
+        return 1
+    from .analysis.plots import bench_plots
+    from .bench import testbench
+    for spec in reducers.REGISTRY.values():
+        path = args.build_dir / f"{spec.fmu_name}.fmu"
+        res = testbench(path, speed_rpm=spec.default_speed_rpm, load_nm=spec.default_load_nm,
+                        duration=1.0)
+        s = res.summary()
+        s["plots"] = bench_plots(res, report_dir / f"testbench_{spec.name}",
+                                 title=f"{spec.fmu_name} {spec.default_speed_rpm:g} rpm, "
+                                 f"{spec.default_load_nm:g} N·m", excitations=res.excitations)
+        summary["testbench"][spec.fmu_name] = s
+        print(f"{spec.fmu_name} bench: TE p-p {s['te_pp_arcmin']:.4f} arcmin, tau_out ripple p-p "
+              f"{s['tau_out_ripple_pp_Nm']:.3f} N·m, plots in {report_dir / f'testbench_{spec.name}'}")
+    try:
+        from joint_demo.study import default_study
+    except ImportError:
+        default_study = None
+    if default_study is not None:
+        summary["leg"] = default_study(args.build_dir, report_dir)
+    else:
+        summary["leg"] = "joint_demo study not available in this version"
+    out = report_dir / "summary.json"
+    out.write_text(json.dumps(summary, indent=2, default=float))
+    print(f"wrote {out}")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="reducer-fmu", description=__doc__)
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -130,6 +176,11 @@ def main(argv=None) -> int:
     t.add_argument("--plot", type=Path, default=None, help="folder for PNG plots")
     t.add_argument("--build-dir", type=Path, default=DEFAULT_BUILD)
     t.set_defaults(func=cmd_testbench)
+    d = sub.add_parser("demo", help="build + validate the FMUs, run the default studies, write "
+                       "build/report/")
+    d.add_argument("--build-dir", type=Path, default=DEFAULT_BUILD)
+    d.add_argument("--rebuild", action="store_true", help="rebuild FMUs even if present")
+    d.set_defaults(func=cmd_demo)
     args = ap.parse_args(argv)
     try:
         return args.func(args)
