@@ -1,0 +1,82 @@
+"""The MuJoCo leg: loading its two variants and the squat kinematics.
+
+Variants of ``leg.xml``:
+
+- ``knee="fmu"``: the knee motor has ``gear="1"`` and takes the reducer FMU's
+  ``tau_out`` as ``ctrl``; the knee armature holds only what moves with the link
+  (the reducer's output member ``J_out``), the rotor inertia lives in the FMU.
+- ``knee="ideal"``: MuJoCo's own ideal transmission, ``gear = ratio`` and
+  ``armature = J_in * ratio**2 + J_out``; ``ctrl`` is the motor torque.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+LEG_XML = Path(__file__).with_name("leg.xml")
+
+# segment lengths from leg.xml (Winter 2009, H = 1.75 m)
+L_THIGH = 0.4287
+L_SHANK = 0.4305
+ANKLE_HEIGHT = 0.068
+HIP_STANDING = 0.927          # pelvis body height with the leg straight (slide = 0)
+
+
+@dataclass(frozen=True)
+class Leg:
+    model: mujoco.MjModel
+    knee_mode: str            # "fmu" or "ideal"
+    ratio: float              # knee reducer ratio (ideal mode gear; FMU mode informative)
+    qadr: dict                # joint name -> qpos address
+    dadr: dict                # joint name -> dof address
+    act: dict                 # actuator name -> index
+    gear: dict                # actuator name -> gear
+
+    def new_data(self) -> mujoco.MjData:
+        return mujoco.MjData(self.model)
+
+
+def load(*, knee: str = "fmu", ratio: float = 25.0, J_in: float = 0.0251 / 22.5 ** 2,
+         J_out: float = 144.21e-6, timestep: float | None = None) -> Leg:
+    """Compile the leg with the knee driven by the reducer FMU or ideally."""
+    if knee not in ("fmu", "ideal"):
+        raise ValueError(f"knee = {knee!r}; allowed: 'fmu', 'ideal'")
+    spec = mujoco.MjSpec.from_file(str(LEG_XML))
+    if knee == "ideal":
+        spec.actuator("knee").gear[0] = ratio
+        spec.joint("knee").armature = J_in * ratio ** 2 + J_out
+    else:
+        spec.joint("knee").armature = J_out
+    if timestep is not None:
+        spec.option.timestep = timestep
+    m = spec.compile()
+    names = ("slide", "hip", "knee", "ankle")
+    qadr = {n: int(m.jnt_qposadr[m.joint(n).id]) for n in names}
+    dadr = {n: int(m.jnt_dofadr[m.joint(n).id]) for n in names}
+    act = {n: m.actuator(n).id for n in ("hip", "knee", "ankle")}
+    gear = {n: float(m.actuator_gear[i, 0]) for n, i in act.items()}
+    return Leg(m, knee, ratio, qadr, dadr, act, gear)
+
+
+def squat_pose(knee: float):
+    """Hip, knee, ankle angles and slide position with the foot flat on the
+    ground directly below the hip, for a knee flexion ``knee`` [rad]."""
+    if not 0.0 <= knee < math.pi:
+        raise ValueError(f"knee = {knee!r} must be in [0, pi)")
+    D = math.sqrt(L_THIGH ** 2 + L_SHANK ** 2 + 2 * L_THIGH * L_SHANK * math.cos(knee))
+    hip = math.asin(L_SHANK * math.sin(knee) / D)
+    ankle = knee - hip
+    slide = D + ANKLE_HEIGHT - HIP_STANDING
+    return hip, knee, ankle, slide
+
+
+def link_inertia(leg: Leg, data: mujoco.MjData) -> float:
+    """Joint-space inertia of the knee at the current pose (without armature)."""
+    M = np.zeros((leg.model.nv, leg.model.nv))
+    mujoco.mj_fullM(leg.model, data, M)
+    i = leg.dadr["knee"]
+    return float(M[i, i] - leg.model.dof_armature[i])
