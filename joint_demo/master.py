@@ -196,9 +196,7 @@ def run(scenario, *, fmu=None, H: float | None = None, reducer: dict | None = No
     iters = np.zeros(n + 1, dtype=int) if iterative else None
     out = inst.outputs() if inst is not None else None
     mj_state = np.zeros(mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_FULLPHYSICS)) if iterative else None
-    i_k = leg.act["knee"]
     t_wall = time.perf_counter()
-    last_print = t_wall
 
     def record(k, t, q_ref, tau_knee, tau_motor, te, contact, phi_in):
         rec["t"][k] = t
@@ -213,6 +211,27 @@ def run(scenario, *, fmu=None, H: float | None = None, reducer: dict | None = No
         record(0, 0.0, q_ref, out["tau_out"], 0.0, out["te"], out.get("contact", 1), out["phi_in"])
     else:
         record(0, 0.0, q_ref, 0.0, 0.0, 0.0, 1, ratio * d.qpos[leg.qadr["knee"]])
+    try:
+        _loop(sc, leg, m, d, inst, n, H, n_sub, ratio, iterative, iter_tol, max_iter, mj_state,
+              record, iters, progress, advice, out)
+    finally:
+        if inst is not None:
+            params = inst.params
+            inst.close()
+        else:
+            params = {}
+    wall = time.perf_counter() - t_wall
+    if progress:
+        sys.stderr.write("\r" + " " * 40 + "\r")
+    return CosimResult(sc["name"], "fmu" if inst is not None else "ideal", H, rec["t"], qs, qr,
+                       rec["tau_knee"], rec["tau_motor"], rec["te"], rec["contact"].astype(int),
+                       rec["phi_in"], wall, advice, iters, params)
+
+
+def _loop(sc, leg, m, d, inst, n, H, n_sub, ratio, iterative, iter_tol, max_iter, mj_state,
+          record, iters, progress, advice, out):
+    i_k = leg.act["knee"]
+    last_print = time.perf_counter()
     for k in range(n):
         t = k * H
         q_ref, qd_ref, _ = reference(sc, t)
@@ -221,9 +240,11 @@ def run(scenario, *, fmu=None, H: float | None = None, reducer: dict | None = No
             tau = _pd(sc, leg, d, q_ref, qd_ref, j, d.qpos[leg.qadr[j]], d.qvel[leg.dadr[j]], support)
             d.ctrl[leg.act[j]] = tau / leg.gear[j]
         q_k, qd_k = d.qpos[leg.qadr["knee"]], d.qvel[leg.dadr["knee"]]
+        # open loop from t_open on: a constant motor torque instead of the knee PD
+        fixed_motor = sc.get("knee_motor_torque") if t >= sc.get("knee_open_loop_from", 0.0) else None
         if inst is None:
             tau_j = _pd(sc, leg, d, q_ref, qd_ref, "knee", q_k, qd_k, support)
-            tau_m = tau_j / ratio
+            tau_m = tau_j / ratio if fixed_motor is None else fixed_motor
             d.ctrl[i_k] = tau_m
             for _ in range(n_sub):
                 mujoco.mj_step(m, d)
@@ -232,7 +253,7 @@ def run(scenario, *, fmu=None, H: float | None = None, reducer: dict | None = No
             # PD on the motor-side encoder, through the ratio
             tau_j = _pd(sc, leg, d, q_ref, qd_ref, "knee", out["phi_in"] / ratio, out["w_in"] / ratio,
                         support)
-            tau_m = tau_j / ratio
+            tau_m = tau_j / ratio if fixed_motor is None else fixed_motor
             if not iterative:
                 out = inst.step(t, H, tau_m, q_k, qd_k)
                 d.ctrl[i_k] = out["tau_out"]
@@ -268,12 +289,3 @@ def run(scenario, *, fmu=None, H: float | None = None, reducer: dict | None = No
             last_print = time.perf_counter()
             sys.stderr.write(f"\r{sc['name']} {'fmu' if inst else 'ideal'} {100 * (k + 1) / n:5.1f}%")
             sys.stderr.flush()
-    wall = time.perf_counter() - t_wall
-    if progress:
-        sys.stderr.write("\r" + " " * 40 + "\r")
-    params = inst.params if inst is not None else {}
-    if inst is not None:
-        inst.close()
-    return CosimResult(sc["name"], "fmu" if inst is not None else "ideal", H, rec["t"], qs, qr,
-                       rec["tau_knee"], rec["tau_motor"], rec["te"], rec["contact"].astype(int),
-                       rec["phi_in"], wall, advice, iters, params)

@@ -98,6 +98,8 @@ def internal_forces(A, y, Q, el_out):
         gap = A.el_gap[e]
         has_gap = gap > 0.0
         s, side = dead_zone(d, gap)
+        if not has_gap:
+            side = 1 if d >= 0.0 else -1   # always in contact; the side is the load direction
         k1 = A.el_k[e, 0] * kscale
         k2 = A.el_k[e, 1] * kscale
         k3 = A.el_k[e, 2] * kscale
