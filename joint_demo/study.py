@@ -75,6 +75,12 @@ def default_study(build_dir, report_dir, *, fmu_name: str = "CompactReducer.fmu"
                 traces[f"stiffness x{value:g}"] = res
         entry["plots"] = _plots(name, traces, entry, out_dir)
         summary["scenarios"][name] = entry
+        rd, ri = entry["reducer_default"], entry["ideal"]
+        print(f"  {name}: knee tracking RMS {math.degrees(ri['knee_error_rms_rad']):.3f} deg ideal, "
+              f"{math.degrees(rd['knee_error_rms_rad']):.3f} deg through the reducer "
+              f"({math.degrees(rd['vs_ideal_rms_rad']):.3f} deg apart); TE p-p {rd['te_pp_arcmin']:.2f} arcmin; "
+              f"{rd['backlash_impacts']} backlash impacts, peak {rd['impact_peak_torque_Nm']:.1f} N·m; "
+              f"{rd['real_time_factor']:.1f}x real time", file=sys.stderr)
     summary["render"] = render_strip(out_dir)
     (out_dir / "leg_summary.json").write_text(json.dumps(summary, indent=2, default=float))
     return summary
@@ -118,8 +124,13 @@ def _plots(name, traces, entry, out_dir, sweeps: bool = True) -> list:
                   label="ideal tracking RMS")
         if kind == "backlash":
             b = a.twinx()
-            b.plot(x, [r["backlash_impacts"] for r in rows], "r^--", label="impacts")
-            b.set_ylabel("backlash impacts", color="r")
+            b.plot(x, [r["impact_peak_torque_Nm"] for r in rows], "r^--", label="impact peak torque")
+            b.set_ylabel("impact peak torque [N·m]", color="r")
+            for xi, r in zip(x, rows):
+                b.annotate(f"{r['backlash_impacts']} impacts", (xi, r["impact_peak_torque_Nm"]),
+                           fontsize=6, color="r", textcoords="offset points", xytext=(3, -9))
+        if kind == "stiffness":
+            a.set_xscale("log")
         a.set_xlabel(xlabel)
         a.grid(alpha=0.3)
     ax[0].legend(fontsize=7)
