@@ -76,4 +76,30 @@ def test_ripple_that_would_make_stiffness_negative_is_refused():
     i, j = b.body("a", 1.0), b.body("b", 1.0)
     with pytest.raises(ValueError, match="ripple"):
         b.element("m", [(i, 1.0, True), (j, -1.0, False)], Curve.linear(1.0), phase=[(i, 1.0)],
-                  ripple=[(1.0, 0.7, 0.0), (2.0, 0.4, 0.0)])
+                  ripple=[(1.0, 0.7, 0.0), (2.0, 0.5, math.pi)])   # 1 + ... = -0.2 at psi = pi
+
+
+def test_rectangular_mesh_stiffness_is_the_single_double_contact_wave():
+    """Fourier form of the rectangular wave: mean = contact-ratio weighted
+    stiffness; the synthesised wave approaches k_double inside the double-contact
+    window and k_single outside as harmonics are added."""
+    from reducer_fmu.engine.builder import rectangular_mesh_stiffness
+    eps, ks, kd = 1.6, 2e8, 3.5e8
+    k_mean, ripple = rectangular_mesh_stiffness(eps, ks, kd, n_harmonics=400)
+    assert k_mean == pytest.approx(ks + (kd - ks) * (eps - 1), rel=1e-12)
+
+    def k(psi):
+        return k_mean * (1 + sum(a * math.cos(n * psi + ph) for n, a, ph in ripple))
+
+    half = math.pi * (eps - 1)             # half-width of the double-contact window
+    for psi in (0.0, 0.5 * half, -0.5 * half):
+        assert k(psi) == pytest.approx(kd, rel=5e-3)
+    for psi in (half + 0.3, math.pi, -half - 0.3):
+        assert k(psi) == pytest.approx(ks, rel=5e-3)
+    assert max(a for _, a, _ in ripple) < 1.0
+    # usable as an element's ripple although sum(|a|) > 1 (the wave itself stays positive)
+    k8, r8 = rectangular_mesh_stiffness(eps, ks, kd, n_harmonics=8)
+    assert sum(a for _, a, _ in r8) > 0.5
+    b = ModelBuilder("mesh")
+    i, j = b.body("a", 1.0), b.body("b", 1.0)
+    b.element("m", [(i, 1.0, True), (j, -1.0, False)], Curve.linear(k8), phase=[(i, 20.0)], ripple=r8)

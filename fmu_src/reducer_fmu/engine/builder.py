@@ -9,6 +9,7 @@ or theta_in/ratio - theta_out at the output side).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -64,6 +65,46 @@ class Curve:
     @property
     def k_initial(self) -> float:
         return self.k[0]
+
+
+def _min_stiffness_factor(ripple) -> float:
+    """Lowest value of 1 + sum(a cos(n psi + ph)): sampled over one period when
+    all orders are whole numbers, else the bound 1 - sum|a|."""
+    if not ripple:
+        return 1.0
+    orders = np.array([r[0] for r in ripple])
+    if np.all(orders == np.round(orders)):
+        psi = np.linspace(0.0, 2 * np.pi, 8192, endpoint=False)
+        k = 1.0 + sum(a * np.cos(n * psi + p) for n, a, p in ripple)
+        return float(k.min())
+    return 1.0 - sum(abs(a) for _, a, _ in ripple)
+
+
+def rectangular_mesh_stiffness(contact_ratio: float, k_single: float, k_double: float,
+                               n_harmonics: int = 8, phase: float = 0.0):
+    """Mesh stiffness as the rectangular single/double-tooth-contact wave.
+
+    Over one mesh cycle (mesh phase 0..2*pi) two tooth pairs are in contact for
+    the fraction ``contact_ratio - 1`` (stiffness ``k_double``, centred on
+    ``phase``) and one pair for the rest (``k_single``); 1 <= contact_ratio <= 2.
+    Returns ``(k_mean, ripple)`` with ripple = [(order, amplitude, phase)] the
+    first ``n_harmonics`` Fourier terms relative to k_mean, ready for
+    ``ModelBuilder.element(..., ripple=ripple)`` with ``Curve.linear(k_mean)``.
+    """
+    check_range("contact_ratio", contact_ratio, 1.0, 2.0)
+    check_range("k_single", k_single, 0.0, INF, lo_open=True)
+    check_range("k_double", k_double, k_single, INF)
+    if int(n_harmonics) != n_harmonics or n_harmonics < 0:
+        raise ValueError(f"n_harmonics = {n_harmonics!r} must be a whole number >= 0")
+    d = contact_ratio - 1.0                       # double-contact fraction of the cycle
+    k_mean = k_single + (k_double - k_single) * d
+    ripple = []
+    for n in range(1, int(n_harmonics) + 1):
+        # pulse of height (k_double - k_single), width 2*pi*d, centred at `phase`
+        a = 2.0 * (k_double - k_single) * math.sin(n * math.pi * d) / (n * math.pi) / k_mean
+        if a != 0.0:
+            ripple.append((float(n), abs(a), -n * phase + (0.0 if a > 0 else math.pi)))
+    return k_mean, ripple
 
 
 class ModelBuilder:
@@ -122,15 +163,15 @@ class ModelBuilder:
         if isinstance(phase, (list, tuple)):
             phase = self.combination(phase)
         idx = len(self._els)
-        amp_sum = 0.0
-        for order, amp, ph in ripple:
-            if phase is None:
-                raise ValueError(f"{name}: stiffness ripple needs a mesh phase")
-            amp_sum += abs(amp)
-            self._ripple.append((idx, float(order), float(amp), float(ph)))
-        if amp_sum >= 1.0:
-            raise ValueError(f"{name}.ripple: sum of |amplitudes| = {amp_sum:g} must be < 1 "
+        ripple = [(float(o), float(a), float(p)) for o, a, p in ripple]
+        if ripple and phase is None:
+            raise ValueError(f"{name}: stiffness ripple needs a mesh phase")
+        k_min = _min_stiffness_factor(ripple)
+        if k_min <= 0.0:
+            raise ValueError(f"{name}.ripple: the stiffness factor reaches {k_min:.3g} <= 0 "
                              "(stiffness would become negative)")
+        for order, amp, ph in ripple:
+            self._ripple.append((idx, order, amp, ph))
         for ref, order, amp, ph in te:
             cmb = self.combination(ref) if isinstance(ref, (list, tuple)) else int(ref)
             self._te.append((idx, cmb, float(order), float(amp), float(ph)))
