@@ -20,6 +20,8 @@ def main(argv=None) -> int:
     r.add_argument("--ideal", action="store_true", help="MuJoCo's ideal transmission instead of the FMU")
     r.add_argument("--H", type=float, default=None, help="communication step [s] (default: scenario's)")
     r.add_argument("--iterative", action="store_true", help="repeat each step until tau_out converges")
+    r.add_argument("--fmu-joints", nargs="+", default=["knee"], choices=["hip", "knee", "ankle"],
+                   help="joints driven through their own reducer FMU instance (default: knee)")
     r.add_argument("--set", nargs=2, action="append", default=[], metavar=("PARAM", "VALUE"),
                    help="override a reducer FMU parameter (SI units), repeatable")
     r.add_argument("--plot", type=Path, default=None, help="folder for PNG plots")
@@ -29,7 +31,8 @@ def main(argv=None) -> int:
         overrides = {k: float(v) for k, v in args.set}
         ideal = run(args.scenario, H=args.H)
         res = ideal if args.ideal else run(args.scenario, fmu=args.reducer, H=args.H, reducer=overrides,
-                                           iterative=args.iterative, progress=True)
+                                           iterative=args.iterative, progress=True,
+                                           fmu_joints=tuple(args.fmu_joints))
     except (FileNotFoundError, KeyError, ValueError, RuntimeError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

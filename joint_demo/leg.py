@@ -26,40 +26,58 @@ ANKLE_HEIGHT = 0.068
 HIP_STANDING = 0.927          # pelvis body height with the leg straight (slide = 0)
 
 
+DRIVEN = ("hip", "knee", "ankle")
+
+
 @dataclass(frozen=True)
 class Leg:
     model: mujoco.MjModel
-    knee_mode: str            # "fmu" or "ideal"
-    ratio: float              # knee reducer ratio (ideal mode gear; FMU mode informative)
+    fmu_joints: tuple         # joints whose torque comes from a reducer FMU
+    ratio: float              # reducer ratio of every drive
     qadr: dict                # joint name -> qpos address
     dadr: dict                # joint name -> dof address
     act: dict                 # actuator name -> index
     gear: dict                # actuator name -> gear
 
+    @property
+    def knee_mode(self) -> str:
+        return "fmu" if "knee" in self.fmu_joints else "ideal"
+
     def new_data(self) -> mujoco.MjData:
         return mujoco.MjData(self.model)
 
 
-def load(*, knee: str = "fmu", ratio: float = 25.0, J_in: float = 0.0251 / 22.5 ** 2,
-         J_out: float = 144.21e-6, timestep: float | None = None) -> Leg:
-    """Compile the leg with the knee driven by the reducer FMU or ideally."""
+def load(*, knee: str = "fmu", fmu_joints=None, ratio: float = 25.0,
+         J_in: float = 0.0251 / 22.5 ** 2, J_out: float = 144.21e-6,
+         timestep: float | None = None) -> Leg:
+    """Compile the leg. ``fmu_joints`` (default: the knee if ``knee="fmu"``)
+    get ``gear = 1`` and armature ``J_out`` (their rotor lives in the FMU); the
+    others MuJoCo's ideal transmission, ``gear = ratio`` and armature
+    ``J_in * ratio**2 + J_out``."""
     if knee not in ("fmu", "ideal"):
         raise ValueError(f"knee = {knee!r}; allowed: 'fmu', 'ideal'")
+    if fmu_joints is None:
+        fmu_joints = ("knee",) if knee == "fmu" else ()
+    bad = set(fmu_joints) - set(DRIVEN)
+    if bad:
+        raise ValueError(f"fmu_joints {sorted(bad)} not in {DRIVEN}")
     spec = mujoco.MjSpec.from_file(str(LEG_XML))
-    if knee == "ideal":
-        spec.actuator("knee").gear[0] = ratio
-        spec.joint("knee").armature = J_in * ratio ** 2 + J_out
-    else:
-        spec.joint("knee").armature = J_out
+    for j in DRIVEN:
+        if j in fmu_joints:
+            spec.actuator(j).gear[0] = 1.0
+            spec.joint(j).armature = J_out
+        else:
+            spec.actuator(j).gear[0] = ratio
+            spec.joint(j).armature = J_in * ratio ** 2 + J_out
     if timestep is not None:
         spec.option.timestep = timestep
     m = spec.compile()
-    names = ("slide", "hip", "knee", "ankle")
+    names = ("slide",) + DRIVEN
     qadr = {n: int(m.jnt_qposadr[m.joint(n).id]) for n in names}
     dadr = {n: int(m.jnt_dofadr[m.joint(n).id]) for n in names}
-    act = {n: m.actuator(n).id for n in ("hip", "knee", "ankle")}
+    act = {n: m.actuator(n).id for n in DRIVEN}
     gear = {n: float(m.actuator_gear[i, 0]) for n, i in act.items()}
-    return Leg(m, knee, ratio, qadr, dadr, act, gear)
+    return Leg(m, tuple(fmu_joints), ratio, qadr, dadr, act, gear)
 
 
 def squat_pose(knee: float):
@@ -74,9 +92,9 @@ def squat_pose(knee: float):
     return hip, knee, ankle, slide
 
 
-def link_inertia(leg: Leg, data: mujoco.MjData) -> float:
-    """Joint-space inertia of the knee at the current pose (without armature)."""
+def link_inertia(leg: Leg, data: mujoco.MjData, joint: str = "knee") -> float:
+    """Joint-space inertia of ``joint`` at the current pose (without armature)."""
     M = np.zeros((leg.model.nv, leg.model.nv))
     mujoco.mj_fullM(leg.model, data, M)
-    i = leg.dadr["knee"]
+    i = leg.dadr[joint]
     return float(M[i, i] - leg.model.dof_armature[i])

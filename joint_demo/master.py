@@ -86,9 +86,12 @@ class CosimResult:
     contact: np.ndarray       # reducer contact state (+1/0/-1; 1 for ideal)
     phi_in: np.ndarray        # motor angle [rad]
     wall_s: float
-    advisor: dict = field(default_factory=dict)
+    advisor: dict = field(default_factory=dict)     # the knee's (or first FMU joint's)
     iterations: np.ndarray | None = None
     fmu_params: dict = field(default_factory=dict)
+    fmu_joints: tuple = ()
+    tau: dict = field(default_factory=dict)         # joint -> drive torque on the joint
+    advisors: dict = field(default_factory=dict)    # joint -> coupling advice
 
     @property
     def knee_error(self):
@@ -138,154 +141,198 @@ def _foot_contact(leg: Leg, data) -> bool:
     return data.ncon > 0
 
 
+class _Drive:
+    """One actuated joint: a reducer FMU instance or MuJoCo's ideal gear."""
+
+    def __init__(self, joint, inst=None):
+        self.joint = joint
+        self.inst = inst
+        self.out = inst.outputs() if inst is not None else None
+
+
 def run(scenario, *, fmu=None, H: float | None = None, reducer: dict | None = None,
-        iterative: bool = False, iter_tol: float = 1e-6, max_iter: int = 20,
+        fmu_joints=("knee",), iterative: bool = False, iter_tol: float = 1e-6, max_iter: int = 20,
         duration: float | None = None, progress: bool = False, ratio: float | None = None,
         J_in: float | None = None, J_out: float | None = None) -> CosimResult:
-    """Run a scenario (name, path or dict) with the knee through ``fmu`` (path)
-    or, with ``fmu=None``, through MuJoCo's ideal transmission."""
+    """Run a scenario (name, path or dict). With ``fmu`` (path to any reducer
+    FMU of the contract) each joint in ``fmu_joints`` gets its own instance;
+    with ``fmu=None`` every joint uses MuJoCo's ideal transmission."""
     sc = load_scenario(scenario) if not isinstance(scenario, dict) else scenario
     H = float(H if H is not None else sc["H"])
     T = float(duration if duration is not None else sc["duration"])
     if not (H > 0 and math.isfinite(H)):
         raise ValueError(f"H = {H!r} must be a finite number > 0")
+    if not (T > 0 and math.isfinite(T)):
+        raise ValueError(f"duration = {T!r} must be a finite number > 0")
     overrides = dict(sc.get("reducer", {}))
     overrides.update(reducer or {})
     n_sub = max(1, int(math.ceil(H / 5e-4 - 1e-9)))
     q0, qd0, slide0 = reference(sc, 0.0)
+    fmu_joints = tuple(fmu_joints) if fmu is not None else ()
 
-    inst = None
-    if fmu is not None:
-        inst = ReducerFMU(fmu, params=overrides, phi_out0=q0["knee"], w_out0=qd0["knee"])
-        p = inst.params
-        ratio = p["ratio"]
-        J_in, J_out = p.get("J_in", 4.96e-5), p.get("J_out", 0.0)
-        leg = load(knee="fmu", ratio=ratio, J_in=J_in, J_out=J_out, timestep=H / n_sub)
-    else:
-        ratio = 25.0 if ratio is None else ratio
-        J_in = 0.0251 / 22.5 ** 2 if J_in is None else J_in
-        J_out = 144.21e-6 if J_out is None else J_out
-        leg = load(knee="ideal", ratio=ratio, J_in=J_in, J_out=J_out, timestep=H / n_sub)
-    m = leg.model
-    d = leg.new_data()
-    for j in JOINTS:
-        d.qpos[leg.qadr[j]] = q0[j]
-        d.qvel[leg.dadr[j]] = qd0[j]
-    d.qpos[leg.qadr["slide"]] = slide0
-    lock = sc.get("pelvis_lock")
-    eq = m.equality("pelvis_lock").id
-    if lock is not None:
-        m.eq_data[eq, 0] = lock
-        d.eq_active[eq] = 1
-        d.qpos[leg.qadr["slide"]] = lock
-    mujoco.mj_forward(m, d)
-
-    advice = {}
-    if inst is not None:
-        k = inst.params.get("K1", math.nan)
-        if not math.isfinite(k):
-            k = inst.outputs().get("k_mesh", math.nan)
-        advice = advise(k, J_in * ratio ** 2, link_inertia(leg, d) + J_out, H)
-        if not advice["ok"]:
-            print(f"warning: {advice['warning']}", file=sys.stderr)
-
-    n = int(round(T / H))
-    rec = {k: np.zeros(n + 1) for k in ("t", "tau_knee", "tau_motor", "te", "contact", "phi_in")}
-    qs = {j: np.zeros(n + 1) for j in JOINTS}
-    qr = {j: np.zeros(n + 1) for j in JOINTS}
-    iters = np.zeros(n + 1, dtype=int) if iterative else None
-    out = inst.outputs() if inst is not None else None
-    mj_state = np.zeros(mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_FULLPHYSICS)) if iterative else None
-    t_wall = time.perf_counter()
-
-    def record(k, t, q_ref, tau_knee, tau_motor, te, contact, phi_in):
-        rec["t"][k] = t
-        for j in JOINTS:
-            qs[j][k] = d.qpos[leg.qadr[j]]
-            qr[j][k] = q_ref[j]
-        rec["tau_knee"][k], rec["tau_motor"][k], rec["te"][k] = tau_knee, tau_motor, te
-        rec["contact"][k], rec["phi_in"][k] = contact, phi_in
-
-    q_ref, qd_ref, _ = reference(sc, 0.0)
-    if inst is not None:
-        record(0, 0.0, q_ref, out["tau_out"], 0.0, out["te"], out.get("contact", 1), out["phi_in"])
-    else:
-        record(0, 0.0, q_ref, 0.0, 0.0, 0.0, 1, ratio * d.qpos[leg.qadr["knee"]])
+    drives = {}
     try:
-        _loop(sc, leg, m, d, inst, n, H, n_sub, ratio, iterative, iter_tol, max_iter, mj_state,
-              record, iters, progress, advice, out)
-    finally:
-        if inst is not None:
-            params = inst.params
-            inst.close()
+        for j in JOINTS:
+            inst = None
+            if j in fmu_joints:
+                inst = ReducerFMU(fmu, params=overrides, name=f"{j}_reducer", phi_out0=q0[j],
+                                  w_out0=qd0[j])
+            drives[j] = _Drive(j, inst)
+        if fmu_joints:
+            p = drives[fmu_joints[0]].inst.params
+            ratio = p["ratio"]
+            J_in, J_out = p.get("J_in", 4.96e-5), p.get("J_out", 0.0)
         else:
-            params = {}
-    wall = time.perf_counter() - t_wall
+            ratio = 25.0 if ratio is None else ratio
+            J_in = 0.0251 / 22.5 ** 2 if J_in is None else J_in
+            J_out = 144.21e-6 if J_out is None else J_out
+        leg = load(fmu_joints=fmu_joints, ratio=ratio, J_in=J_in, J_out=J_out, timestep=H / n_sub)
+        m = leg.model
+        d = leg.new_data()
+        for j in JOINTS:
+            d.qpos[leg.qadr[j]] = q0[j]
+            d.qvel[leg.dadr[j]] = qd0[j]
+        d.qpos[leg.qadr["slide"]] = slide0
+        lock = sc.get("pelvis_lock")
+        if lock is not None:
+            eq = m.equality("pelvis_lock").id
+            m.eq_data[eq, 0] = lock
+            d.eq_active[eq] = 1
+            d.qpos[leg.qadr["slide"]] = lock
+        mujoco.mj_forward(m, d)
+
+        advice = {}
+        for j in fmu_joints:
+            inst = drives[j].inst
+            k = inst.params.get("K1", math.nan)
+            a = advise(k, J_in * ratio ** 2, link_inertia(leg, d, j) + J_out, H)
+            advice[j] = a
+            if not a["ok"]:
+                print(f"warning: {j}: {a['warning']}", file=sys.stderr)
+        n = int(round(T / H))
+        rec = _Recorder(n, leg, d)
+        t_wall = time.perf_counter()
+        iters = _loop(sc, leg, d, drives, n, H, n_sub, ratio, iterative, iter_tol, max_iter, rec,
+                      progress)
+        wall = time.perf_counter() - t_wall
+    finally:
+        for drv in drives.values():
+            if drv.inst is not None:
+                drv.inst.close()
     if progress:
         sys.stderr.write("\r" + " " * 40 + "\r")
-    return CosimResult(sc["name"], "fmu" if inst is not None else "ideal", H, rec["t"], qs, qr,
-                       rec["tau_knee"], rec["tau_motor"], rec["te"], rec["contact"].astype(int),
-                       rec["phi_in"], wall, advice, iters, params)
+    knee_adv = advice.get("knee") or (next(iter(advice.values())) if advice else {})
+    params = drives[fmu_joints[0]].inst.params if fmu_joints else {}
+    return CosimResult(sc["name"], "fmu" if "knee" in fmu_joints else "ideal", H, rec.t, rec.q,
+                       rec.q_ref, rec.tau["knee"], rec.tau_motor, rec.te, rec.contact.astype(int),
+                       rec.phi_in, wall, knee_adv, iters, params, fmu_joints, rec.tau, advice)
 
 
-def _loop(sc, leg, m, d, inst, n, H, n_sub, ratio, iterative, iter_tol, max_iter, mj_state,
-          record, iters, progress, advice, out):
-    i_k = leg.act["knee"]
+class _Recorder:
+    def __init__(self, n, leg, d):
+        self.leg, self.d = leg, d
+        self.t = np.zeros(n + 1)
+        self.q = {j: np.zeros(n + 1) for j in JOINTS}
+        self.q_ref = {j: np.zeros(n + 1) for j in JOINTS}
+        self.tau = {j: np.zeros(n + 1) for j in JOINTS}
+        self.tau_motor, self.te, self.phi_in = np.zeros(n + 1), np.zeros(n + 1), np.zeros(n + 1)
+        self.contact = np.ones(n + 1)
+
+    def __call__(self, k, t, q_ref, drives, tau, tau_motor_knee):
+        leg, d = self.leg, self.d
+        self.t[k] = t
+        for j in JOINTS:
+            self.q[j][k] = d.qpos[leg.qadr[j]]
+            self.q_ref[j][k] = q_ref[j]
+            self.tau[j][k] = tau[j]
+        knee = drives["knee"]
+        self.tau_motor[k] = tau_motor_knee
+        if knee.inst is not None:
+            self.te[k] = knee.out["te"]
+            self.contact[k] = knee.out.get("contact", 1)
+            self.phi_in[k] = knee.out["phi_in"]
+        else:
+            self.phi_in[k] = leg.ratio * d.qpos[leg.qadr["knee"]]
+
+
+def _loop(sc, leg, d, drives, n, H, n_sub, ratio, iterative, iter_tol, max_iter, rec, progress):
+    m = leg.model
+    iters = np.zeros(n + 1, dtype=int) if iterative else None
+    fmu_drives = [drv for drv in drives.values() if drv.inst is not None]
+    mj_state = np.zeros(mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_FULLPHYSICS)) if iterative else None
+    q_ref, qd_ref, _ = reference(sc, 0.0)
+    tau = {j: (drv.out["tau_out"] if drv.inst is not None else 0.0) for j, drv in drives.items()}
+    rec(0, 0.0, q_ref, drives, tau, 0.0)
     last_print = time.perf_counter()
     for k in range(n):
         t = k * H
         q_ref, qd_ref, _ = reference(sc, t)
         support = _foot_contact(leg, d)
-        for j in ("hip", "ankle"):
-            tau = _pd(sc, leg, d, q_ref, qd_ref, j, d.qpos[leg.qadr[j]], d.qvel[leg.dadr[j]], support)
-            d.ctrl[leg.act[j]] = tau / leg.gear[j]
-        q_k, qd_k = d.qpos[leg.qadr["knee"]], d.qvel[leg.dadr["knee"]]
-        # open loop from t_open on: a constant motor torque instead of the knee PD
-        fixed_motor = sc.get("knee_motor_torque") if t >= sc.get("knee_open_loop_from", 0.0) else None
-        if inst is None:
-            tau_j = _pd(sc, leg, d, q_ref, qd_ref, "knee", q_k, qd_k, support)
-            tau_m = tau_j / ratio if fixed_motor is None else fixed_motor
-            d.ctrl[i_k] = tau_m
+        # open loop from t_open on: a constant knee motor torque instead of the knee PD
+        fixed_knee = sc.get("knee_motor_torque") if t >= sc.get("knee_open_loop_from", 0.0) else None
+        q_link = {j: d.qpos[leg.qadr[j]] for j in JOINTS}
+        qd_link = {j: d.qvel[leg.dadr[j]] for j in JOINTS}
+        tau_m = {}
+        for j, drv in drives.items():
+            if drv.inst is not None:   # PD on the motor-side encoder, through the ratio
+                enc, enc_d = drv.out["phi_in"] / ratio, drv.out["w_in"] / ratio
+            else:
+                enc, enc_d = q_link[j], qd_link[j]
+            tau_m[j] = _pd(sc, leg, d, q_ref, qd_ref, j, enc, enc_d, support) / ratio
+        if fixed_knee is not None:
+            tau_m["knee"] = fixed_knee
+        for j, drv in drives.items():
+            if drv.inst is None:
+                d.ctrl[leg.act[j]] = tau_m[j]
+                tau[j] = tau_m[j] * ratio
+        if not iterative:
+            for drv in fmu_drives:
+                j = drv.joint
+                drv.out = drv.inst.step(t, H, tau_m[j], q_link[j], qd_link[j])
+                d.ctrl[leg.act[j]] = tau[j] = drv.out["tau_out"]
             for _ in range(n_sub):
                 mujoco.mj_step(m, d)
-            record(k + 1, t + H, q_ref, tau_m * ratio, tau_m, 0.0, 1, ratio * d.qpos[leg.qadr["knee"]])
         else:
-            # PD on the motor-side encoder, through the ratio
-            tau_j = _pd(sc, leg, d, q_ref, qd_ref, "knee", out["phi_in"] / ratio, out["w_in"] / ratio,
-                        support)
-            tau_m = tau_j / ratio if fixed_motor is None else fixed_motor
-            if not iterative:
-                out = inst.step(t, H, tau_m, q_k, qd_k)
-                d.ctrl[i_k] = out["tau_out"]
-                for _ in range(n_sub):
-                    mujoco.mj_step(m, d)
-            else:
-                fs = inst.get_state()
-                mujoco.mj_getState(m, d, mj_state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-                w_est, tau_prev, it = qd_k, None, 0
-                while True:
-                    it += 1
-                    out = inst.step(t, H, tau_m, q_k, w_est)
-                    d.ctrl[i_k] = out["tau_out"]
-                    for _ in range(n_sub):
-                        mujoco.mj_step(m, d)
-                    w_new = (d.qpos[leg.qadr["knee"]] - q_k) / H
-                    done = tau_prev is not None and abs(out["tau_out"] - tau_prev) <= \
-                        iter_tol * (1.0 + abs(out["tau_out"]))
-                    if done or it >= max_iter:
-                        break
-                    tau_prev = out["tau_out"]
-                    w_est = w_new
-                    inst.set_state(fs)
-                    mujoco.mj_setState(m, d, mj_state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-                inst.free_state(fs)
-                iters[k + 1] = it
-            record(k + 1, t + H, q_ref, out["tau_out"], tau_m, out["te"], out.get("contact", 1),
-                   out["phi_in"])
+            iters[k + 1] = _iterate(leg, d, fmu_drives, t, H, n_sub, tau_m, q_link, qd_link, tau,
+                                    mj_state, iter_tol, max_iter)
+        rec(k + 1, t + H, q_ref, drives, tau, tau_m["knee"])
         if not np.isfinite(d.qpos).all():
-            raise RuntimeError(f"MuJoCo state diverged at t = {t:.4g} s (H = {H:g} s; "
-                               f"{advice.get('warning', '')})")
+            raise RuntimeError(f"MuJoCo state diverged at t = {t:.4g} s (H = {H:g} s)")
         if progress and time.perf_counter() - last_print > 1.0:
             last_print = time.perf_counter()
-            sys.stderr.write(f"\r{sc['name']} {'fmu' if inst else 'ideal'} {100 * (k + 1) / n:5.1f}%")
+            sys.stderr.write(f"\r{sc['name']} {100 * (k + 1) / n:5.1f}%")
             sys.stderr.flush()
+    return iters
+
+
+def _iterate(leg, d, fmu_drives, t, H, n_sub, tau_m, q_link, qd_link, tau, mj_state, tol, max_iter):
+    """Repeat one communication step from saved FMU and MuJoCo states, feeding
+    each FMU the link's mean speed over the previous try, until every tau_out
+    changes by less than tol * (1 + |tau_out|). Returns the number of tries."""
+    m = leg.model
+    saved = [drv.inst.get_state() for drv in fmu_drives]
+    mujoco.mj_getState(m, d, mj_state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    w_est = {drv.joint: qd_link[drv.joint] for drv in fmu_drives}
+    prev = None
+    it = 0
+    while True:
+        it += 1
+        for drv in fmu_drives:
+            j = drv.joint
+            drv.out = drv.inst.step(t, H, tau_m[j], q_link[j], w_est[j])
+            d.ctrl[leg.act[j]] = tau[j] = drv.out["tau_out"]
+        for _ in range(n_sub):
+            mujoco.mj_step(m, d)
+        now = [drv.out["tau_out"] for drv in fmu_drives]
+        done = prev is not None and all(abs(a - b) <= tol * (1.0 + abs(a)) for a, b in zip(now, prev))
+        if done or it >= max_iter:
+            break
+        prev = now
+        for drv in fmu_drives:
+            w_est[drv.joint] = (d.qpos[leg.qadr[drv.joint]] - q_link[drv.joint]) / H
+        for drv, st in zip(fmu_drives, saved):
+            drv.inst.set_state(st)
+        mujoco.mj_setState(m, d, mj_state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    for drv, st in zip(fmu_drives, saved):
+        drv.inst.free_state(st)
+    return it
