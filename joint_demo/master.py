@@ -286,12 +286,7 @@ def _loop(sc, leg, d, drives, n, H, n_sub, ratio, iterative, iter_tol, max_iter,
                 d.ctrl[leg.act[j]] = tau_m[j]
                 tau[j] = tau_m[j] * ratio
         if not iterative:
-            for drv in fmu_drives:
-                j = drv.joint
-                drv.out = drv.inst.step(t, H, tau_m[j], q_link[j], qd_link[j])
-                d.ctrl[leg.act[j]] = tau[j] = drv.out["tau_out"]
-            for _ in range(n_sub):
-                mujoco.mj_step(m, d)
+            _advance(leg, d, fmu_drives, t, H, n_sub, tau_m, q_link, qd_link, tau)
         else:
             iters[k + 1] = _iterate(leg, d, fmu_drives, t, H, n_sub, tau_m, q_link, qd_link, tau,
                                     mj_state, iter_tol, max_iter)
@@ -303,6 +298,18 @@ def _loop(sc, leg, d, drives, n, H, n_sub, ratio, iterative, iter_tol, max_iter,
             sys.stderr.write(f"\r{sc['name']} {100 * (k + 1) / n:5.1f}%")
             sys.stderr.flush()
     return iters
+
+
+def _advance(leg, d, fmu_drives, t, H, n_sub, tau_m, q_link, w_link, tau):
+    """One communication step: each FMU over H with its flange following the
+    link at speed ``w_link``, its tau_out into the joint's ctrl, then MuJoCo
+    through H."""
+    for drv in fmu_drives:
+        j = drv.joint
+        drv.out = drv.inst.step(t, H, tau_m[j], q_link[j], w_link[j])
+        d.ctrl[leg.act[j]] = tau[j] = drv.out["tau_out"]
+    for _ in range(n_sub):
+        mujoco.mj_step(leg.model, d)
 
 
 def _iterate(leg, d, fmu_drives, t, H, n_sub, tau_m, q_link, qd_link, tau, mj_state, tol, max_iter):
@@ -317,12 +324,7 @@ def _iterate(leg, d, fmu_drives, t, H, n_sub, tau_m, q_link, qd_link, tau, mj_st
     it = 0
     while True:
         it += 1
-        for drv in fmu_drives:
-            j = drv.joint
-            drv.out = drv.inst.step(t, H, tau_m[j], q_link[j], w_est[j])
-            d.ctrl[leg.act[j]] = tau[j] = drv.out["tau_out"]
-        for _ in range(n_sub):
-            mujoco.mj_step(m, d)
+        _advance(leg, d, fmu_drives, t, H, n_sub, tau_m, q_link, w_est, tau)
         now = [drv.out["tau_out"] for drv in fmu_drives]
         done = prev is not None and all(abs(a - b) <= tol * (1.0 + abs(a)) for a, b in zip(now, prev))
         if done or it >= max_iter:
