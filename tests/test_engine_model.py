@@ -103,3 +103,39 @@ def test_rectangular_mesh_stiffness_is_the_single_double_contact_wave():
     b = ModelBuilder("mesh")
     i, j = b.body("a", 1.0), b.body("b", 1.0)
     b.element("m", [(i, 1.0, True), (j, -1.0, False)], Curve.linear(k8), phase=[(i, 20.0)], ripple=r8)
+
+
+def test_rotating_frame_mass_follows_the_inertial_solution():
+    """A mass on an isotropic spring, its coordinates measured in a frame turning
+    at the actual speed of a prescribed carrier (W = 300 rad/s): rotated back,
+    the motion is the inertial 2-D oscillator; the energy balance closes with
+    the work of the frame's centrifugal forces."""
+    from reducer_fmu import State, simulate
+    m_, k_, W, x0 = 0.2, 2e5, 300.0, 1e-4
+    b = ModelBuilder("frame")
+    c = b.body("carrier", 1.0, prescribed=True)
+    x = b.body("x", m_)
+    y = b.body("y", m_)
+    b.element("kx", [(x, 1.0, True)], Curve.linear(k_))
+    b.element("ky", [(y, 1.0, True)], Curve.linear(k_))
+    b.rotating_frame(x, y, m_, [(c, 1.0)])
+    model = b.compile(ports={"input": c, "flange": c}, ratio=1.0)
+    st = State.initial(model)
+    st.y[x] = x0
+    st.y[model.n_dof + c] = W
+    res = simulate(model, 0.02, 1e-5, state=st, tol=1e-10)
+    w0 = math.sqrt(k_ / m_)
+    t = res.t
+    # inertial solution: r(0) = (x0, 0), v(0) = W x r(0) = (0, W x0)
+    X = x0 * np.cos(w0 * t)
+    Y = W * x0 / w0 * np.sin(w0 * t)
+    ang = W * t
+    xr = np.cos(ang) * X + np.sin(ang) * Y
+    yr = -np.sin(ang) * X + np.cos(ang) * Y
+    np.testing.assert_allclose(res.q[:, x], xr, atol=1e-9 * x0 / 1e-4)
+    np.testing.assert_allclose(res.q[:, y], yr, atol=1e-9 * x0 / 1e-4)
+    E = res.energy
+    bal = res.work_ext.sum(axis=1) + res.work_par + res.work_frame - (E - E[0]) - res.work_diss
+    scale = 0.5 * k_ * x0 ** 2             # the oscillator's energy (the carrier's is constant)
+    assert np.abs(bal).max() < 1e-6 * scale
+    assert np.abs(res.work_frame).max() > 1e-2 * scale     # the frame terms did work

@@ -118,6 +118,7 @@ class ModelBuilder:
         self._ripple = []    # (el, order, amp, phase)
         self._te = []        # (el, cmb, order, amp, phase)
         self._fric = []      # (terms, cv, tc, ueps)
+        self._frame = []     # (dof_x, dof_y, mass, ox, oy, cmb)
 
     # ---- bodies -----------------------------------------------------------
     def body(self, name: str, mass: float, prescribed: bool = False) -> int:
@@ -194,6 +195,18 @@ class ModelBuilder:
         self._fric.append(([(int(d), float(c)) for d, c in terms], float(viscous), float(coulomb),
                            float(speed_eps)))
         return len(self._fric) - 1
+
+    def rotating_frame(self, dof_x: int, dof_y: int, mass: float, speed, *, at=(0.0, 0.0)) -> int:
+        """Declare that translations ``dof_x``, ``dof_y`` (mass [kg]) are measured
+        in a frame turning at the rate of ``speed`` (a combination index or term
+        list, e.g. the carrier angle), their nominal position in it being ``at``
+        [m]: the engine adds the Coriolis and centrifugal forces of the frame's
+        *actual* speed. Elements on these DOFs should be isotropic or fixed in
+        the frame."""
+        check_range("frame mass", mass, 0.0, INF, lo_open=True)
+        cmb = self.combination(speed) if isinstance(speed, (list, tuple)) else int(speed)
+        self._frame.append((int(dof_x), int(dof_y), float(mass), float(at[0]), float(at[1]), cmb))
+        return len(self._frame) - 1
 
     # ---- compile ----------------------------------------------------------
     def stiffness_matrix(self, use_max: bool = False) -> np.ndarray:
@@ -278,6 +291,9 @@ class ModelBuilder:
             fr_ptr=fr_ptr, fr_dof=i64(fr_dof), fr_coef=f64(fr_coef),
             fr_cv=f64([f[1] for f in self._fric]), fr_tc=f64([f[2] for f in self._fric]),
             fr_ueps=f64([f[3] for f in self._fric]),
+            fm_x=i64([f[0] for f in self._frame]), fm_y=i64([f[1] for f in self._frame]),
+            fm_mass=f64([f[2] for f in self._frame]), fm_ox=f64([f[3] for f in self._frame]),
+            fm_oy=f64([f[4] for f in self._frame]), fm_cmb=i64([f[5] for f in self._frame]),
         )
         for a in A:
             a.setflags(write=False)

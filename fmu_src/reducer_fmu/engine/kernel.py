@@ -140,14 +140,29 @@ def internal_forces(A, y, Q, el_out):
         for j in range(A.fr_ptr[r], A.fr_ptr[r + 1]):
             Q[A.fr_dof[j]] -= tau * A.fr_coef[j]
         p_diss += tau * w
-    return p_diss, p_par
+    # rotating frames: Coriolis 2 m W x v_rel and centrifugal m W^2 r from the
+    # frame's actual angular speed W (the Euler term m dW/dt x r is neglected:
+    # it needs the frame's acceleration and is of order m r^2 / J_frame)
+    p_frame = 0.0
+    for r in range(A.fm_x.shape[0]):
+        _, om = _combination(A, A.fm_cmb[r], y, n)
+        ix, iy = A.fm_x[r], A.fm_y[r]
+        px, py = y[ix] + A.fm_ox[r], y[iy] + A.fm_oy[r]
+        vx, vy = y[n + ix], y[n + iy]
+        m = A.fm_mass[r]
+        fx = m * (2.0 * om * vy + om * om * px)
+        fy = m * (-2.0 * om * vx + om * om * py)
+        Q[ix] += fx
+        Q[iy] += fy
+        p_frame += fx * vx + fy * vy
+    return p_diss, p_par, p_frame
 
 
 @njit
 def rhs(A, y, u, dy, Q, el_out):
     """Time derivative ``dy`` of the state vector (see model.py for layout)."""
     n = A.mass.shape[0]
-    p_diss, p_par = internal_forces(A, y, Q, el_out)
+    p_diss, p_par, p_frame = internal_forces(A, y, Q, el_out)
     for i in range(n):
         v = y[n + i]
         dy[i] = v
@@ -159,6 +174,7 @@ def rhs(A, y, u, dy, Q, el_out):
             dy[2 * n + i] = u[i] * v
     dy[3 * n] = p_diss
     dy[3 * n + 1] = p_par
+    dy[3 * n + 2] = p_frame
 
 
 @njit

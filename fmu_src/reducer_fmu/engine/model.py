@@ -15,7 +15,7 @@ A *prescribed* DOF follows a velocity given for each step (a speed source, or
 the load model's flange); its acceleration is zero inside a step and the
 engine reports the reaction the source must supply.
 
-Integrated state vector ``y`` (length ``2*n + n + 2``)::
+Integrated state vector ``y`` (length ``3*n + 3``)::
 
     y[0:n]        q, generalised coordinates
     y[n:2n]       v, generalised velocities
@@ -23,11 +23,13 @@ Integrated state vector ``y`` (length ``2*n + n + 2``)::
                   by the source that prescribes it [J]
     y[3n]         W_diss, energy dissipated by damping, friction and mesh losses [J]
     y[3n+1]       W_par, work pumped in by parametric (time-varying) stiffness [J]
+    y[3n+2]       W_frame, work of the fictitious (centrifugal) forces on DOFs
+                  expressed in a rotating frame [J]
 
 Energy balance (exact for the continuous system, to integration accuracy for
-the discrete one)::
+the discrete one; T counts rotating-frame DOFs with their relative speed)::
 
-    sum(W_ext) + W_par = (T + V)(t) - (T + V)(0) + W_diss
+    sum(W_ext) + W_par + W_frame = (T + V)(t) - (T + V)(0) + W_diss
 """
 from __future__ import annotations
 
@@ -87,6 +89,14 @@ class ModelArrays(NamedTuple):
     fr_cv: np.ndarray
     fr_tc: np.ndarray
     fr_ueps: np.ndarray
+    # translational DOF pairs expressed in a frame rotating at the rate of a
+    # combination (e.g. a carrier): fictitious forces from the actual frame speed
+    fm_x: np.ndarray
+    fm_y: np.ndarray
+    fm_mass: np.ndarray
+    fm_ox: np.ndarray         # nominal position of the pair in the frame (x)
+    fm_oy: np.ndarray         # nominal position of the pair in the frame (y)
+    fm_cmb: np.ndarray        # combination whose rate is the frame's angular speed
 
 
 @dataclass(frozen=True)
@@ -118,7 +128,7 @@ class Model:
 
     @property
     def n_state(self) -> int:
-        return 3 * self.n_dof + 2
+        return 3 * self.n_dof + 3
 
     def dof(self, name: str) -> int:
         try:

@@ -1,6 +1,6 @@
 """Model arrays packed into two flat buffers for cheap kernel calls.
 
-Two costs made a tuple of 38 numpy arrays slow in the hot loop: unboxing each
+Two costs made a tuple of 44 numpy arrays slow in the hot loop: unboxing each
 array when Python calls a compiled function, and reference counting each
 array every time the tuple is handed to a compiled function that is not
 inlined (about 600 ns per call, seven calls per integrator step). The model
@@ -128,4 +128,10 @@ def unpack(F, I):
         fr_cv=_f(F, I, 35),
         fr_tc=_f(F, I, 36),
         fr_ueps=_f(F, I, 37),
+        fm_x=_i(I, 38),
+        fm_y=_i(I, 39),
+        fm_mass=_f(F, I, 40),
+        fm_ox=_f(F, I, 41),
+        fm_oy=_f(F, I, 42),
+        fm_cmb=_i(I, 43),
     )

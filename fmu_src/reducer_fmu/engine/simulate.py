@@ -99,6 +99,7 @@ class Result:
     work_ext: np.ndarray
     work_diss: np.ndarray
     work_par: np.ndarray
+    work_frame: np.ndarray
     energy: np.ndarray
     n_steps: int
     state: State
@@ -159,7 +160,7 @@ def simulate(model: Model, t_end: float, dt: float, *, forces=None, motion=None,
     n, ne = model.n_dof, len(model.element_names)
     rec = {k: np.zeros((n_out, n)) for k in ("q", "v", "Q", "reaction", "work_ext")}
     rec.update({k: np.zeros((n_out, ne)) for k in ("deflection", "force", "side")})
-    wd, wp, en, tt = (np.zeros(n_out) for _ in range(4))
+    wd, wp, wf, en, tt = (np.zeros(n_out) for _ in range(5))
     t0 = state.t
     bar = Progress(t_end, f"{model.name}") if progress else None
 
@@ -185,6 +186,7 @@ def simulate(model: Model, t_end: float, dt: float, *, forces=None, motion=None,
         rec["side"][k] = p.side
         wd[k] = state.y[3 * n]
         wp[k] = state.y[3 * n + 1]
+        wf[k] = state.y[3 * n + 2]
         en[k] = total_energy(model, state)
 
     apply_inputs(state.t)
@@ -203,5 +205,5 @@ def simulate(model: Model, t_end: float, dt: float, *, forces=None, motion=None,
     if bar:
         bar.close()
     return Result(model, tt, rec["q"], rec["v"], rec["Q"], rec["reaction"], rec["deflection"],
-                  rec["force"], rec["side"].astype(int), rec["work_ext"], wd, wp, en,
+                  rec["force"], rec["side"].astype(int), rec["work_ext"], wd, wp, wf, en,
                   state.n_steps, state)
