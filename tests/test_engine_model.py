@@ -139,3 +139,50 @@ def test_rotating_frame_mass_follows_the_inertial_solution():
     scale = 0.5 * k_ * x0 ** 2             # the oscillator's energy (the carrier's is constant)
     assert np.abs(bal).max() < 1e-6 * scale
     assert np.abs(res.work_frame).max() > 1e-2 * scale     # the frame terms did work
+
+
+def _bearing_model(clearance, damping=0.0, m_=0.5, k_=1e7):
+    b = ModelBuilder("bearing")
+    x = b.body("x", m_)
+    y = b.body("y", m_)
+    b.radial_bearing("brg", [(x, 1.0)], [(y, 1.0)], k_, damping=damping, clearance=clearance)
+    return b.compile(ports={"input": x, "flange": y}, ratio=1.0), x, y
+
+
+@pytest.mark.parametrize("angle_deg", [0.0, 30.0, 45.0, 77.0])
+def test_radial_clearance_is_a_circle(angle_deg):
+    """Static load F in any direction: displacement = clearance + F/k along it
+    (two 1-D gaps would give a square clearance: larger on the diagonals)."""
+    from reducer_fmu import State, simulate
+    c, k_, F = 10e-6, 1e7, 50.0
+    model, x, y = _bearing_model(c, damping=2000.0, k_=k_)   # zeta ~ 0.45
+    a = math.radians(angle_deg)
+    st = State.initial(model)
+    st.u[x], st.u[y] = F * math.cos(a), F * math.sin(a)
+    res = simulate(model, 0.05, 1e-4, state=st)
+    r = math.hypot(res.q[-1, x], res.q[-1, y])
+    assert r == pytest.approx(c + F / k_, rel=1e-6)
+    assert math.atan2(res.q[-1, y], res.q[-1, x]) == pytest.approx(a, abs=1e-6)
+
+
+def test_radial_bearing_orbit_conserves_energy_through_impacts():
+    """No damping: a journal thrown around inside its clearance keeps T + V
+    within 1e-6 over many impacts; inside the clearance it flies freely."""
+    from reducer_fmu import State, simulate, total_energy
+    model, x, y = _bearing_model(10e-6)
+    st = State.initial(model)
+    st.y[model.n_dof + x], st.y[model.n_dof + y] = 0.02, 0.013
+    E0 = total_energy(model, st)
+    res = simulate(model, 0.05, 1e-5, state=st, tol=1e-10)
+    assert np.abs(res.energy / E0 - 1).max() < 1e-6
+    r = np.hypot(res.q[:, x], res.q[:, y])
+    assert r.max() > 10e-6 and (res.side[:, 0] == 0).any() and (res.side[:, 0] == 1).any()
+    free = res.side[:, 0] == 0
+    assert np.abs(res.force[free, 0]).max() == 0.0
+
+
+def test_radial_bearing_without_clearance_is_isotropic_linear():
+    model, x, y = _bearing_model(0.0)
+    f = modes(model).frequencies_hz
+    w = math.sqrt(1e7 / 0.5) / (2 * math.pi)
+    np.testing.assert_allclose(f, [w, w], rtol=1e-12)

@@ -183,8 +183,26 @@ class ModelBuilder:
                               damp=float(damping), e0=float(offset), eta=float(efficiency),
                               feps=float(loss_force_eps), veps=float(loss_speed_eps),
                               phase=-1 if phase is None else int(phase),
-                              scale=float(deflection_scale)))
+                              scale=float(deflection_scale), ycmb=-1))
         return idx
+
+    def radial_bearing(self, name: str, x_terms, y_terms, stiffness: float, *, damping: float = 0.0,
+                       clearance: float = 0.0, deflection_scale: float | None = None) -> int:
+        """Isotropic 2-D bearing between members: deflection vector
+        (sum(c*q) over ``x_terms``, same over ``y_terms``) [m]. With a radial
+        ``clearance`` [m] it pushes only beyond it, along the deflection (a circle,
+        not the square two 1-D gaps would give)."""
+        check_range(f"{name}.stiffness", stiffness, 0.0, INF, lo_open=True)
+        check_range(f"{name}.damping", damping, 0.0, INF)
+        check_range(f"{name}.clearance", clearance, 0.0, INF)
+        xt = [(int(d), float(c), False) for d, c in x_terms]
+        ycmb = self.combination(y_terms)
+        if deflection_scale is None:
+            deflection_scale = max(clearance, 1e-6)
+        self._els.append(dict(name=name, terms=xt, curve=Curve.linear(stiffness), gap=float(clearance),
+                              damp=float(damping), e0=0.0, eta=1.0, feps=1.0, veps=1e-3, phase=-1,
+                              scale=float(max(deflection_scale, clearance)), ycmb=ycmb))
+        return len(self._els) - 1
 
     def friction(self, terms, viscous: float = 0.0, coulomb: float = 0.0,
                  speed_eps: float = 1e-3) -> int:
@@ -222,6 +240,11 @@ class ModelBuilder:
             for d, coef, _ in el["terms"]:
                 c[d] += coef
             K += k * np.outer(c, c)
+            if el["ycmb"] >= 0:
+                cy = np.zeros(n)
+                for d, coef in self._cmbs[el["ycmb"]][0]:
+                    cy[d] += coef
+                K += k * np.outer(cy, cy)
         return K
 
     def compile(self, ports: dict, ratio: float, meta: dict | None = None) -> Model:
@@ -236,7 +259,10 @@ class ModelBuilder:
 
         pos_scale = np.full(n, np.inf)
         for el in self._els:
-            for d, coef, _ in el["terms"]:
+            terms = [(d, c) for d, c, _ in el["terms"]]
+            if el["ycmb"] >= 0:
+                terms += self._cmbs[el["ycmb"]][0]
+            for d, coef in terms:
                 if coef != 0.0:
                     pos_scale[d] = min(pos_scale[d], el["scale"] / abs(coef))
         pos_scale[~np.isfinite(pos_scale)] = 1.0
@@ -283,6 +309,7 @@ class ModelBuilder:
             el_feps=f64([e["feps"] for e in self._els]), el_veps=f64([e["veps"] for e in self._els]),
             el_phase=i64([e["phase"] for e in self._els]),
             el_rp_ptr=rows_ptr(ripple), el_te_ptr=rows_ptr(te),
+            el_ycmb=i64([e["ycmb"] for e in self._els]),
             rp_el=i64([r[0] for r in ripple]), rp_order=f64([r[1] for r in ripple]),
             rp_amp=f64([r[2] for r in ripple]), rp_ph=f64([r[3] for r in ripple]),
             te_el=i64([r[0] for r in te]), te_cmb=i64([r[1] for r in te]),

@@ -56,6 +56,55 @@ def law_region(s, side, fc, fd, has_gap, s1, s2):
 
 
 @njit
+def _radial_bearing(A, e, y, n, Q, el_out):
+    """Isotropic 2-D bearing: deflection vector (dx, dy) from the element's terms
+    and its y combination. With radial clearance c > 0 the force acts along the
+    deflection only beyond c (ElastoBacklash damping on the radial rate); without
+    clearance it is a linear 2-D spring-damper. Returns (p_diss, 0)."""
+    dx = A.el_e0[e]
+    dxd = 0.0
+    for j in range(A.el_ptr[e], A.el_ptr[e + 1]):
+        dx += A.el_coef[j] * y[A.el_dof[j]]
+        dxd += A.el_coef[j] * y[n + A.el_dof[j]]
+    c = A.el_ycmb[e]
+    dy, dyd = _combination(A, c, y, n)
+    r = math.sqrt(dx * dx + dy * dy)
+    gap = A.el_gap[e]
+    k = A.el_k[e, 0]
+    damp = A.el_damp[e]
+    rd = (dx * dxd + dy * dyd) / r if r > 0.0 else 0.0
+    if gap > 0.0:
+        s, side = dead_zone(r, gap)
+        fc = k * s
+        fd = 0.0 if side == 0 else damp * rd
+        f = contact_force(fc, fd, side, True)
+        fx = f * dx / r if side != 0 else 0.0
+        fy = f * dy / r if side != 0 else 0.0
+        p_diss = (f - fc) * rd
+        region = law_region(s, side, fc, fd, True, math.inf, math.inf)
+    else:
+        side = 1
+        s = r
+        fx = k * dx + damp * dxd
+        fy = k * dy + damp * dyd
+        f = math.sqrt(fx * fx + fy * fy)
+        p_diss = damp * (dxd * dxd + dyd * dyd)
+        region = 0
+    for j in range(A.el_ptr[e], A.el_ptr[e + 1]):
+        Q[A.el_dof[j]] -= fx * A.el_coef[j]
+    for j in range(A.cmb_ptr[c], A.cmb_ptr[c + 1]):
+        Q[A.cmb_dof[j]] -= fy * A.cmb_coef[j]
+    el_out[e, EL_DEFLECTION] = r
+    el_out[e, EL_FORCE] = f
+    el_out[e, EL_SIDE] = side
+    el_out[e, EL_KSCALE] = 1.0
+    el_out[e, EL_RATE] = rd
+    el_out[e, EL_STIFFNESS] = 0.0 if side == 0 else k
+    el_out[e, EL_REGION] = region
+    return p_diss, 0.0
+
+
+@njit
 def internal_forces(A, y, Q, el_out):
     """Fill ``Q`` with the generalised forces of all elements at state ``y``.
 
@@ -71,6 +120,10 @@ def internal_forces(A, y, Q, el_out):
     p_diss = 0.0
     p_par = 0.0
     for e in range(n_el):
+        if A.el_ycmb[e] >= 0:
+            pd, pp = _radial_bearing(A, e, y, n, Q, el_out)
+            p_diss += pd
+            continue
         # stiffness factor and its rate from the ripple harmonics (mesh phase)
         kscale = 1.0
         kdot = 0.0

@@ -71,6 +71,7 @@ class ModelArrays(NamedTuple):
     el_phase: np.ndarray      # [n_el] combination giving the mesh phase, -1 = none
     el_rp_ptr: np.ndarray     # [n_el+1] each element's rows of the ripple table
     el_te_ptr: np.ndarray     # [n_el+1] each element's rows of the TE table
+    el_ycmb: np.ndarray       # [n_el] radial bearings: combination of the y deflection (-1: 1-D element)
     # stiffness ripple harmonics: k *= 1 + sum amp*cos(order*phase + ph), rows by element
     rp_el: np.ndarray
     rp_order: np.ndarray

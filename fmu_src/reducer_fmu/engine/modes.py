@@ -33,6 +33,12 @@ def stiffness_matrix(model: Model) -> np.ndarray:
         for j in range(A.el_ptr[e], A.el_ptr[e + 1]):
             c[A.el_dof[j]] += A.el_coef[j]
         K += A.el_k[e, 0] * np.outer(c, c)
+        cy_idx = A.el_ycmb[e]
+        if cy_idx >= 0:  # radial bearing: the y direction too
+            cy = np.zeros(n)
+            for j in range(A.cmb_ptr[cy_idx], A.cmb_ptr[cy_idx + 1]):
+                cy[A.cmb_dof[j]] += A.cmb_coef[j]
+            K += A.el_k[e, 0] * np.outer(cy, cy)
     return K
 
 
