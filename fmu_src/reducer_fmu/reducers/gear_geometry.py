@@ -1,0 +1,102 @@
+"""Involute gear geometry for the reducer builders (SI units, angles in rad).
+
+Formulas (standard involute gearing, no profile shift unless given):
+
+- transverse module m_t = m_n / cos(beta), pressure angle
+  alpha_t = atan(tan(alpha_n) / cos(beta))                     (ISO 21771 eq. 6, 8)
+- pitch radius r = z m_t / 2, base radius r_b = r cos(alpha_t), tip radius
+  r_a = r + m_n (external) or r - m_n (internal), addendum factor 1
+- transverse base pitch p_bt = pi m_t cos(alpha_t)
+- transverse contact ratio (ISO 21771 eq. 172 for external pairs, the internal
+  form with the ring's tip circle inside its pitch circle):
+      external  eps_a = (sqrt(ra1^2 - rb1^2) + sqrt(ra2^2 - rb2^2) - a sin(alpha_t)) / p_bt
+      internal  eps_a = (sqrt(ra1^2 - rb1^2) - sqrt(ra2^2 - rb2^2) + a sin(alpha_t)) / p_bt
+  with a the (standard) centre distance (r2 + r1) or (r2 - r1)
+- overlap ratio eps_b = b sin(beta) / (pi m_n)                 (ISO 21771 eq. 173)
+- planetary stage (sun input, ring fixed, carrier output): ratio 1 + z_r/z_s;
+  mesh frequency f_m = (n_s - n_c) z_s / 60 [Hz, n in rpm] (reducers.md B).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ..engine.checks import check_range
+
+
+@dataclass(frozen=True)
+class GearPair:
+    z1: int            # pinion (external) teeth
+    z2: int            # mating gear teeth (internal ring if internal=True)
+    m_n: float         # normal module [m]
+    alpha_n: float     # normal pressure angle [rad]
+    beta: float = 0.0  # helix angle [rad]
+    b: float = 0.0     # face width [m]
+    internal: bool = False
+
+    def __post_init__(self):
+        check_range("z1", self.z1, 5, 10000)
+        check_range("z2", self.z2, 5, 10000)
+        check_range("m_n", self.m_n, 0.0, 1.0, lo_open=True)
+        check_range("alpha_n", self.alpha_n, 0.0, math.radians(45), lo_open=True)
+        check_range("beta", self.beta, 0.0, math.radians(45))
+        check_range("b", self.b, 0.0, 10.0)
+        if self.internal and self.z2 <= self.z1:
+            raise ValueError(f"internal pair needs z2 > z1, got z1 = {self.z1}, z2 = {self.z2}")
+
+    @property
+    def m_t(self) -> float:
+        return self.m_n / math.cos(self.beta)
+
+    @property
+    def alpha_t(self) -> float:
+        return math.atan(math.tan(self.alpha_n) / math.cos(self.beta))
+
+    def pitch_radius(self, z: int) -> float:
+        return z * self.m_t / 2.0
+
+    def base_radius(self, z: int) -> float:
+        return self.pitch_radius(z) * math.cos(self.alpha_t)
+
+    @property
+    def base_helix_angle(self) -> float:
+        return math.atan(math.tan(self.beta) * math.cos(self.alpha_t))
+
+    @property
+    def center_distance(self) -> float:
+        r1, r2 = self.pitch_radius(self.z1), self.pitch_radius(self.z2)
+        return r2 - r1 if self.internal else r1 + r2
+
+    @property
+    def transverse_contact_ratio(self) -> float:
+        r1, r2 = self.pitch_radius(self.z1), self.pitch_radius(self.z2)
+        rb1, rb2 = self.base_radius(self.z1), self.base_radius(self.z2)
+        ra1 = r1 + self.m_n
+        p_bt = math.pi * self.m_t * math.cos(self.alpha_t)
+        a_sin = self.center_distance * math.sin(self.alpha_t)
+        if self.internal:
+            ra2 = r2 - self.m_n
+            if ra2 < rb2:
+                raise ValueError(f"ring tip circle {ra2:.6g} m inside its base circle {rb2:.6g} m")
+            return (math.sqrt(ra1 ** 2 - rb1 ** 2) - math.sqrt(ra2 ** 2 - rb2 ** 2) + a_sin) / p_bt
+        ra2 = r2 + self.m_n
+        return (math.sqrt(ra1 ** 2 - rb1 ** 2) + math.sqrt(ra2 ** 2 - rb2 ** 2) - a_sin) / p_bt
+
+    @property
+    def overlap_ratio(self) -> float:
+        return self.b * math.sin(self.beta) / (math.pi * self.m_n)
+
+    @property
+    def total_contact_ratio(self) -> float:
+        return self.transverse_contact_ratio + self.overlap_ratio
+
+
+def planetary_ratio(z_sun: int, z_ring: int) -> float:
+    """Sun input, ring fixed, carrier output: w_sun / w_carrier = 1 + z_r / z_s."""
+    return 1.0 + z_ring / z_sun
+
+
+def planetary_mesh_frequency(n_sun_rpm: float, z_sun: int, z_ring: int) -> float:
+    """Mesh frequency [Hz] of a stage with fixed ring: (n_s - n_c) z_s / 60."""
+    n_c = n_sun_rpm / planetary_ratio(z_sun, z_ring)
+    return (n_sun_rpm - n_c) * z_sun / 60.0

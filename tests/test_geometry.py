@@ -1,0 +1,73 @@
+"""Gear geometry and the grey relational grade (groundwork for the planetary reducer)."""
+import math
+
+import numpy as np
+import pytest
+
+from reducer_fmu.analysis.grey import grey_relational_grade
+from reducer_fmu.reducers.gear_geometry import GearPair, planetary_mesh_frequency, planetary_ratio
+
+DEG = math.pi / 180
+
+
+def _rack_contact_ratio(z, alpha):
+    """Pinion against a rack (addendum m): the rack's share of the path of
+    contact is m/sin(alpha) along the line of action."""
+    r, rb = z / 2, z / 2 * math.cos(alpha)
+    return (math.sqrt((r + 1) ** 2 - rb ** 2) - r * math.sin(alpha) + 1 / math.sin(alpha)) / (
+        math.pi * math.cos(alpha))
+
+
+def test_spur_contact_ratio_table_value():
+    # 20/20 teeth, 20 deg, full depth: 1.557 in the standard tables
+    assert GearPair(20, 20, 1e-3, 20 * DEG).transverse_contact_ratio == pytest.approx(1.557, abs=1e-3)
+
+
+@pytest.mark.parametrize("internal", [False, True])
+def test_contact_ratio_tends_to_the_rack_value(internal):
+    """External and internal mates both approach the rack as z2 grows."""
+    eps = GearPair(18, 9000, 1e-3, 20 * DEG, internal=internal)
+    assert eps.transverse_contact_ratio == pytest.approx(_rack_contact_ratio(18, 20 * DEG), rel=2e-3)
+
+
+def test_internal_mesh_has_more_contact_than_external():
+    ext = GearPair(18, 27, 0.8e-3, 20 * DEG, 20 * DEG)
+    ring = GearPair(27, 72, 0.8e-3, 20 * DEG, 20 * DEG, internal=True)
+    assert ring.transverse_contact_ratio > ext.transverse_contact_ratio > 1.0
+
+
+def test_helical_geometry_and_overlap():
+    p = GearPair(18, 27, 0.8e-3, 20 * DEG, 20 * DEG, b=10e-3)
+    assert p.alpha_t == pytest.approx(math.atan(math.tan(20 * DEG) / math.cos(20 * DEG)))
+    # paper B Table 1 prints the sun "base" diameter 15.32 mm = z m_n / cos(beta), the pitch diameter
+    assert 2 * p.pitch_radius(18) == pytest.approx(15.32e-3, abs=0.01e-3)
+    assert p.overlap_ratio == pytest.approx(10e-3 * math.sin(20 * DEG) / (math.pi * 0.8e-3))
+    assert p.total_contact_ratio == pytest.approx(p.transverse_contact_ratio + p.overlap_ratio)
+
+
+def test_paper_b_planetary_ratio_is_25_and_mesh_frequency_is_kinematic():
+    assert planetary_ratio(18, 72) * planetary_ratio(21, 84) == 25.0
+    n_s = 1000.0
+    f = planetary_mesh_frequency(n_s, 18, 72)
+    n_c = n_s / 5.0
+    assert f == pytest.approx(n_c * 72 / 60)      # teeth of the fixed ring passing per second
+    assert f == pytest.approx(240.0)
+
+
+def test_bad_geometry_is_refused():
+    with pytest.raises(ValueError, match="z2 > z1"):
+        GearPair(30, 20, 1e-3, 20 * DEG, internal=True)
+    with pytest.raises(ValueError, match="alpha_n"):
+        GearPair(20, 30, 1e-3, 60 * DEG)
+
+
+def test_grey_relational_grade():
+    x = np.array([3.0, 3.5, 4.1, 4.4, 5.0])
+    assert grey_relational_grade(x, x) == 1.0
+    near = grey_relational_grade(x, x * np.array([1, 1.02, 0.98, 1.01, 1.0]))
+    far = grey_relational_grade(x, x * np.array([1, 1.5, 0.6, 1.4, 0.7]))
+    assert far < near < 1.0
+    # hand example: D = [0, 0.5, 1] (after normalisation), xi = 0.5:
+    # rho = [(0 + .5)/(0 + .5), (.5)/(.5 + .5), .5/(1 + .5)] -> mean 0.7222
+    r = grey_relational_grade([1, 2, 3], [1, 2.5, 4], normalise="initial")
+    assert r == pytest.approx((1 + 0.5 + 1 / 3) / 3)
