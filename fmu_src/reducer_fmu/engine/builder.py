@@ -187,20 +187,21 @@ class ModelBuilder:
         return idx
 
     def radial_bearing(self, name: str, x_terms, y_terms, stiffness: float, *, damping: float = 0.0,
-                       clearance: float = 0.0, deflection_scale: float | None = None) -> int:
+                       clearance: float = 0.0, offset=(0.0, 0.0),
+                       deflection_scale: float | None = None) -> int:
         """Isotropic 2-D bearing between members: deflection vector
-        (sum(c*q) over ``x_terms``, same over ``y_terms``) [m]. With a radial
+        (sum(c*q) over ``x_terms``, same over ``y_terms``, plus ``offset``) [m]. With a radial
         ``clearance`` [m] it pushes only beyond it, along the deflection (a circle,
         not the square two 1-D gaps would give)."""
         check_range(f"{name}.stiffness", stiffness, 0.0, INF, lo_open=True)
         check_range(f"{name}.damping", damping, 0.0, INF)
         check_range(f"{name}.clearance", clearance, 0.0, INF)
         xt = [(int(d), float(c), False) for d, c in x_terms]
-        ycmb = self.combination(y_terms)
+        ycmb = self.combination(y_terms, offset=float(offset[1]))
         if deflection_scale is None:
             deflection_scale = max(clearance, 1e-6)
         self._els.append(dict(name=name, terms=xt, curve=Curve.linear(stiffness), gap=float(clearance),
-                              damp=float(damping), e0=0.0, eta=1.0, feps=1.0, veps=1e-3, phase=-1,
+                              damp=float(damping), e0=float(offset[0]), eta=1.0, feps=1.0, veps=1e-3, phase=-1,
                               scale=float(max(deflection_scale, clearance)), ycmb=ycmb))
         return len(self._els) - 1
 
@@ -219,8 +220,10 @@ class ModelBuilder:
         in a frame turning at the rate of ``speed`` (a combination index or term
         list, e.g. the carrier angle), their nominal position in it being ``at``
         [m]: the engine adds the Coriolis and centrifugal forces of the frame's
-        *actual* speed. Elements on these DOFs should be isotropic or fixed in
-        the frame."""
+        *actual* speed. Not included: the Euler force m dW/dt x r (see
+        docs/engine.md: exact at constant frame speed, and for masses near the
+        axis up to O(m r^2 / J)). Elements on these DOFs should be isotropic or
+        fixed in the frame."""
         check_range("frame mass", mass, 0.0, INF, lo_open=True)
         cmb = self.combination(speed) if isinstance(speed, (list, tuple)) else int(speed)
         self._frame.append((int(dof_x), int(dof_y), float(mass), float(at[0]), float(at[1]), cmb))

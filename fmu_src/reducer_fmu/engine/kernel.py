@@ -194,8 +194,8 @@ def internal_forces(A, y, Q, el_out):
             Q[A.fr_dof[j]] -= tau * A.fr_coef[j]
         p_diss += tau * w
     # rotating frames: Coriolis 2 m W x v_rel and centrifugal m W^2 r from the
-    # frame's actual angular speed W (the Euler term m dW/dt x r is neglected:
-    # it needs the frame's acceleration and is of order m r^2 / J_frame)
+    # frame's actual angular speed W. The Euler term m dW/dt x r is not here: it
+    # needs the frame's acceleration, i.e. a non-diagonal mass (docs/engine.md)
     p_frame = 0.0
     for r in range(A.fm_x.shape[0]):
         _, om = _combination(A, A.fm_cmb[r], y, n)
