@@ -186,3 +186,40 @@ def test_radial_bearing_without_clearance_is_isotropic_linear():
     f = modes(model).frequencies_hz
     w = math.sqrt(1e7 / 0.5) / (2 * math.pi)
     np.testing.assert_allclose(f, [w, w], rtol=1e-12)
+
+
+def _carrier_with_planet(couple=True, J=2e-3, m_=0.3, R=0.05, k_=1e6):
+    """Carrier rotation th and a planet's tangential translation eta measured in
+    the carrier frame, on a tangential pin spring: T = J th'^2/2 + m (R th' + eta')^2/2."""
+    b = ModelBuilder("carrier+planet")
+    th = b.body("carrier.th", J + m_ * R ** 2)
+    eta = b.body("planet.eta", m_)
+    b.element("pin", [(eta, 1.0, True)], Curve.linear(k_))
+    if couple:
+        b.mass_coupling(th, eta, m_ * R)
+    return b.compile(ports={"input": th, "flange": th}, ratio=1.0), th, eta
+
+
+def test_mass_coupling_gives_the_lagrangian_frequency():
+    J, m_, R, k_ = 2e-3, 0.3, 0.05, 1e6
+    model, th, eta = _carrier_with_planet(True, J, m_, R, k_)
+    f = modes(model).frequencies_hz
+    assert f[0] == 0.0
+    assert f[1] == pytest.approx(math.sqrt(k_ * (J + m_ * R ** 2) / (m_ * J)) / (2 * math.pi), rel=1e-12)
+    uncoupled, _, _ = _carrier_with_planet(False, J, m_, R, k_)
+    assert modes(uncoupled).frequencies_hz[1] < 0.9 * f[1]   # the coupling is not negligible here
+
+
+def test_mass_coupling_conserves_energy_and_momentum():
+    from reducer_fmu import State, simulate, total_energy
+    model, th, eta = _carrier_with_planet(True)
+    st = State.initial(model)
+    st.y[model.n_dof + th] = 10.0
+    st.y[eta] = 1e-4
+    E0 = total_energy(model, st)
+    M = model.arrays.mfull
+    L0 = (M @ st.y[model.n_dof:2 * model.n_dof])[th]          # angular momentum about the axis
+    res = simulate(model, 0.05, 1e-4, state=st, tol=1e-10)
+    assert np.abs(res.energy / E0 - 1).max() < 1e-8
+    L = (res.v @ M)[:, th]
+    np.testing.assert_allclose(L, L0, rtol=1e-9)

@@ -119,6 +119,7 @@ class ModelBuilder:
         self._te = []        # (el, cmb, order, amp, phase)
         self._fric = []      # (terms, cv, tc, ueps)
         self._frame = []     # (dof_x, dof_y, mass, ox, oy, cmb)
+        self._mcoup = []     # (i, j, m_ij) off-diagonal mass entries
 
     # ---- bodies -----------------------------------------------------------
     def body(self, name: str, mass: float, prescribed: bool = False) -> int:
@@ -229,6 +230,15 @@ class ModelBuilder:
         self._frame.append((int(dof_x), int(dof_y), float(mass), float(at[0]), float(at[1]), cmb))
         return len(self._frame) - 1
 
+    def mass_coupling(self, i: int, j: int, m_ij: float) -> None:
+        """Constant off-diagonal mass entry M[i, j] = M[j, i] += m_ij (for
+        example a planet's tangential translation measured in the carrier frame
+        and the carrier's rotation: m_p * R). The full mass matrix must stay
+        positive definite."""
+        if int(i) == int(j):
+            raise ValueError("mass_coupling needs two different DOFs; use body() for the diagonal")
+        self._mcoup.append((int(i), int(j), float(m_ij)))
+
     # ---- compile ----------------------------------------------------------
     def stiffness_matrix(self, use_max: bool = False) -> np.ndarray:
         """Linearised stiffness matrix at the initial (or largest) slope of
@@ -257,8 +267,21 @@ class ModelBuilder:
         mass = np.array([d[1] for d in self._dofs])
         prescribed = np.array([1 if d[2] else 0 for d in self._dofs], dtype=np.int64)
         free = prescribed == 0
+        M = np.diag(mass)
+        for i, j, mij in self._mcoup:
+            M[i, j] += mij
+            M[j, i] += mij
+        coupled = bool(self._mcoup)
+        if coupled:
+            if np.linalg.eigvalsh(M).min() <= 0.0:
+                raise ValueError("mass matrix with the couplings is not positive definite")
+            minv = np.zeros((n, n))
+            minv[np.ix_(free, free)] = np.linalg.inv(M[np.ix_(free, free)])
+            mfull = M
+        else:
+            minv = mfull = np.zeros((0, n))
         K = self.stiffness_matrix(use_max=True)
-        omega_max = highest_frequency(K[np.ix_(free, free)], mass[free]) if free.any() else 0.0
+        omega_max = highest_frequency(K[np.ix_(free, free)], M[np.ix_(free, free)]) if free.any() else 0.0
 
         pos_scale = np.full(n, np.inf)
         for el in self._els:
@@ -301,7 +324,7 @@ class ModelBuilder:
             return np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
 
         A = ModelArrays(
-            mass=mass, prescribed=prescribed, pos_scale=pos_scale, vel_scale=vel_scale,
+            mass=mass, mfull=mfull, minv=minv, prescribed=prescribed, pos_scale=pos_scale, vel_scale=vel_scale,
             cmb_ptr=cmb_ptr, cmb_dof=i64(cmb_dof), cmb_coef=f64(cmb_coef),
             cmb_off=f64([c[1] for c in self._cmbs]),
             el_ptr=el_ptr, el_dof=i64(el_dof), el_coef=f64(el_coef), el_drive=i64(el_drive),
@@ -332,8 +355,10 @@ class ModelBuilder:
                      ratio=float(ratio), omega_max=omega_max, meta=dict(meta or {}), packed=pack(A))
 
 
-def highest_frequency(K: np.ndarray, mass: np.ndarray) -> float:
-    """Largest natural frequency [rad/s] of K x = w^2 diag(mass) x."""
-    s = 1.0 / np.sqrt(mass)
-    w2 = np.linalg.eigvalsh(K * np.outer(s, s))
+def highest_frequency(K: np.ndarray, M: np.ndarray) -> float:
+    """Largest natural frequency [rad/s] of K x = w^2 M x (M a matrix or its diagonal)."""
+    M = np.diag(M) if M.ndim == 1 else M
+    L = np.linalg.cholesky(M)
+    Li = np.linalg.inv(L)
+    w2 = np.linalg.eigvalsh(Li @ K @ Li.T)
     return float(np.sqrt(max(w2.max(), 0.0)))

@@ -216,6 +216,12 @@ def rhs(A, y, u, dy, Q, el_out):
     """Time derivative ``dy`` of the state vector (see model.py for layout)."""
     n = A.mass.shape[0]
     p_diss, p_par, p_frame = internal_forces(A, y, Q, el_out)
+    dy[3 * n] = p_diss
+    dy[3 * n + 1] = p_par
+    dy[3 * n + 2] = p_frame
+    if A.mfull.shape[0] > 0:
+        _coupled_accelerations(A, y, u, Q, dy)
+        return
     for i in range(n):
         v = y[n + i]
         dy[i] = v
@@ -225,9 +231,33 @@ def rhs(A, y, u, dy, Q, el_out):
         else:
             dy[n + i] = (Q[i] + u[i]) / A.mass[i]
             dy[2 * n + i] = u[i] * v
-    dy[3 * n] = p_diss
-    dy[3 * n + 1] = p_par
-    dy[3 * n + 2] = p_frame
+
+
+@njit
+def _coupled_accelerations(A, y, u, Q, dy):
+    """M a = Q + u with a constant non-diagonal mass matrix: a_f = M_ff^-1 (Q + u)_f
+    for the free DOFs, a = 0 for prescribed ones, whose sources supply
+    R_p = (M a)_p - Q_p - u_p; source power (u_p + R_p) v_p = ((M a)_p - Q_p) v_p."""
+    n = A.mass.shape[0]
+    for i in range(n):
+        dy[i] = y[n + i]
+        if A.prescribed[i]:
+            dy[n + i] = 0.0
+            continue
+        acc = 0.0
+        for j in range(n):
+            if not A.prescribed[j]:
+                acc += A.minv[i, j] * (Q[j] + u[j])
+        dy[n + i] = acc
+    for i in range(n):
+        v = y[n + i]
+        if A.prescribed[i]:
+            ma = 0.0
+            for j in range(n):
+                ma += A.mfull[i, j] * dy[n + j]
+            dy[2 * n + i] = (ma - Q[i]) * v
+        else:
+            dy[2 * n + i] = u[i] * v
 
 
 @njit
@@ -240,8 +270,13 @@ def energy(A, y):
     el_out = np.zeros((n_el, N_EL_OUT))
     internal_forces(A, y, Q, el_out)
     t_kin = 0.0
-    for i in range(n):
-        t_kin += 0.5 * A.mass[i] * y[n + i] ** 2
+    if A.mfull.shape[0] > 0:
+        for i in range(n):
+            for j in range(n):
+                t_kin += 0.5 * y[n + i] * A.mfull[i, j] * y[n + j]
+    else:
+        for i in range(n):
+            t_kin += 0.5 * A.mass[i] * y[n + i] ** 2
     v_pot = 0.0
     for e in range(n_el):
         s, _ = dead_zone(el_out[e, EL_DEFLECTION], A.el_gap[e])

@@ -46,7 +46,9 @@ class ModelArrays(NamedTuple):
     are CSR row pointers into the matching term arrays."""
 
     # degrees of freedom
-    mass: np.ndarray          # [n] inertia or mass on each DOF
+    mass: np.ndarray          # [n] inertia or mass on each DOF (the mass matrix's diagonal)
+    mfull: np.ndarray         # [n, n] full mass matrix when DOFs are inertially coupled, else [0, n]
+    minv: np.ndarray          # [n, n] inverse of its free-DOF block (zeros elsewhere), else [0, n]
     prescribed: np.ndarray    # [n] 1 = velocity prescribed per step, 0 = free
     pos_scale: np.ndarray     # [n] error-control length scale of each coordinate
     vel_scale: np.ndarray     # [n] error-control velocity scale

@@ -52,7 +52,7 @@ def modes(model: Model, hold=None) -> Modes:
     held = set(np.flatnonzero(A.prescribed).tolist() if hold is None else hold)
     free = np.array([i for i in range(n) if i not in held], dtype=int)
     K = stiffness_matrix(model)[np.ix_(free, free)]
-    M = np.diag(A.mass[free])
+    M = A.mfull[np.ix_(free, free)] if A.mfull.shape[0] > 0 else np.diag(A.mass[free])
     w2, phi = scipy.linalg.eigh(K, M)
     w2 = np.clip(w2, 0.0, None)
     f = np.sqrt(w2) / (2 * np.pi)

@@ -74,6 +74,11 @@ def probe(model: Model, state: State, *, after_step: bool = False) -> Probe:
         el = np.zeros((len(model.element_names), N_EL_OUT))
         internal_forces_packed(*model.packed, state.y, Q, el)
     reaction = np.where(A.prescribed == 1, -(Q + state.u), 0.0)
+    if A.mfull.shape[0] > 0:   # inertially coupled: prescribed sources also accelerate their partners
+        free = A.prescribed == 0
+        a = np.zeros(model.n_dof)
+        a[free] = A.minv[np.ix_(free, free)] @ (Q + state.u)[free]
+        reaction = np.where(A.prescribed == 1, A.mfull @ a - Q - state.u, 0.0)
     return Probe(Q, reaction, el[:, EL_DEFLECTION].copy(), el[:, EL_FORCE].copy(),
                  el[:, EL_SIDE].astype(int), el[:, EL_STIFFNESS].copy())
 
