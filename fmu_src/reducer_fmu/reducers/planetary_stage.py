@@ -1,0 +1,193 @@
+"""One planetary stage laid out with the engine's components: Lin & Parker's
+translational-torsional model, written in the frame that turns with the
+carrier's *actual* angle.
+
+Coordinates of a stage with prefix ``p`` (all added to one ModelBuilder):
+
+- rotations ``p.sun.th``, ``p.carrier.th``, ``p.ring.th``, ``p.planetN.th``:
+  absolute angles [rad], counter-clockwise positive for every member;
+- translations ``*.x``, ``*.y`` [m] of each member's centre in the carrier
+  frame; planet translations are measured from their pins.
+
+Mesh deflections (compression positive, transverse plane; planet n at
+position angle psi_n, transverse working pressure angle a). The unit vectors
+are the directions in which sun and ring push the planet, and the rotation
+terms follow from the contact points' motion:
+
+    sun-planet   d = -(x_s - x_n) sin(psi_n - a) + (y_s - y_n) cos(psi_n - a)
+                     + r_bs (th_s - th_c) + r_bp (th_n - th_c)
+    ring-planet  d = -(x_r - x_n) sin(psi_n + a) + (y_r - y_n) cos(psi_n + a)
+                     + r_br (th_r - th_c) - r_bp (th_n - th_c)
+
+With the ring held, rigid kinematics give w_s / w_c = 1 + r_br / r_bs
+(= 1 + z_r / z_s), and under load both meshes of a planet carry the same force.
+
+Inertia in the turning frame: the carrier's rotation carries the planets'
+orbital inertia N m_p R^2, and each planet's tangential translation is coupled
+to it by the constant mass m_p R (the Euler and Coriolis reactions of the
+orbit); the engine adds Coriolis and centrifugal forces from the actual
+carrier speed (docs/engine.md, rotating frames). Helical meshes are modelled in
+the transverse plane (axial motion is not): the mean mesh stiffnesses passed
+here are transverse values.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from ..engine.builder import Curve, ModelBuilder, rectangular_mesh_stiffness
+
+
+@dataclass
+class StageSpec:
+    """Physical data of one stage (SI units)."""
+
+    n_planets: int
+    r_bs: float                 # base radii [m] (r_br = r_bs + 2 r_bp for standard gearing)
+    r_bp: float
+    r_br: float
+    alpha_t: float              # transverse working pressure angle [rad]
+    m_s: float                  # masses [kg]
+    m_p: float
+    m_c: float
+    m_r: float
+    I_s: float                  # inertias about the own axis [kg m^2]
+    I_p: float
+    I_c: float
+    I_r: float
+    k_sp: float                 # mean transverse mesh stiffness [N/m]
+    k_rp: float
+    k_bearing: float            # carrier-planet bearing [N/m]
+    k_sun: float                # sun centre support [N/m]
+    k_carrier: float            # carrier centre support [N/m]
+    k_ring: float               # ring-housing support, translation [N/m]
+    k_ring_tors: float          # ring-housing support, rotation [N m/rad]
+    k_sun_tors: float = 0.0     # sun-housing rotation [N m/rad] (0: free)
+    k_carrier_tors: float = 0.0
+    z_s: int = 0                # teeth (for mesh phases; 0 = no stiffness ripple)
+    z_r: int = 0
+    zeta_mesh: float = 0.0      # mesh damping ratio
+    zeta_bearing: float = 0.0   # bearing/support damping ratio (on the member's mass)
+    backlash: float = 0.0       # along the line of action [m]
+    contact_ratio_sp: float = 0.0   # rectangular-wave stiffness (0: constant)
+    contact_ratio_rp: float = 0.0
+    n_harmonics: int = 6
+    planet_angles: tuple = ()   # default: equally spaced
+    pin_errors: tuple = ()      # per planet (dx, dy) of the pin in the carrier frame [m]
+    efficiency: float = 1.0
+    sun_prescribed: bool = False
+    carrier_prescribed: bool = False
+
+    @property
+    def orbit_radius(self) -> float:
+        return (self.r_bs + self.r_bp) / math.cos(self.alpha_t)
+
+    @property
+    def angles(self) -> list:
+        return list(self.planet_angles) or [2 * math.pi * n / self.n_planets for n in range(self.n_planets)]
+
+
+@dataclass
+class StageDofs:
+    sun: tuple
+    carrier: tuple
+    ring: tuple
+    planets: list
+    meshes_sp: list = field(default_factory=list)
+    meshes_rp: list = field(default_factory=list)
+
+
+def mesh_stiffness_wave(k_mean: float, contact_ratio: float, n_harmonics: int, phase: float):
+    """Rectangular wave between floor(eps) and floor(eps)+1 tooth pairs with the
+    mean ``k_mean``: returns (k_mean, ripple) for ModelBuilder.element."""
+    if contact_ratio <= 0.0:
+        return k_mean, []
+    n = math.floor(contact_ratio)
+    frac = contact_ratio - n
+    if frac == 0.0:
+        return k_mean, []
+    k_pair = k_mean / contact_ratio
+    km, ripple = rectangular_mesh_stiffness(1.0 + frac, n * k_pair, (n + 1) * k_pair, n_harmonics, phase)
+    return km, ripple
+
+
+def add_stage(b: ModelBuilder, prefix: str, s: StageSpec) -> StageDofs:
+    """Lay out one stage; returns its DOF indices ((x, y, th) per member)."""
+    def member(name, m, I, prescribed=False):
+        return (b.body(f"{prefix}.{name}.x", m), b.body(f"{prefix}.{name}.y", m),
+                b.body(f"{prefix}.{name}.th", I, prescribed=prescribed))
+
+    N, R, psis = s.n_planets, s.orbit_radius, s.angles
+    sun = member("sun", s.m_s, s.I_s, s.sun_prescribed)
+    carrier = member("carrier", s.m_c, s.I_c + N * s.m_p * R ** 2, s.carrier_prescribed)
+    ring = member("ring", s.m_r, s.I_r)
+    planets = [member(f"planet{n + 1}", s.m_p, s.I_p) for n in range(N)]
+    th_c = carrier[2]
+    frame = [(th_c, 1.0)]
+    for (x, y, _), m in ((sun, s.m_s), (carrier, s.m_c), (ring, s.m_r)):
+        b.rotating_frame(x, y, m, frame)
+    for (x, y, _), psi in zip(planets, psis):
+        b.rotating_frame(x, y, s.m_p, frame, at=(R * math.cos(psi), R * math.sin(psi)))
+        b.mass_coupling(th_c, x, -s.m_p * R * math.sin(psi))   # orbit's tangential direction
+        b.mass_coupling(th_c, y, s.m_p * R * math.cos(psi))
+
+    def c(k, m):
+        return 2.0 * s.zeta_bearing * math.sqrt(k * m)
+
+    b.radial_bearing(f"{prefix}.sun.support", [(sun[0], 1.0)], [(sun[1], 1.0)], s.k_sun,
+                     damping=c(s.k_sun, s.m_s))
+    b.radial_bearing(f"{prefix}.carrier.support", [(carrier[0], 1.0)], [(carrier[1], 1.0)],
+                     s.k_carrier, damping=c(s.k_carrier, s.m_c))
+    b.radial_bearing(f"{prefix}.ring.support", [(ring[0], 1.0)], [(ring[1], 1.0)], s.k_ring,
+                     damping=c(s.k_ring, s.m_r))
+    b.element(f"{prefix}.ring.torsion", [(ring[2], 1.0, True)], Curve.linear(s.k_ring_tors),
+              damping=2.0 * s.zeta_bearing * math.sqrt(s.k_ring_tors * s.I_r))
+    if s.k_sun_tors > 0 and not s.sun_prescribed:
+        b.element(f"{prefix}.sun.torsion", [(sun[2], 1.0, True)], Curve.linear(s.k_sun_tors))
+    if s.k_carrier_tors > 0 and not s.carrier_prescribed:
+        b.element(f"{prefix}.carrier.torsion", [(th_c, 1.0, True)], Curve.linear(s.k_carrier_tors))
+
+    errs = list(s.pin_errors) or [(0.0, 0.0)] * N
+    dofs = StageDofs(sun, carrier, ring, planets)
+    m_eq_sp = 1.0 / (s.r_bs ** 2 / s.I_s + s.r_bp ** 2 / s.I_p)
+    m_eq_rp = s.I_p / s.r_bp ** 2
+    for n, ((xp, yp, thp), psi, (ex, ey)) in enumerate(zip(planets, psis, errs), start=1):
+        # a pin error puts the pin (ex, ey) off its nominal place in the carrier frame
+        b.radial_bearing(f"{prefix}.planet{n}.bearing", [(xp, 1.0), (carrier[0], -1.0)],
+                         [(yp, 1.0), (carrier[1], -1.0)], s.k_bearing, offset=(-ex, -ey),
+                         damping=c(s.k_bearing, s.m_p))
+        sa, ca = math.sin(psi - s.alpha_t), math.cos(psi - s.alpha_t)
+        sr, cr = math.sin(psi + s.alpha_t), math.cos(psi + s.alpha_t)
+        # mesh phases [rad of mesh cycle]: teeth passing relative to the carrier,
+        # with the planets' position phasing z psi_n
+        k_sp, rip_sp = mesh_stiffness_wave(s.k_sp, s.contact_ratio_sp if s.z_s else 0.0,
+                                           s.n_harmonics, s.z_s * psi)
+        k_rp, rip_rp = mesh_stiffness_wave(s.k_rp, s.contact_ratio_rp if s.z_r else 0.0,
+                                           s.n_harmonics, -s.z_r * psi)
+        dofs.meshes_sp.append(b.element(
+            f"{prefix}.sun_planet{n}",
+            [(sun[0], -sa, True), (sun[1], ca, True), (xp, sa, False), (yp, -ca, False),
+             (sun[2], s.r_bs, True), (thp, s.r_bp, False), (th_c, -(s.r_bs + s.r_bp), False)],
+            Curve.linear(k_sp), backlash=s.backlash, efficiency=s.efficiency,
+            damping=2 * s.zeta_mesh * math.sqrt(k_sp * m_eq_sp),
+            phase=[(sun[2], s.z_s), (th_c, -s.z_s)] if rip_sp else None, ripple=rip_sp,
+            deflection_scale=1e-6))
+        dofs.meshes_rp.append(b.element(
+            f"{prefix}.ring_planet{n}",
+            [(ring[0], -sr, False), (ring[1], cr, False), (xp, sr, True), (yp, -cr, True),
+             (ring[2], s.r_br, False), (thp, -s.r_bp, True), (th_c, -(s.r_br - s.r_bp), True)],
+            Curve.linear(k_rp), backlash=s.backlash, efficiency=s.efficiency,
+            damping=2 * s.zeta_mesh * math.sqrt(k_rp * m_eq_rp),
+            phase=[(th_c, s.z_r), (ring[2], -s.z_r)] if rip_rp else None, ripple=rip_rp,
+            deflection_scale=1e-6))
+    return dofs
+
+
+def rigid_speeds(s: StageSpec, dofs: StageDofs, w_sun: float) -> dict:
+    """Rigid-kinematic speeds of the stage's rotations with the ring held."""
+    w_c = w_sun / (1.0 + s.r_br / s.r_bs)
+    w_prel = -(s.r_bs / s.r_bp) * (w_sun - w_c)
+    out = {dofs.sun[2]: w_sun, dofs.carrier[2]: w_c, dofs.ring[2]: 0.0}
+    for p in dofs.planets:
+        out[p[2]] = w_c + w_prel
+    return out

@@ -1,0 +1,144 @@
+"""Planetary stage laid out from engine components: kinematics, lever rule,
+load sharing and Lin & Parker's modal structure."""
+import math
+
+import numpy as np
+import pytest
+
+from reducer_fmu import State, probe, simulate
+from reducer_fmu.engine.builder import ModelBuilder
+from reducer_fmu.engine.modes import modes
+from reducer_fmu.reducers.planetary_stage import StageSpec, add_stage, rigid_speeds
+
+A24 = math.radians(24.6)
+
+
+def lin_parker(n_planets=4, **over):
+    """Lin & Parker (1999) benchmark set (anchors.md): m_c, m_r, m_s, m_p =
+    5.43, 2.35, 0.4, 0.66 kg; I/r^2 = 6.29, 3.0, 0.39, 0.61 kg; alpha 24.6 deg;
+    k_sp = k_rp = 5e8 N/m; bearings 1e8 N/m; ring torsional support 1e9 N/m in
+    u = r theta units (Lin & Parker's Table 1; sun and carrier rotation free).
+    Radii (not part of the set, chosen): pitch 0.05 / 0.03 / 0.11 m."""
+    rbs, rbp = 0.05 * math.cos(A24), 0.03 * math.cos(A24)
+    rbr = rbs + 2 * rbp
+    R = (rbs + rbp) / math.cos(A24)
+    kw = dict(n_planets=n_planets, r_bs=rbs, r_bp=rbp, r_br=rbr, alpha_t=A24,
+              m_s=0.4, m_p=0.66, m_c=5.43, m_r=2.35,
+              I_s=0.39 * rbs ** 2, I_p=0.61 * rbp ** 2, I_c=6.29 * R ** 2, I_r=3.0 * rbr ** 2,
+              k_sp=5e8, k_rp=5e8, k_bearing=1e8, k_sun=1e8, k_carrier=1e8, k_ring=1e8,
+              k_ring_tors=1e9 * rbr ** 2)
+    kw.update(over)
+    return StageSpec(**kw)
+
+
+def build(spec):
+    b = ModelBuilder("stage")
+    d = add_stage(b, "s", spec)
+    return b.compile(ports={"input": d.sun[2], "flange": d.carrier[2]}, ratio=1 + spec.r_br / spec.r_bs), d
+
+
+def test_rigid_kinematics_ratio_from_the_base_radii():
+    """The rigid motion with w_s / w_c = 1 + r_br / r_bs (ring held, planets
+    spinning at -(r_bs/r_bp)(w_s - w_c) relative to the carrier) deflects no mesh."""
+    spec = lin_parker()
+    m, d = build(spec)
+    w = rigid_speeds(spec, d, 100.0)
+    v = np.zeros(m.n_dof)
+    for i, val in w.items():
+        v[i] = val
+    st = State.initial(m, v0=v)
+    p = probe(m, st)
+    # the rigid motion deflects no mesh
+    np.testing.assert_allclose(p.deflection[d.meshes_sp + d.meshes_rp], 0.0, atol=1e-15)
+    assert w[d.sun[2]] / w[d.carrier[2]] == pytest.approx(1 + spec.r_br / spec.r_bs, rel=1e-14)
+
+
+def _held_carrier_static(spec, tau=10.0, t_end=0.2):
+    spec.carrier_prescribed = True
+    spec.zeta_mesh = 0.1
+    spec.zeta_bearing = 0.2
+    m, d = build(spec)
+    st = State.initial(m)
+    st.u[d.sun[2]] = tau
+    res = simulate(m, t_end, 1e-3, state=st)
+    return m, d, res
+
+
+def test_lever_rule_and_equal_load_sharing():
+    """Carrier held, torque on the sun: the carrier carries (1 + r_br/r_bs) x the
+    sun torque, every mesh the same force tau / (N r_bs), sun- and ring-side alike."""
+    spec = lin_parker(n_planets=3)
+    tau = 10.0
+    m, d, res = _held_carrier_static(spec, tau)
+    i_c = d.carrier[2]
+    assert res.reaction[-1, i_c] == pytest.approx(-tau * (1 + spec.r_br / spec.r_bs), rel=1e-6)
+    F = res.force[-1]
+    f0 = tau / (spec.n_planets * spec.r_bs)
+    np.testing.assert_allclose(F[d.meshes_sp], f0, rtol=1e-6)
+    np.testing.assert_allclose(F[d.meshes_rp], f0, rtol=1e-6)
+
+
+@pytest.mark.parametrize("direction", [-1.0, 1.0])
+def test_pin_error_shifts_load_as_the_hand_calculation_predicts(direction):
+    """Planet 1's pin moved 10 um tangentially. Hand calculation: the sun pushes
+    its planets along n_s = (-sin(psi - a), cos(psi - a)), the ring along
+    n_r = (-sin(psi + a), cos(psi + a)); a pin shift e t (t the tangential
+    direction) changes both deflections of that planet by -e (t . n) = -e cos(a).
+    Shifted backwards (against the push) the planet meets the sun first and
+    carries more than a third; shifted forwards it carries less; the two other
+    planets stay equal."""
+    e = 10e-6 * direction
+    pin = [(0.0, e), (0.0, 0.0), (0.0, 0.0)]          # planet 1 at psi = 0: tangential = +y
+    spec = lin_parker(n_planets=3, pin_errors=tuple(pin))
+    m, d, res = _held_carrier_static(spec, tau=50.0)
+    F = res.force[-1][d.meshes_sp]
+    share = F / F.sum()
+    if direction < 0:
+        assert share[0] > 1 / 3 + 1e-3
+    else:
+        assert share[0] < 1 / 3 - 1e-3
+    assert share[1] == pytest.approx(share[2], rel=1e-6)      # symmetric about planet 1
+    np.testing.assert_allclose(res.force[-1][d.meshes_rp] / res.force[-1][d.meshes_rp].sum(), share,
+                               rtol=1e-6)                      # ring side shares alike
+
+
+def _classify(m, d, shape):
+    """Lin & Parker's families from a mode shape: energy share of central-member
+    translation and rotation, and whether all planets move alike."""
+    central_t = [d.sun[0], d.sun[1], d.carrier[0], d.carrier[1], d.ring[0], d.ring[1]]
+    central_r = [d.sun[2], d.carrier[2], d.ring[2]]
+    M = m.arrays.mfull if m.arrays.mfull.shape[0] else np.diag(m.arrays.mass)
+    e = shape * (M @ shape)
+    total = np.abs(e).sum()
+    ct, cr = np.abs(e[central_t]).sum() / total, np.abs(e[central_r]).sum() / total
+    if ct < 1e-8 and cr < 1e-8:
+        return "planet"
+    if ct < 1e-8:
+        return "rotational"
+    if cr < 1e-8:
+        return "translational"
+    return "mixed"
+
+
+def test_lin_parker_modal_structure():
+    """4 equally spaced planets: 6 distinct rotational modes, 6 degenerate
+    translational pairs, N - 3 = 1 planet mode of each of 3 frequencies
+    (Lin & Parker 1999); 21 modes in all, no mixed ones."""
+    spec = lin_parker(n_planets=4)
+    m, d = build(spec)
+    md = modes(m)
+    f = md.frequencies_hz
+    assert len(f) == 21
+    kinds = [_classify(m, d, md.shapes[:, k]) for k in range(len(f))]
+    assert kinds.count("mixed") == 0
+    assert kinds.count("rotational") == 6
+    assert kinds.count("translational") == 12
+    assert kinds.count("planet") == 3
+
+    def multiplicity(k):
+        return int(np.sum(np.abs(f - f[k]) <= 1e-7 * max(f[k], 1.0)))
+
+    for k, kind in enumerate(kinds):
+        expected = {"rotational": 1, "translational": 2, "planet": 1}[kind]
+        assert multiplicity(k) == expected, (k, kind, f[k])
+    assert f[0] == 0.0 and kinds[0] == "rotational"     # free rotation of sun + carrier
