@@ -126,8 +126,10 @@ class Model:
 
     @property
     def h_max(self) -> float:
-        """Longest integrator step [s]: a tenth of the fastest mode's period."""
-        return 2.0 * math.pi / max(self.omega_max, 1e-9) / 10.0
+        """Longest integrator step [s]: a quarter of the fastest mode's period,
+        inside DOPRI5's stability limit (about 3.3/omega = 0.53 period) so the
+        error estimate stays meaningful for modes that are barely excited."""
+        return 2.0 * math.pi / max(self.omega_max, 1e-9) / 4.0
 
     @property
     def n_state(self) -> int:
