@@ -305,3 +305,8 @@ def internal_forces_packed(F, I, y, Q, el_out):
 @njit
 def energy_packed(F, I, y):
     return energy(unpack(F, I), y)
+
+
+@njit
+def rhs_packed(F, I, y, u, dy, Q, el_out):
+    rhs(unpack(F, I), y, u, dy, Q, el_out)

@@ -212,3 +212,14 @@ def simulate(model: Model, t_end: float, dt: float, *, forces=None, motion=None,
     return Result(model, tt, rec["q"], rec["v"], rec["Q"], rec["reaction"], rec["deflection"],
                   rec["force"], rec["side"].astype(int), rec["work_ext"], wd, wp, wf, en,
                   state.n_steps, state)
+
+
+def accelerations(model: Model, state: State) -> np.ndarray:
+    """dv/dt at ``state`` with its current inputs (frame-relative for DOFs in
+    rotating frames; 0 for prescribed DOFs)."""
+    from .kernel import rhs_packed
+    dy = np.zeros(model.n_state)
+    Q = np.zeros(model.n_dof)
+    el = np.zeros((len(model.element_names), N_EL_OUT))
+    rhs_packed(*model.packed, state.y, state.u, dy, Q, el)
+    return dy[model.n_dof:2 * model.n_dof]

@@ -72,6 +72,9 @@ class StageSpec:
     contact_ratio_sp: float = 0.0   # rectangular-wave stiffness (0: constant)
     contact_ratio_rp: float = 0.0
     n_harmonics: int = 6
+    te_amp: float = 0.0         # transmission error, first mesh harmonic, every mesh [m]
+    te_gamma_sr: float = 0.0    # ring-mesh TE phase against the sun meshes [rad]
+    te_stage_phase: float = 0.0  # TE phase of the whole stage [rad]
     planet_angles: tuple = ()   # default: equally spaced
     pin_errors: tuple = ()      # per planet (dx, dy) of the pin in the carrier frame [m]
     efficiency: float = 1.0
@@ -163,23 +166,27 @@ def add_stage(b: ModelBuilder, prefix: str, s: StageSpec) -> StageDofs:
         k_sp, rip_sp = mesh_stiffness_wave(s.k_sp, s.contact_ratio_sp if s.z_s else 0.0,
                                            s.n_harmonics, s.z_s * psi)
         k_rp, rip_rp = mesh_stiffness_wave(s.k_rp, s.contact_ratio_rp if s.z_r else 0.0,
-                                           s.n_harmonics, -s.z_r * psi)
+                                           s.n_harmonics, s.z_r * psi)
+        ph_sp = [(sun[2], float(s.z_s)), (th_c, -float(s.z_s))]
+        ph_rp = [(th_c, float(s.z_r)), (ring[2], -float(s.z_r))]
+        # TE: a sin(mesh phase - z psi_n + phases), section B's planet phasing
+        te_sp = [(ph_sp, 1.0, s.te_amp, -s.z_s * psi + s.te_stage_phase)] if s.te_amp > 0 and s.z_s else []
+        te_rp = [(ph_rp, 1.0, s.te_amp, -s.z_r * psi + s.te_gamma_sr + s.te_stage_phase)] \
+            if s.te_amp > 0 and s.z_r else []
         dofs.meshes_sp.append(b.element(
             f"{prefix}.sun_planet{n}",
             [(sun[0], -sa, True), (sun[1], ca, True), (xp, sa, False), (yp, -ca, False),
              (sun[2], s.r_bs, True), (thp, s.r_bp, False), (th_c, -(s.r_bs + s.r_bp), False)],
             Curve.linear(k_sp), backlash=s.backlash, efficiency=s.efficiency,
             damping=2 * s.zeta_mesh * math.sqrt(k_sp * m_eq_sp),
-            phase=[(sun[2], s.z_s), (th_c, -s.z_s)] if rip_sp else None, ripple=rip_sp,
-            deflection_scale=1e-6))
+            phase=ph_sp if rip_sp else None, ripple=rip_sp, te=te_sp, deflection_scale=1e-6))
         dofs.meshes_rp.append(b.element(
             f"{prefix}.ring_planet{n}",
             [(ring[0], -sr, False), (ring[1], cr, False), (xp, sr, True), (yp, -cr, True),
              (ring[2], s.r_br, False), (thp, -s.r_bp, True), (th_c, -(s.r_br - s.r_bp), True)],
             Curve.linear(k_rp), backlash=s.backlash, efficiency=s.efficiency,
             damping=2 * s.zeta_mesh * math.sqrt(k_rp * m_eq_rp),
-            phase=[(th_c, s.z_r), (ring[2], -s.z_r)] if rip_rp else None, ripple=rip_rp,
-            deflection_scale=1e-6))
+            phase=ph_rp if rip_rp else None, ripple=rip_rp, te=te_rp, deflection_scale=1e-6))
     return dofs
 
 

@@ -1,0 +1,235 @@
+"""PlanetaryReducer: the two-stage helical planetary reducer of paper B
+(type 90AF25-750T3WL, reducers.md section B), 36 DOF.
+
+Layout: per stage sun (input), three planets at 120 deg, ring held by support
+springs to the housing, carrier (output); stage-1 carrier drives the stage-2
+sun through a torsional spring (interference fit); the stage-2 carrier is the
+output flange. Each stage is ``planetary_stage.add_stage`` (Lin & Parker
+model in the carrier-fixed frame; see that module for the equations).
+
+Preset: Table 1 as printed (masses, inertias, teeth, module, angles,
+bearings), odd values flagged; values the paper does not give are chosen and
+say why. Mesh geometry (base radii, pressure angle, contact ratios) is
+computed from teeth, module and angles, not from the table's "base circle
+diameters" (which are pitch diameters for sun and planet and inconsistent for
+the rings).
+"""
+from __future__ import annotations
+
+import math
+
+from ..engine.builder import Curve, ModelBuilder
+from ..engine.checks import ParameterError
+from ..engine.kernel import EL_FORCE
+from ..params import Param, resolve
+from .base import BENCH_PARAMS, Output, ReducerSpec
+from .gear_geometry import GearPair, planetary_ratio
+from .planetary_stage import StageSpec, add_stage
+
+DEG = math.pi / 180
+G = 1e-3          # g -> kg
+KGMM2 = 1e-6      # kg mm^2 -> kg m^2
+T1 = "paper B Table 1 (reducers.md B)"
+
+PARAMS = (
+    # ---- geometry (both stages) ------------------------------------------------
+    Param("m_n", 0.8e-3, "m", "normal module (both stages)", T1, lo=1e-4, hi=0.02),
+    Param("alpha_n", 20 * DEG, "rad", "normal pressure angle", T1, lo=10 * DEG, hi=30 * DEG, display="deg"),
+    Param("beta", 20 * DEG, "rad", "helix angle", T1, lo=0.0, hi=40 * DEG, display="deg"),
+    Param("z_s1", 18, "", "stage-1 sun teeth", T1, lo=8, hi=200, integer=True),
+    Param("z_p1", 27, "", "stage-1 planet teeth", T1, lo=8, hi=200, integer=True),
+    Param("z_r1", 72, "", "stage-1 ring teeth (= z_s1 + 2 z_p1 for standard gearing)", T1, lo=20, hi=400,
+          integer=True),
+    Param("z_s2", 21, "", "stage-2 sun teeth", T1, lo=8, hi=200, integer=True),
+    Param("z_p2", 31, "", "stage-2 planet teeth", T1, lo=8, hi=200, integer=True),
+    Param("z_r2", 84, "", "stage-2 ring teeth (= z_s2 + 2 z_p2 + 1: 84 vs 83, a profile-shifted "
+          "ring in the paper; the mesh geometry here uses standard centre distances)", T1,
+          lo=20, hi=400, integer=True),
+    Param("b1", 8e-3, "m", "stage-1 face width", "chosen: the paper gives none; b ~ 10 m_n, compact "
+          "robot planetary", lo=1e-3, hi=0.1),
+    Param("b2", 12e-3, "m", "stage-2 face width", "chosen: the paper gives none; b ~ 15 m_n for the "
+          "higher-torque stage", lo=1e-3, hi=0.1),
+    # ---- masses and inertias (Table 1 as printed) ------------------------------
+    Param("m_c1", 135.65 * G, "kg", "stage-1 carrier mass", T1, lo=0.0, lo_open=True),
+    Param("m_s1", 22.06 * G, "kg", "stage-1 sun mass", T1, lo=0.0, lo_open=True),
+    Param("m_p1", 18.97 * G, "kg", "stage-1 planet mass", T1, lo=0.0, lo_open=True),
+    Param("m_r1", 99.90 * G, "kg", "stage-1 ring mass", T1, lo=0.0, lo_open=True),
+    Param("I_c1", 0.4878 * KGMM2, "kg.m2", "stage-1 carrier inertia (FLAG: as printed; too small for "
+          "its 135.65 g - a 20 mm carrier would be ~30 kg mm^2)", T1, lo=0.0, lo_open=True, display="kg.mm2"),
+    Param("I_s1", 0.4849 * KGMM2, "kg.m2", "stage-1 sun inertia", T1, lo=0.0, lo_open=True, display="kg.mm2"),
+    Param("I_p1", 1.5319 * KGMM2, "kg.m2", "stage-1 planet inertia", T1, lo=0.0, lo_open=True,
+          display="kg.mm2"),
+    Param("I_r1", 48.817 * KGMM2, "kg.m2", "stage-1 ring inertia", T1, lo=0.0, lo_open=True, display="kg.mm2"),
+    Param("m_c2", 485.64 * G, "kg", "stage-2 carrier mass", T1, lo=0.0, lo_open=True),
+    Param("m_s2", 47.53 * G, "kg", "stage-2 sun mass", T1, lo=0.0, lo_open=True),
+    Param("m_p2", 56.96 * G, "kg", "stage-2 planet mass", T1, lo=0.0, lo_open=True),
+    Param("m_r2", 465.52 * G, "kg", "stage-2 ring mass", T1, lo=0.0, lo_open=True),
+    Param("I_c2", 144.21 * KGMM2, "kg.m2", "stage-2 carrier inertia", T1, lo=0.0, lo_open=True,
+          display="kg.mm2"),
+    Param("I_s2", 1.6813 * KGMM2, "kg.m2", "stage-2 sun inertia", T1, lo=0.0, lo_open=True, display="kg.mm2"),
+    Param("I_p2", 5.4764 * KGMM2, "kg.m2", "stage-2 planet inertia", T1, lo=0.0, lo_open=True,
+          display="kg.mm2"),
+    Param("I_r2", 143.92 * KGMM2, "kg.m2", "stage-2 ring inertia", T1, lo=0.0, lo_open=True, display="kg.mm2"),
+    Param("J_in_extra", 0.0, "kg.m2", "motor rotor inertia on the stage-1 sun", "chosen: 0, the bench "
+          "speed source holds the input", lo=0.0),
+    # ---- stiffness, damping, errors -------------------------------------------
+    Param("c_gamma", 20e9, "N/m2", "mesh stiffness per unit face width (transverse, x cos(beta))",
+          "ISO 6336-1 c_gamma 17-21 N/(mm um) for steel (anchors.md); chosen mid-range", lo=1e8, hi=1e12),
+    Param("k_bearing", 5.5e9, "N/m", "carrier-planet bearing radial stiffness", "paper B prints "
+          "5.5e9 'N/mm'; read as N/m (N/mm would be 5.5e12, far stiffer than any needle bearing)",
+          lo=1e5, hi=1e13),
+    Param("k_carrier", 7.0e9, "N/m", "carrier (output shaft)-housing radial stiffness", "paper B prints "
+          "7.0e9 'N/mm'; read as N/m", lo=1e5, hi=1e13),
+    Param("k_sun", 5.0e8, "N/m", "sun centre support stiffness (both stages)", "chosen: a floating-ish "
+          "sun on its shaft, softer than the bearings", lo=1e5, hi=1e13),
+    Param("k_ring", 1.0e9, "N/m", "ring-housing support, radial", "chosen: bolted ring; the paper is "
+          "unclear", lo=1e5, hi=1e13),
+    Param("k_ring_tors", 1.0e6, "N.m/rad", "ring-housing support, torsional", "chosen: stiff against the "
+          "mesh torsional stiffness 3 r_br^2 k_rp ~ 5e5 N m/rad", lo=1e2, hi=1e10),
+    Param("k_coupling", 1.0e4, "N.m/rad", "stage-1 carrier to stage-2 sun torsional stiffness "
+          "(interference fit)", "chosen: a 10 mm x 10 mm steel shaft, G J / L = 7.8e3 N m/rad",
+          lo=1e1, hi=1e9),
+    Param("zeta_mesh", 0.05, "1", "mesh damping ratio", "Kahraman & Singh typical 0.05 (anchors.md)",
+          lo=0.0, hi=1.0),
+    Param("zeta_bearing", 0.02, "1", "bearing and support damping ratio", "chosen: light rolling-bearing "
+          "damping", lo=0.0, hi=1.0),
+    Param("backlash", 20e-6, "m", "backlash along the line of action, every mesh", "chosen: ISO 1328 "
+          "order of j_bn for m_n 0.8 mm (20-50 um)", lo=0.0, hi=1e-3),
+    Param("te_amp", 1.0e-6, "m", "transmission error amplitude per mesh (first mesh harmonic)", "chosen: "
+          "~1 um, grade-5 gears (reducers.md A: machining grade 5)", lo=0.0, hi=1e-4),
+    Param("gamma_sr", 0.0, "rad", "phase between ring and sun mesh TE (section B's gamma_sr)",
+          "chosen: 0", lo=-2 * math.pi, hi=2 * math.pi),
+    Param("stage_phase", 0.0, "rad", "TE phase of stage 2 against stage 1 (section B's Gamma)",
+          "chosen: 0", lo=-2 * math.pi, hi=2 * math.pi),
+    Param("n_harmonics", 6, "", "Fourier terms of the rectangular mesh-stiffness wave", "chosen", lo=0,
+          hi=40, integer=True),
+    Param("pin_error", 0.0, "m", "tangential position error of stage-1 planet 1's pin", "chosen: 0",
+          lo=-1e-3, hi=1e-3),
+    Param("efficiency", 1.0, "1", "mesh efficiency of every mesh (1 = lossless)", "chosen: lossless; "
+          "bench losses are not part of paper B's model", lo=0.5, hi=1.0, lo_open=False),
+    Param("ratio", 25.0, "1", "signed ratio (calculated from the tooth counts; a value that disagrees "
+          "is an error)", "= (1 + z_r1/z_s1)(1 + z_r2/z_s2) = 25 (reducers.md B)", lo=-1e4, hi=1e4),
+)
+
+
+def _stage(p, k, prescribed_carrier):
+    z_s, z_p, z_r, b = p[f"z_s{k}"], p[f"z_p{k}"], p[f"z_r{k}"], p[f"b{k}"]
+    sp = GearPair(z_s, z_p, p["m_n"], p["alpha_n"], p["beta"], b)
+    rp = GearPair(z_p, z_r, p["m_n"], p["alpha_n"], p["beta"], b, internal=True)
+    k_mesh = p["c_gamma"] * b * math.cos(p["beta"])
+    spec = StageSpec(
+        n_planets=3, r_bs=sp.base_radius(z_s), r_bp=sp.base_radius(z_p), r_br=rp.base_radius(z_r),
+        alpha_t=sp.alpha_t, m_s=p[f"m_s{k}"], m_p=p[f"m_p{k}"], m_c=p[f"m_c{k}"], m_r=p[f"m_r{k}"],
+        I_s=p[f"I_s{k}"] + (p["J_in_extra"] if k == 1 else 0.0), I_p=p[f"I_p{k}"], I_c=p[f"I_c{k}"],
+        I_r=p[f"I_r{k}"], k_sp=k_mesh, k_rp=k_mesh, k_bearing=p["k_bearing"], k_sun=p["k_sun"],
+        k_carrier=p["k_carrier"], k_ring=p["k_ring"], k_ring_tors=p["k_ring_tors"], z_s=z_s, z_r=z_r,
+        zeta_mesh=p["zeta_mesh"], zeta_bearing=p["zeta_bearing"], backlash=p["backlash"],
+        contact_ratio_sp=sp.total_contact_ratio, contact_ratio_rp=rp.total_contact_ratio,
+        n_harmonics=p["n_harmonics"], efficiency=p["efficiency"],
+        pin_errors=((0.0, p["pin_error"]), (0.0, 0.0), (0.0, 0.0)) if k == 1 else (),
+        te_amp=p["te_amp"], te_gamma_sr=p["gamma_sr"], te_stage_phase=p["stage_phase"] if k == 2 else 0.0,
+        carrier_prescribed=prescribed_carrier)
+    return spec, sp, rp
+
+
+def build(values: dict | None = None):
+    """Compile the two-stage planetary (SI parameter overrides)."""
+    p = resolve(PARAMS + BENCH_PARAMS, values)
+    i1 = planetary_ratio(p["z_s1"], p["z_r1"])
+    i2 = planetary_ratio(p["z_s2"], p["z_r2"])
+    ratio = i1 * i2
+    if abs(p["ratio"] - ratio) > 1e-9 * ratio:
+        raise ParameterError("ratio", p["ratio"], f"{{{ratio:g}}} (calculated from the tooth counts)")
+    lm1 = p["load_mode"] == 1
+    b = ModelBuilder("PlanetaryReducer")
+    s1, sp1, _ = _stage(p, 1, False)
+    s2, sp2, _ = _stage(p, 2, not lm1)
+    if lm1:
+        s2.I_c += p["J_load"]
+    s1.sun_prescribed = p["drive_mode"] == 1
+    d1 = add_stage(b, "stage1", s1)
+    d2 = add_stage(b, "stage2", s2)
+    b.element("coupling", [(d1.carrier[2], 1.0, True), (d2.sun[2], -1.0, False)], Curve.linear(p["k_coupling"]),
+              damping=2 * p["zeta_mesh"] * math.sqrt(p["k_coupling"] * s2.I_s))
+    model = b.compile(ports={"input": d1.sun[2], "flange": d2.carrier[2]}, ratio=ratio,
+                      meta={"params": p, "stages": (d1, d2), "stage_specs": (s1, s2),
+                            "kinematics": _kinematics(b, s1, s2, d1, d2, ratio),
+                            "excitation_orders": _orders(p, i1, i2)})
+    return model
+
+
+def _kinematics(b, s1, s2, d1, d2, ratio):
+    """Speed of every DOF per unit output speed under rigid kinematics."""
+    from .planetary_stage import rigid_speeds
+    w_out = 1.0
+    w_s2 = w_out * planetary_ratio(s2.z_s, s2.z_r)
+    w = {}
+    w.update(rigid_speeds(s1, d1, ratio * w_out))
+    w.update(rigid_speeds(s2, d2, w_s2))
+    n = len(b._dofs)
+    return [w.get(i, 0.0) for i in range(n)]
+
+
+def _orders(p, i1, i2):
+    """Excitation orders per input (stage-1 sun) revolution."""
+    zs1, zs2 = p["z_s1"], p["z_s2"]
+    m1 = zs1 * (1 - 1 / i1)                    # (n_s - n_c) z_s / n_s
+    m2 = zs2 * (1 - 1 / i2) / i1
+    return {"sun rotation": 1.0, "stage-1 mesh": m1, "stage-2 mesh": m2,
+            "stage-1 carrier rotation": 1 / i1, "output rotation": 1 / (i1 * i2)}
+
+
+def _mesh_force(stage, kind, n):
+    def f(model, state):
+        d = model.meta["stages"][stage - 1]
+        e = (d.meshes_sp if kind == "sp" else d.meshes_rp)[n - 1]
+        return state.el[e, EL_FORCE]
+    return f
+
+
+def _share(stage, n):
+    def f(model, state):
+        d = model.meta["stages"][stage - 1]
+        F = [state.el[e, EL_FORCE] for e in d.meshes_sp]
+        tot = sum(F)
+        return 3.0 * F[n - 1] / tot if tot != 0.0 else 1.0
+    return f
+
+
+def _housing_acc(stage, axis):
+    def f(model, state):
+        from ..engine.simulate import accelerations
+        d = model.meta["stages"][stage - 1]
+        a, th, w = accelerations(model, state), state.y[d.carrier[2]], state.y[model.n_dof + d.carrier[2]]
+        x, y = state.y[d.ring[0]], state.y[d.ring[1]]
+        vx, vy = state.y[model.n_dof + d.ring[0]], state.y[model.n_dof + d.ring[1]]
+        # inertial acceleration of the ring centre: rotate frame acceleration + Coriolis + centripetal
+        ax = a[d.ring[0]] - 2 * w * vy - w * w * x
+        ay = a[d.ring[1]] + 2 * w * vx - w * w * y
+        c, s = math.cos(th), math.sin(th)
+        return c * ax - s * ay if axis == "x" else s * ax + c * ay
+    return f
+
+
+OUTPUTS = tuple(
+    Output(f"stage{k}.{'sun' if kind == 'sp' else 'ring'}_planet{n}.F", "N",
+           f"stage-{k} {'sun' if kind == 'sp' else 'ring'}-planet {n} mesh force along the line of action",
+           _mesh_force(k, kind, n))
+    for k in (1, 2) for kind in ("sp", "rp") for n in (1, 2, 3)
+) + tuple(
+    Output(f"stage{k}.load_sharing{n}", "1", f"stage-{k} planet {n} load-sharing factor "
+           "(3 x its sun-mesh force / sum; 1 = equal share)", _share(k, n))
+    for k in (1, 2) for n in (1, 2, 3)
+) + tuple(
+    Output(f"housing{k}.a{ax}", "m/s2", f"stage-{k} ring (housing) acceleration, fixed {ax} direction, "
+           "as a housing accelerometer reads it", _housing_acc(k, ax))
+    for k in (1, 2) for ax in ("x", "y")
+)
+
+SPEC = ReducerSpec(
+    name="planetary", fmu_name="PlanetaryReducer",
+    description="Two-stage helical planetary reducer of paper B (90AF25-750T3WL): 36-DOF "
+                "translational-torsional model in the carrier frames, 12 meshes with rectangular "
+                "stiffness waves from the contact ratios, TE, backlash, bearings and supports",
+    params=PARAMS, build=build, outputs=OUTPUTS,
+)
