@@ -38,3 +38,30 @@ def test_lever_rule_through_both_stages():
     st.u[m.ports["input"]] = tau
     res = simulate(m, 0.03, 1e-3, state=st)
     assert res.reaction[-1, m.ports["flange"]] == pytest.approx(-25.0 * tau, rel=1e-4)
+
+
+def test_two_stage_modes_fall_into_lin_parker_families():
+    """Flange held: per stage 6 rotational modes (5 for the stage whose carrier
+    is held) and 6 degenerate translational pairs, no planet modes with 3
+    planets, nothing mixed -- the single-stage structure survives the
+    torsional coupling of the stages."""
+    from reducer_fmu.engine.modes import classify_planetary, modes
+    m = planetary.build({})
+    md = modes(m)
+    kinds = classify_planetary(m, md, m.meta["stages"])
+    assert kinds.count("mixed") == 0 and kinds.count("planet") == 0
+    assert kinds.count("rotational") == 11 and kinds.count("translational") == 24
+    f = md.frequencies_hz
+    for k, kind in enumerate(kinds):
+        mult = int(np.sum(np.abs(f - f[k]) <= 1e-7 * f[k]))
+        assert mult == (2 if kind == "translational" else 1), (k, kind, f[k])
+
+
+def test_cli_modes_and_info_for_the_planetary():
+    from reducer_fmu.cli import info, modes_table
+    t = modes_table("planetary")
+    assert len(t["modes"]) == 35 and {r["family"] for r in t["modes"]} == {"rotational", "translational"}
+    d = info("planetary")
+    assert d["ratio"] == 25.0
+    assert d["excitation_Hz_per_1000rpm_input"]["stage-1 mesh"] == pytest.approx(240.0)
+    assert d["excitation_Hz_per_1000rpm_input"]["stage-2 mesh"] == pytest.approx(56.0)

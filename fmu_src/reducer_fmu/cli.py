@@ -7,6 +7,8 @@ import math
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from . import reducers
 
 DEFAULT_BUILD = Path("build")
@@ -22,9 +24,12 @@ def _fmu_path(name: str, build_dir: Path) -> Path:
 def cmd_build(args) -> int:
     from .fmu.build import build_fmu, validate
     bad = 0
-    names = args.models or list(reducers.REGISTRY)
+    names = args.models or [s.name for s in reducers.with_fmu()]
     for name in names:
         spec = reducers.get(name)
+        if not spec.has_fmu:
+            print(f"error: {spec.fmu_name} is a model only so far (no FMU yet; see docs)", file=sys.stderr)
+            return 2
         path = build_fmu(spec, args.dest)
         problems = validate(path)
         status = "ok" if not problems else f"{len(problems)} problem(s)"
@@ -60,7 +65,8 @@ def cmd_info(args) -> int:
     if args.json:
         print(json.dumps(d, indent=2))
         return 0
-    print(f"{d['model']}: signed ratio {d['ratio']:g}, {d['n_dof']} DOF ({', '.join(d['dofs'])})")
+    dofs = ", ".join(d["dofs"]) if len(d["dofs"]) <= 6 else ", ".join(d["dofs"][:4]) + ", ..."
+    print(f"{d['model']}: signed ratio {d['ratio']:g}, {d['n_dof']} DOF ({dofs})")
     print(f"  effective torsional stiffness at the output (input held): "
           f"{d['effective_output_stiffness_Nm_per_rad']:.4g} N·m/rad "
           f"= {d['effective_output_stiffness_Nm_per_arcmin']:.4g} N·m/arcmin")
@@ -69,6 +75,34 @@ def cmd_info(args) -> int:
     print("  excitation frequencies per 1000 rpm input [Hz]:")
     for k, v in d["excitation_Hz_per_1000rpm_input"].items():
         print(f"    {k:<26} {v:10.3f}")
+    return 0
+
+
+def modes_table(name: str) -> dict:
+    from .engine.modes import classify_planetary, modes
+    spec = reducers.get(name)
+    m = spec.build({})
+    md = modes(m)
+    stages = m.meta.get("stages")
+    kinds = classify_planetary(m, md, stages) if stages else ["-"] * len(md.frequencies_hz)
+    rows = []
+    M = m.arrays.mfull if m.arrays.mfull.shape[0] else np.diag(m.arrays.mass)
+    for k, (f, kind) in enumerate(zip(md.frequencies_hz, kinds)):
+        shape = md.shapes[:, k]
+        top = np.argsort(-np.abs(shape * (M @ shape)))[:3]     # largest kinetic-energy shares
+        rows.append({"mode": k + 1, "f_Hz": float(f), "family": kind,
+                     "largest": [m.dof_names[i] for i in top]})
+    return {"model": spec.fmu_name, "layout": "flange held, input free", "modes": rows}
+
+
+def cmd_modes(args) -> int:
+    t = modes_table(args.model)
+    if args.json:
+        print(json.dumps(t, indent=2))
+        return 0
+    print(f"{t['model']} natural frequencies ({t['layout']}):")
+    for r in t["modes"]:
+        print(f"  {r['mode']:3d}  {r['f_Hz']:12.1f} Hz  {r['family']:<13}  {', '.join(r['largest'])}")
     return 0
 
 
@@ -115,7 +149,7 @@ def cmd_demo(args) -> int:
     report_dir.mkdir(parents=True, exist_ok=True)
     summary = {"fmus": {}, "testbench": {}}
     bad = 0
-    for spec in reducers.REGISTRY.values():
+    for spec in reducers.with_fmu():
         path = args.build_dir / f"{spec.fmu_name}.fmu"
         if args.rebuild or not path.exists():
             path = build_fmu(spec, args.build_dir)
@@ -128,7 +162,7 @@ def cmd_demo(args) -> int:
         return 1
     from .analysis.plots import bench_plots
     from .bench import testbench
-    for spec in reducers.REGISTRY.values():
+    for spec in reducers.with_fmu():
         path = args.build_dir / f"{spec.fmu_name}.fmu"
         res = testbench(path, speed_rpm=spec.default_speed_rpm, load_nm=spec.default_load_nm,
                         duration=1.0)
@@ -164,6 +198,10 @@ def main(argv=None) -> int:
     i.add_argument("model")
     i.add_argument("--json", action="store_true")
     i.set_defaults(func=cmd_info)
+    mo = sub.add_parser("modes", help="natural frequencies and mode families (Lin & Parker for planetaries)")
+    mo.add_argument("model")
+    mo.add_argument("--json", action="store_true")
+    mo.set_defaults(func=cmd_modes)
     t = sub.add_parser("testbench", help="run a built FMU through fmpy on a speed/brake bench")
     t.add_argument("model", help="reducer name or path to an .fmu")
     t.add_argument("--speed-rpm", type=float, default=1000.0)

@@ -76,3 +76,29 @@ def static_stiffness(model: Model, at: int, hold) -> float:
     except np.linalg.LinAlgError:
         return 0.0
     return float(1.0 / flex[keep.index(at)])
+
+
+def classify_planetary(model: Model, md: Modes, stages, tol: float = 1e-8) -> list:
+    """Lin & Parker's families for each mode of a planetary model: "rotational"
+    (central members only rotate), "translational" (central members only
+    translate), "planet" (central members at rest) or "mixed". ``stages`` are
+    the StageDofs of the model; energy shares below ``tol`` count as zero."""
+    A = model.arrays
+    M = A.mfull if A.mfull.shape[0] > 0 else np.diag(A.mass)
+    central_t = [i for d in stages for m in (d.sun, d.carrier, d.ring) for i in m[:2]]
+    central_r = [m[2] for d in stages for m in (d.sun, d.carrier, d.ring)]
+    out = []
+    for k in range(md.shapes.shape[1]):
+        phi = md.shapes[:, k]
+        e = np.abs(phi * (M @ phi))
+        total = e.sum()
+        ct, cr = e[central_t].sum() / total, e[central_r].sum() / total
+        if ct < tol and cr < tol:
+            out.append("planet")
+        elif ct < tol:
+            out.append("rotational")
+        elif cr < tol:
+            out.append("translational")
+        else:
+            out.append("mixed")
+    return out

@@ -1,8 +1,13 @@
 """Reducer builders. Each module defines ``SPEC`` (a :class:`ReducerSpec`)."""
 from .base import BENCH_PARAMS, ReducerSpec
-from . import compact
+from . import compact, planetary
 
-REGISTRY = {s.name: s for s in (compact.SPEC,)}
+REGISTRY = {s.name: s for s in (compact.SPEC, planetary.SPEC)}
+
+
+def with_fmu():
+    """The reducers that are built as FMUs."""
+    return [s for s in REGISTRY.values() if s.has_fmu]
 
 
 def get(name: str) -> ReducerSpec:
@@ -13,4 +18,4 @@ def get(name: str) -> ReducerSpec:
     raise KeyError(f"unknown reducer {name!r}; available: {', '.join(REGISTRY)}")
 
 
-__all__ = ["BENCH_PARAMS", "ReducerSpec", "REGISTRY", "get"]
+__all__ = ["BENCH_PARAMS", "ReducerSpec", "REGISTRY", "get", "with_fmu"]

@@ -52,6 +52,7 @@ class ReducerSpec:
     outputs: tuple = field(default_factory=tuple)
     default_speed_rpm: float = 1000.0
     default_load_nm: float = 30.0
+    has_fmu: bool = True      # False: model only (Python API, info, modes), not built as an FMU
 
     @property
     def all_params(self) -> tuple:

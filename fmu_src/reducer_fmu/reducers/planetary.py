@@ -231,5 +231,5 @@ SPEC = ReducerSpec(
     description="Two-stage helical planetary reducer of paper B (90AF25-750T3WL): 36-DOF "
                 "translational-torsional model in the carrier frames, 12 meshes with rectangular "
                 "stiffness waves from the contact ratios, TE, backlash, bearings and supports",
-    params=PARAMS, build=build, outputs=OUTPUTS,
+    params=PARAMS, build=build, outputs=OUTPUTS, has_fmu=False,
 )
