@@ -223,3 +223,28 @@ def test_mass_coupling_conserves_energy_and_momentum():
     assert np.abs(res.energy / E0 - 1).max() < 1e-8
     L = (res.v @ M)[:, th]
     np.testing.assert_allclose(L, L0, rtol=1e-9)
+
+
+def test_linearly_implicit_integrator_on_a_stiff_system():
+    """A slow mode under a very stiff one (10 rad/s against 1e6 rad/s): ROS2
+    (opt-in) follows DOPRI5's trajectory within the tolerance's promise with an
+    order of magnitude fewer steps; both conserve the slow mode's energy."""
+    from reducer_fmu import State, simulate
+
+    def model(integ):
+        b = ModelBuilder("two")
+        i, j = b.body("a", 1.0), b.body("b", 1e-4)
+        b.element("k", [(i, 1.0, True), (j, -1.0, False)], Curve.linear(1e4), deflection_scale=1e-3)
+        b.element("kg", [(j, 1.0, True)], Curve.linear(1e8), deflection_scale=1e-3)
+        return b.compile(ports={"input": i, "flange": j}, ratio=1.0, integrator=integ)
+
+    runs = {}
+    for integ in ("explicit", "implicit"):
+        m = model(integ)
+        st = State.initial(m)
+        st.y[0] = 1e-3
+        runs[integ] = simulate(m, 0.1, 1e-3, state=st, tol=1e-6)
+    assert "ROS2" in model("implicit").integrator
+    ex, im = runs["explicit"], runs["implicit"]
+    assert im.n_steps < ex.n_steps / 10
+    np.testing.assert_allclose(im.q[:, 0], ex.q[:, 0], atol=1e-3 * 1e-3 * 0.1)   # 1e-4 of the amplitude

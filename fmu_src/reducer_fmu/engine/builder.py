@@ -260,7 +260,38 @@ class ModelBuilder:
                 K += k * np.outer(cy, cy)
         return K
 
-    def compile(self, ports: dict, ratio: float, meta: dict | None = None) -> Model:
+    def damping_matrix(self) -> np.ndarray:
+        """Linear damping matrix: element dampers and linearised friction."""
+        n = len(self._dofs)
+        C = np.zeros((n, n))
+        for el in self._els:
+            if el["damp"] == 0.0:
+                continue
+            c = np.zeros(n)
+            for d, coef, _ in el["terms"]:
+                c[d] += coef
+            C += el["damp"] * np.outer(c, c)
+            if el["ycmb"] >= 0:
+                cy = np.zeros(n)
+                for d, coef in self._cmbs[el["ycmb"]][0]:
+                    cy[d] += coef
+                C += el["damp"] * np.outer(cy, cy)
+        for terms, cv, tc, ueps in self._fric:
+            c = np.zeros(n)
+            for d, coef in terms:
+                c[d] += coef
+            C += (cv + tc / ueps) * np.outer(c, c)
+        return C
+
+    def compile(self, ports: dict, ratio: float, meta: dict | None = None,
+                integrator: str = "auto") -> Model:
+        """``integrator``: "explicit" (DOPRI5, the default; "auto" is the same
+        for now) or "implicit" (linearly implicit ROS2 with the linear
+        stiffness and damping as Jacobian: far fewer steps on stiff, nearly
+        linear models; on the planetary's load transients it did not beat
+        DOPRI5 yet, see docs/planetary.md)."""
+        if integrator not in ("auto", "explicit", "implicit"):
+            raise ValueError(f"integrator = {integrator!r}; allowed: 'auto', 'explicit', 'implicit'")
         n = len(self._dofs)
         if n == 0:
             raise ValueError("model has no DOFs")
@@ -282,6 +313,11 @@ class ModelBuilder:
             minv = mfull = np.zeros((0, n))
         K = self.stiffness_matrix(use_max=True)
         omega_max = highest_frequency(K[np.ix_(free, free)], M[np.ix_(free, free)]) if free.any() else 0.0
+        implicit = integrator == "implicit"
+        if implicit:
+            lin_K, lin_C = self.stiffness_matrix(), self.damping_matrix()
+        else:
+            lin_K = lin_C = np.zeros((0, n))
 
         pos_scale = np.full(n, np.inf)
         for el in self._els:
@@ -324,7 +360,7 @@ class ModelBuilder:
             return np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
 
         A = ModelArrays(
-            mass=mass, mfull=mfull, minv=minv, prescribed=prescribed, pos_scale=pos_scale, vel_scale=vel_scale,
+            mass=mass, mfull=mfull, minv=minv, lin_K=lin_K, lin_C=lin_C, prescribed=prescribed, pos_scale=pos_scale, vel_scale=vel_scale,
             cmb_ptr=cmb_ptr, cmb_dof=i64(cmb_dof), cmb_coef=f64(cmb_coef),
             cmb_off=f64([c[1] for c in self._cmbs]),
             el_ptr=el_ptr, el_dof=i64(el_dof), el_coef=f64(el_coef), el_drive=i64(el_drive),

@@ -48,6 +48,77 @@ E1, E3, E4, E5, E6, E7 = (71.0 / 57600.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253
                           22.0 / 525.0, -1.0 / 40.0)
 
 
+ROS_G = 1.0 + 1.0 / math.sqrt(2.0)   # ROS2 (Verwer et al. 1999): L-stable, order 2 for any W
+
+
+@njit
+def _factor(A, gh, L):
+    """Cholesky factor of S = M + gh C + gh^2 K over the free DOFs (in place in L)."""
+    n = A.mass.shape[0]
+    coupled = A.mfull.shape[0] > 0
+    for i in range(n):
+        for j in range(n):
+            L[i, j] = 0.0
+    for i in range(n):
+        if A.prescribed[i]:
+            L[i, i] = 1.0
+            continue
+        for j in range(i + 1):
+            if A.prescribed[j]:
+                continue
+            mij = A.mfull[i, j] if coupled else (A.mass[i] if i == j else 0.0)
+            sij = mij + gh * A.lin_C[i, j] + gh * gh * A.lin_K[i, j]
+            for k in range(j):
+                sij -= L[i, k] * L[j, k]
+            if i == j:
+                L[i, i] = math.sqrt(sij)
+            else:
+                L[i, j] = sij / L[j, j]
+
+
+@njit
+def _w_solve(A, L, gh, f, out):
+    """out = W^-1 f for W = I - gh J with J the model's linear Jacobian
+    [[0, I], [-M^-1 K, -M^-1 C]]: kv solves S kv = M f_v - gh K f_q, then
+    kq = f_q + gh kv. Prescribed DOFs and the work accumulators pass through."""
+    n = A.mass.shape[0]
+    m = f.shape[0]
+    coupled = A.mfull.shape[0] > 0
+    for i in range(m):
+        out[i] = f[i]
+    r = np.zeros(n)
+    for i in range(n):
+        if A.prescribed[i]:
+            continue
+        acc = 0.0
+        for j in range(n):
+            if A.prescribed[j]:
+                continue
+            mij = A.mfull[i, j] if coupled else (A.mass[i] if i == j else 0.0)
+            acc += mij * f[n + j] - gh * A.lin_K[i, j] * f[j]
+        r[i] = acc
+    # forward and back substitution with L (unit rows for prescribed DOFs)
+    for i in range(n):
+        if A.prescribed[i]:
+            r[i] = 0.0
+            continue
+        acc = r[i]
+        for k in range(i):
+            acc -= L[i, k] * r[k]
+        r[i] = acc / L[i, i]
+    for i in range(n - 1, -1, -1):
+        if A.prescribed[i]:
+            continue
+        acc = r[i]
+        for k in range(i + 1, n):
+            acc -= L[k, i] * r[k]
+        r[i] = acc / L[i, i]
+    for i in range(n):
+        if not A.prescribed[i]:
+            out[n + i] = r[i]
+            out[i] = f[i] + gh * r[i]
+
+
 @njit
 def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
     """Integrate ``y`` in place from ``t0`` to ``t1`` with external forces ``u``.
@@ -62,6 +133,10 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
     m = y.shape[0]
     nc = 2 * n  # error-controlled components
     ne = A.el_eta.shape[0]
+    stiff = A.lin_K.shape[0] > 0      # linearly implicit ROS2 instead of DOPRI5
+    expo = 0.5 if stiff else 0.2      # error estimate of order 1 (ROS2) or 4 (DOPRI5)
+    L = np.zeros((n, n))
+    h_fact = -1.0
     work = np.empty((10, m))
     k1, k2, k3, k4, k5, k6, k7, yt, yn, yh = (work[0], work[1], work[2], work[3], work[4],
                                               work[5], work[6], work[7], work[8], work[9])
@@ -92,28 +167,47 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
                 t = t1
                 break
             return STEP_UNDERFLOW, t, h, acc, rej
-        for i in range(m):
-            yt[i] = y[i] + h * A21 * k1[i]
-        rhs(A, yt, u, k2, Q, el_out)
-        for i in range(m):
-            yt[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i])
-        rhs(A, yt, u, k3, Q, el_out)
-        for i in range(m):
-            yt[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i])
-        rhs(A, yt, u, k4, Q, el_out)
-        for i in range(m):
-            yt[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i])
-        rhs(A, yt, u, k5, Q, el_out)
-        for i in range(m):
-            yt[i] = y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i])
-        rhs(A, yt, u, k6, Q, el_out)
-        for i in range(m):
-            yn[i] = y[i] + h * (B1 * k1[i] + B3 * k3[i] + B4 * k4[i] + B5 * k5[i] + B6 * k6[i])
-        rhs(A, yn, u, k7, Q, el_out)
+        if stiff:
+            if h != h_fact:
+                _factor(A, h * ROS_G, L)
+                h_fact = h
+            _w_solve(A, L, h * ROS_G, k1, k2)                      # k2 <- W^-1 f(y)
+            for i in range(m):
+                yt[i] = y[i] + h * k2[i]
+            rhs(A, yt, u, k3, Q, el_out)
+            for i in range(m):
+                k3[i] -= 2.0 * k2[i]
+            _w_solve(A, L, h * ROS_G, k3, k4)                      # k4 <- W^-1 (f(y + h k2) - 2 k2)
+            for i in range(m):
+                yn[i] = y[i] + 1.5 * h * k2[i] + 0.5 * h * k4[i]
+                k5[i] = 0.5 * h * (k2[i] + k4[i])                  # embedded first-order error
+            rhs(A, yn, u, k7, Q, el_out)
+        else:
+            for i in range(m):
+                yt[i] = y[i] + h * A21 * k1[i]
+            rhs(A, yt, u, k2, Q, el_out)
+            for i in range(m):
+                yt[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i])
+            rhs(A, yt, u, k3, Q, el_out)
+            for i in range(m):
+                yt[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i])
+            rhs(A, yt, u, k4, Q, el_out)
+            for i in range(m):
+                yt[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i])
+            rhs(A, yt, u, k5, Q, el_out)
+            for i in range(m):
+                yt[i] = y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i])
+            rhs(A, yt, u, k6, Q, el_out)
+            for i in range(m):
+                yn[i] = y[i] + h * (B1 * k1[i] + B3 * k3[i] + B4 * k4[i] + B5 * k5[i] + B6 * k6[i])
+            rhs(A, yn, u, k7, Q, el_out)
         err = 0.0
         finite = True
         for i in range(nc):
-            ei = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i])
+            if stiff:
+                ei = k5[i]
+            else:
+                ei = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i])
             if i < n:
                 sc = tol * A.pos_scale[i]
             else:
@@ -178,7 +272,7 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
             acc += 1
             for e in range(ne):
                 reg0[e] = int(el_out[e, EL_REGION])
-            fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** -0.2))
+            fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** -expo))
             if retry_event:
                 # after stopping at a switch, resume with the step proposed before it
                 retry_event = False
@@ -194,7 +288,7 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
             h = h * fac
             h_next = h
         else:
-            h = h * max(0.2, 0.9 * err ** -0.2)
+            h = h * max(0.2, 0.9 * err ** -expo)
             retry_event = False
             rej += 1
     # Q and el_out must describe the final state; the last evaluation may

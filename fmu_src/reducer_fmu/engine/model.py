@@ -49,6 +49,8 @@ class ModelArrays(NamedTuple):
     mass: np.ndarray          # [n] inertia or mass on each DOF (the mass matrix's diagonal)
     mfull: np.ndarray         # [n, n] full mass matrix when DOFs are inertially coupled, else [0, n]
     minv: np.ndarray          # [n, n] inverse of its free-DOF block (zeros elsewhere), else [0, n]
+    lin_K: np.ndarray         # [n, n] linear stiffness for the implicit integrator, else [0, n] (explicit)
+    lin_C: np.ndarray         # [n, n] linear damping for the implicit integrator, else [0, n]
     prescribed: np.ndarray    # [n] 1 = velocity prescribed per step, 0 = free
     pos_scale: np.ndarray     # [n] error-control length scale of each coordinate
     vel_scale: np.ndarray     # [n] error-control velocity scale
@@ -126,10 +128,18 @@ class Model:
 
     @property
     def h_max(self) -> float:
-        """Longest integrator step [s]: a quarter of the fastest mode's period,
-        inside DOPRI5's stability limit (about 3.3/omega = 0.53 period) so the
-        error estimate stays meaningful for modes that are barely excited."""
+        """Longest integrator step [s]. Explicit (DOPRI5): a quarter of the
+        fastest mode's period, inside its stability limit (about 3.3/omega =
+        0.53 period) so the error estimate stays meaningful for modes that are
+        barely excited. Implicit (ROS2, stiff models): 1e-4 s, short enough not
+        to step over a contact that opens and closes again."""
+        if self.arrays.lin_K.shape[0] > 0:
+            return 1e-4
         return 2.0 * math.pi / max(self.omega_max, 1e-9) / 4.0
+
+    @property
+    def integrator(self) -> str:
+        return "ROS2 (linearly implicit)" if self.arrays.lin_K.shape[0] > 0 else "DOPRI5 (explicit)"
 
     @property
     def n_state(self) -> int:
