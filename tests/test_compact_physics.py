@@ -15,17 +15,22 @@ from reducer_fmu.engine.builder import Curve
 N = 25.0
 
 
+def _torque_on_held_output(m, tau_in, t_end=0.6):
+    """Constant tau_in on the input, output flange held at rest (load_mode 0)."""
+    i_in, i_fl = m.ports["input"], m.ports["flange"]
+    u = np.zeros(m.n_dof)
+    u[i_in] = tau_in
+    return simulate(m, t_end, 1e-3, forces=u, motion={i_fl: lambda t: (0.0, 0.0)})
+
+
 @pytest.mark.parametrize("ratio", [25.0, -25.0])
 def test_lever_rule_output_held(ratio):
     """Lossless, output held (load_mode 0 at phi_out = w_out = 0), constant
     tau_in: the steady output torque is ratio * tau_in."""
     m = compact(ratio=ratio, efficiency=1.0, te1_amp=0.0, te2_amp=0.0)
     tau_in = 1.3
-    i_in, i_fl = m.ports["input"], m.ports["flange"]
-    u = np.zeros(m.n_dof)
-    u[i_in] = tau_in
-    res = simulate(m, 0.6, 1e-3, forces=u, motion={i_fl: lambda t: (0.0, 0.0)})
-    tau_out = res.Q[-1, i_fl]
+    res = _torque_on_held_output(m, tau_in)
+    tau_out = res.Q[-1, m.ports["flange"]]
     assert tau_out == pytest.approx(ratio * tau_in, rel=1e-6)
 
 
@@ -37,9 +42,7 @@ def test_lever_rule_with_transmission_error_uses_the_instantaneous_ratio():
                 te2_ref=0)
     tau_in = 1.3
     i_in, i_fl = m.ports["input"], m.ports["flange"]
-    u = np.zeros(m.n_dof)
-    u[i_in] = tau_in
-    res = simulate(m, 0.6, 1e-3, forces=u, motion={i_fl: lambda t: (0.0, 0.0)})
+    res = _torque_on_held_output(m, tau_in)
     theta = res.q[-1, i_in]
     de = amp * order * math.cos(order * theta + ph)
     assert abs(N * de) > 1e-3                       # the effect is well above the tolerance
