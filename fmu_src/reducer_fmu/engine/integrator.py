@@ -26,7 +26,7 @@ import math
 import numpy as np
 
 from ._jit import njit
-from .kernel import EL_REGION, internal_forces, regions, rhs
+from .kernel import EL_REGION, EL_STIFFNESS, internal_forces, regions, rhs
 from .packing import unpack
 
 OK, NONFINITE, STEP_UNDERFLOW, TOO_MANY_STEPS = 0, 1, 2, 3
@@ -52,7 +52,30 @@ ROS_G = 1.0 + 1.0 / math.sqrt(2.0)   # ROS2 (Verwer et al. 1999): L-stable, orde
 
 
 @njit
-def _factor(A, gh, L):
+def _current_stiffness(A, el_out, K):
+    """Linear stiffness with every element's *current* local stiffness (contact
+    state, curve segment, ripple factor) from ``el_out``: the Jacobian of the
+    elastic forces up to the TE-gradient terms."""
+    n = A.mass.shape[0]
+    for i in range(n):
+        for j in range(n):
+            K[i, j] = 0.0
+    for e in range(A.el_eta.shape[0]):
+        k = el_out[e, EL_STIFFNESS]
+        if k == 0.0:
+            continue
+        for a in range(A.el_ptr[e], A.el_ptr[e + 1]):
+            for b in range(A.el_ptr[e], A.el_ptr[e + 1]):
+                K[A.el_dof[a], A.el_dof[b]] += k * A.el_coef[a] * A.el_coef[b]
+        c = A.el_ycmb[e]
+        if c >= 0:
+            for a in range(A.cmb_ptr[c], A.cmb_ptr[c + 1]):
+                for b in range(A.cmb_ptr[c], A.cmb_ptr[c + 1]):
+                    K[A.cmb_dof[a], A.cmb_dof[b]] += k * A.cmb_coef[a] * A.cmb_coef[b]
+
+
+@njit
+def _factor(A, gh, L, K):
     """Cholesky factor of S = M + gh C + gh^2 K over the free DOFs (in place in L)."""
     n = A.mass.shape[0]
     coupled = A.mfull.shape[0] > 0
@@ -67,7 +90,7 @@ def _factor(A, gh, L):
             if A.prescribed[j]:
                 continue
             mij = A.mfull[i, j] if coupled else (A.mass[i] if i == j else 0.0)
-            sij = mij + gh * A.lin_C[i, j] + gh * gh * A.lin_K[i, j]
+            sij = mij + gh * A.lin_C[i, j] + gh * gh * K[i, j]
             for k in range(j):
                 sij -= L[i, k] * L[j, k]
             if i == j:
@@ -77,7 +100,7 @@ def _factor(A, gh, L):
 
 
 @njit
-def _w_solve(A, L, gh, f, out):
+def _w_solve(A, L, K, gh, f, out):
     """out = W^-1 f for W = I - gh J with J the model's linear Jacobian
     [[0, I], [-M^-1 K, -M^-1 C]]: kv solves S kv = M f_v - gh K f_q, then
     kq = f_q + gh kv. Prescribed DOFs and the work accumulators pass through."""
@@ -95,7 +118,7 @@ def _w_solve(A, L, gh, f, out):
             if A.prescribed[j]:
                 continue
             mij = A.mfull[i, j] if coupled else (A.mass[i] if i == j else 0.0)
-            acc += mij * f[n + j] - gh * A.lin_K[i, j] * f[j]
+            acc += mij * f[n + j] - gh * K[i, j] * f[j]
         r[i] = acc
     # forward and back substitution with L (unit rows for prescribed DOFs)
     for i in range(n):
@@ -136,7 +159,7 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
     stiff = A.lin_K.shape[0] > 0      # linearly implicit ROS2 instead of DOPRI5
     expo = 0.5 if stiff else 0.2      # error estimate of order 1 (ROS2) or 4 (DOPRI5)
     L = np.zeros((n, n))
-    h_fact = -1.0
+    Kc = np.zeros((n, n))
     work = np.empty((10, m))
     k1, k2, k3, k4, k5, k6, k7, yt, yn, yh = (work[0], work[1], work[2], work[3], work[4],
                                               work[5], work[6], work[7], work[8], work[9])
@@ -151,6 +174,7 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
     rej = 0
     h_next = h
     rhs(A, y, u, k1, Q, el_out)
+    el_out0 = el_out.copy()
     for e in range(ne):
         reg0[e] = int(el_out[e, EL_REGION])
     while t < t1:
@@ -168,16 +192,17 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
                 break
             return STEP_UNDERFLOW, t, h, acc, rej
         if stiff:
-            if h != h_fact:
-                _factor(A, h * ROS_G, L)
-                h_fact = h
-            _w_solve(A, L, h * ROS_G, k1, k2)                      # k2 <- W^-1 f(y)
+            # Rosenbrock with the current elastic Jacobian: el_out holds the laws'
+            # state at y (from the rhs call that produced k1)
+            _current_stiffness(A, el_out0, Kc)
+            _factor(A, h * ROS_G, L, Kc)
+            _w_solve(A, L, Kc, h * ROS_G, k1, k2)                  # k2 <- W^-1 f(y)
             for i in range(m):
                 yt[i] = y[i] + h * k2[i]
             rhs(A, yt, u, k3, Q, el_out)
             for i in range(m):
                 k3[i] -= 2.0 * k2[i]
-            _w_solve(A, L, h * ROS_G, k3, k4)                      # k4 <- W^-1 (f(y + h k2) - 2 k2)
+            _w_solve(A, L, Kc, h * ROS_G, k3, k4)                  # k4 <- W^-1 (f(y + h k2) - 2 k2)
             for i in range(m):
                 yn[i] = y[i] + 1.5 * h * k2[i] + 0.5 * h * k4[i]
                 k5[i] = 0.5 * h * (k2[i] + k4[i])                  # embedded first-order error
@@ -272,6 +297,8 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
             acc += 1
             for e in range(ne):
                 reg0[e] = int(el_out[e, EL_REGION])
+            if stiff:
+                el_out0[:, :] = el_out
             fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** -expo))
             if retry_event:
                 # after stopping at a switch, resume with the step proposed before it
