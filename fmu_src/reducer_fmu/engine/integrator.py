@@ -205,7 +205,11 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
             _w_solve(A, L, Kc, h * ROS_G, k3, k4)                  # k4 <- W^-1 (f(y + h k2) - 2 k2)
             for i in range(m):
                 yn[i] = y[i] + 1.5 * h * k2[i] + 0.5 * h * k4[i]
-                k5[i] = 0.5 * h * (k2[i] + k4[i])                  # embedded first-order error
+                k6[i] = 0.5 * h * (k2[i] + k4[i])                  # embedded first-order error
+            # the embedded linearly implicit Euler is not L-stable (R(inf) = 1 - 1/gamma):
+            # any residue of a stiff oscillation would show as error, so filter the
+            # estimate with W^-1 as Hairer & Wanner do for RADAU5 (stiff parts / (1 - gh lambda))
+            _w_solve(A, L, Kc, h * ROS_G, k6, k5)
             rhs(A, yn, u, k7, Q, el_out)
         else:
             for i in range(m):
