@@ -8,7 +8,7 @@
    TE error against a tight engine reference is no larger than the engine's.
    Target: ratio >= 50.
 2. FMU overhead: the same second driven through fmpy (FMU2Slave, 2 inputs set
-   and 4 outputs read every communication step H = 1e-4 s and 5e-4 s) over the
+   and 4 outputs read every communication step H = 1e-4, 5e-4 and 1e-3 s) over the
    engine stepped directly with the same H, inputs and outputs. Target: <= 1.3.
    Also timed: the same master loop on a do-nothing pythonfmu slave, the floor
    that pythonfmu's bridge alone costs.
@@ -180,7 +180,7 @@ def bench_fmu_overhead(report, fmu):
         trivial = FmuBuilder.build_FMU(script, dest=tmp, needsExecutionTool=False)
         sys.modules.pop("TrivialSlave", None)
         rows = []
-        for H in (1e-4, 5e-4):
+        for H in (1e-4, 5e-4, 1e-3):
             n_steps = int(round(T_END / H))
             t_fmu = _fmpy_loop(fmu, H, n_steps)
             t_eng = _engine_loop(H, n_steps)
