@@ -248,3 +248,34 @@ def test_linearly_implicit_integrator_on_a_stiff_system():
     ex, im = runs["explicit"], runs["implicit"]
     assert im.n_steps < ex.n_steps / 10
     np.testing.assert_allclose(im.q[:, 0], ex.q[:, 0], atol=1e-3 * 1e-3 * 0.1)   # 1e-4 of the amplitude
+
+
+def test_implicit_integrator_with_a_speed_driven_dof():
+    """A stiff follower dragged by a prescribed shaft at constant speed: the
+    W-solve must carry the prescribed DOF's motion through the stiffness
+    coupling (K_fp f_q,p), otherwise every step shows an error and the method
+    crawls. ROS2 agrees with DOPRI5 and takes far fewer steps."""
+    from reducer_fmu import State, simulate
+
+    def model(integ):
+        b = ModelBuilder("drag")
+        a = b.body("shaft", 1.0, prescribed=True)
+        f = b.body("follower", 1e-4)
+        b.element("k", [(a, 1.0, True), (f, -1.0, False)], Curve.linear(1e8), damping=10.0,
+                  deflection_scale=1e-6)
+        b.friction([(f, 1.0)], viscous=1e-3)
+        return b.compile(ports={"input": a, "flange": f}, ratio=1.0, integrator=integ)
+
+    res = {}
+    for integ in ("explicit", "implicit"):
+        m = model(integ)
+        st = State.initial(m)
+        st.y[m.n_dof + 0] = st.y[m.n_dof + 1] = 10.0
+        res[integ] = simulate(m, 0.05, 1e-3, state=st, tol=1e-6,
+                              motion={0: lambda t: (None, 10.0)})
+    ex, im = res["explicit"], res["implicit"]
+    assert im.n_steps < ex.n_steps / 10
+    lag_ex = ex.q[:, 0] - ex.q[:, 1]
+    lag_im = im.q[:, 0] - im.q[:, 1]
+    assert lag_ex[-1] == pytest.approx(1e-3 * 10.0 / 1e8, rel=1e-3)   # viscous drag / k at steady state
+    np.testing.assert_allclose(lag_im, lag_ex, atol=1e-6 * 1e-6)

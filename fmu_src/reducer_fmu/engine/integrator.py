@@ -102,8 +102,9 @@ def _factor(A, gh, L, K):
 @njit
 def _w_solve(A, L, K, gh, f, out):
     """out = W^-1 f for W = I - gh J with J the model's linear Jacobian
-    [[0, I], [-M^-1 K, -M^-1 C]]: kv solves S kv = M f_v - gh K f_q, then
-    kq = f_q + gh kv. Prescribed DOFs and the work accumulators pass through."""
+    [[0, I], [-M^-1 K, -M^-1 C]]: over the free DOFs kv solves
+    S kv = M f_v - gh (K_ff f_q,f + K_fp f_q,p), then kq = f_q + gh kv.
+    Prescribed DOFs (kv = 0, kq = f_q) and the work accumulators pass through."""
     n = A.mass.shape[0]
     m = f.shape[0]
     coupled = A.mfull.shape[0] > 0
@@ -115,10 +116,12 @@ def _w_solve(A, L, K, gh, f, out):
             continue
         acc = 0.0
         for j in range(n):
-            if A.prescribed[j]:
-                continue
-            mij = A.mfull[i, j] if coupled else (A.mass[i] if i == j else 0.0)
-            acc += mij * f[n + j] - gh * K[i, j] * f[j]
+            # prescribed coordinates move too (f_q = their speed): their
+            # stiffness coupling K_fp belongs on the right-hand side
+            acc -= gh * K[i, j] * f[j]
+            if not A.prescribed[j]:
+                mij = A.mfull[i, j] if coupled else (A.mass[i] if i == j else 0.0)
+                acc += mij * f[n + j]
         r[i] = acc
     # forward and back substitution with L (unit rows for prescribed DOFs)
     for i in range(n):
