@@ -167,6 +167,8 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
     k1, k2, k3, k4, k5, k6, k7, yt, yn, yh = (work[0], work[1], work[2], work[3], work[4],
                                               work[5], work[6], work[7], work[8], work[9])
     regs = np.empty((2, ne), dtype=np.int64)
+    Qs = np.empty(n)                  # scratch for event location
+    els = np.empty((ne, el_out.shape[1]))
     reg0, reg1 = regs[0], regs[1]
     retry_event = False
     h_resume = 0.0
@@ -277,7 +279,7 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
                     h11 = th * th * (th - 1)
                     for i in range(2 * n):  # cubic Hermite on values and slopes
                         yh[i] = h00 * y[i] + h10 * h * k1[i] + h01 * yn[i] + h11 * h * k7[i]
-                    regions(A, yh, reg1)
+                    regions(A, yh, reg1, Qs, els)
                     same = True
                     for e in range(ne):
                         if reg1[e] != reg0[e]:

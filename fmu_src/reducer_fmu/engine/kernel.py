@@ -288,10 +288,9 @@ def energy(A, y):
 
 
 @njit
-def regions(A, y, out):
-    """Branch index (see :func:`law_region`) of every element at state ``y``."""
-    Q = np.zeros(A.mass.shape[0])
-    el_out = np.zeros((A.el_eta.shape[0], N_EL_OUT))
+def regions(A, y, out, Q, el_out):
+    """Branch index (see :func:`law_region`) of every element at state ``y``
+    (``Q`` and ``el_out`` are scratch arrays)."""
     internal_forces(A, y, Q, el_out)
     for e in range(A.el_eta.shape[0]):
         out[e] = int(el_out[e, EL_REGION])
