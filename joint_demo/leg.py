@@ -39,10 +39,6 @@ class Leg:
     act: dict                 # actuator name -> index
     gear: dict                # actuator name -> gear
 
-    @property
-    def knee_mode(self) -> str:
-        return "fmu" if "knee" in self.fmu_joints else "ideal"
-
     def new_data(self) -> mujoco.MjData:
         return mujoco.MjData(self.model)
 

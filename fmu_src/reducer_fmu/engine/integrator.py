@@ -172,6 +172,7 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
     reg0, reg1 = regs[0], regs[1]
     retry_event = False
     h_resume = 0.0
+    fresh = True      # Q and el_out describe the current y (last rhs was at y)
     if h <= 0.0:
         h = 0.1 * h_max
     t = t0
@@ -258,6 +259,7 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
                 return NONFINITE, t, h, acc, rej
             h *= 0.1
             rej += 1
+            fresh = False
             continue
         if err <= 1.0:
             # stop exactly where an element's law changes branch (contact,
@@ -297,6 +299,7 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
                     last = False
                     retry_event = True
                     rej += 1
+                    fresh = False
                     continue
         if err <= 1.0:
             t = t1 if last else t + h
@@ -304,6 +307,7 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
                 y[i] = yn[i]
                 k1[i] = k7[i]
             acc += 1
+            fresh = True
             for e in range(ne):
                 reg0[e] = int(el_out[e, EL_REGION])
             if stiff:
@@ -327,9 +331,11 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
             h = h * max(0.2, 0.9 * err ** -expo)
             retry_event = False
             rej += 1
+            fresh = False
     # Q and el_out must describe the final state; the last evaluation may
     # have been a rejected trial
-    internal_forces(A, y, Q, el_out)
+    if not fresh:
+        internal_forces(A, y, Q, el_out)
     return OK, t, h_next, acc, rej
 
 

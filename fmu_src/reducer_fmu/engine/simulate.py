@@ -62,17 +62,13 @@ class Probe:
     stiffness: np.ndarray    # per element: current local stiffness
 
 
-def probe(model: Model, state: State, *, after_step: bool = False) -> Probe:
-    """Forces and element quantities at ``state``. With ``after_step=True`` the
-    values :func:`step` left in the state are used (valid only if ``y`` was not
-    changed since), saving one evaluation."""
+def probe(model: Model, state: State) -> Probe:
+    """Forces and element quantities at ``state`` (after :func:`step` they are
+    also in ``state.Q`` / ``state.el`` without a new evaluation)."""
     A = model.arrays
-    if after_step:
-        Q, el = state.Q.copy(), state.el.copy()
-    else:
-        Q = np.zeros(model.n_dof)
-        el = np.zeros((len(model.element_names), N_EL_OUT))
-        internal_forces_packed(*model.packed, state.y, Q, el)
+    Q = np.zeros(model.n_dof)
+    el = np.zeros((len(model.element_names), N_EL_OUT))
+    internal_forces_packed(*model.packed, state.y, Q, el)
     reaction = np.where(A.prescribed == 1, -(Q + state.u), 0.0)
     if A.mfull.shape[0] > 0:   # inertially coupled: prescribed sources also accelerate their partners
         free = A.prescribed == 0

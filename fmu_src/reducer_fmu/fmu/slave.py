@@ -199,7 +199,7 @@ class ReducerSlave(Fmi2Slave):
             "w_in": lambda: float(sv.state.y[n + i_in]),
             "phi_load": lambda: float(sv.state.y[i_fl]),
             "w_load": lambda: float(sv.state.y[n + i_fl]),
-            "te": lambda: float(sv.state.y[i_fl] - sv.state.y[i_in] / ratio - sv._te0),
+            "te": lambda: float(sv._te(sv.state)),
             "tau_motor": tau_motor,
             "P_in": lambda: tau_motor() * float(sv.state.y[n + i_in]),
             "P_out": lambda: float(sv.state.Q[i_fl] * sv.state.y[n + i_fl]),
