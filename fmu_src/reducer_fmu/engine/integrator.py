@@ -100,17 +100,17 @@ def _factor(A, gh, L, K):
 
 
 @njit
-def _w_solve(A, L, K, gh, f, out):
+def _w_solve(A, L, K, gh, f, out, r):
     """out = W^-1 f for W = I - gh J with J the model's linear Jacobian
     [[0, I], [-M^-1 K, -M^-1 C]]: over the free DOFs kv solves
     S kv = M f_v - gh (K_ff f_q,f + K_fp f_q,p), then kq = f_q + gh kv.
-    Prescribed DOFs (kv = 0, kq = f_q) and the work accumulators pass through."""
+    Prescribed DOFs (kv = 0, kq = f_q) and the work accumulators pass through.
+    ``r`` [n] is scratch."""
     n = A.mass.shape[0]
     m = f.shape[0]
     coupled = A.mfull.shape[0] > 0
     for i in range(m):
         out[i] = f[i]
-    r = np.zeros(n)
     for i in range(n):
         if A.prescribed[i]:
             continue
@@ -163,10 +163,12 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
     expo = 0.5 if stiff else 0.2      # error estimate of order 1 (ROS2) or 4 (DOPRI5)
     L = np.zeros((n, n))
     Kc = np.zeros((n, n))
+    wscr = np.empty(n)
     work = np.empty((10, m))
     k1, k2, k3, k4, k5, k6, k7, yt, yn, yh = (work[0], work[1], work[2], work[3], work[4],
                                               work[5], work[6], work[7], work[8], work[9])
     regs = np.empty((2, ne), dtype=np.int64)
+    changed_els = np.empty(ne, dtype=np.int64)
     Qs = np.empty(n)                  # scratch for event location
     els = np.empty((ne, el_out.shape[1]))
     reg0, reg1 = regs[0], regs[1]
@@ -202,20 +204,20 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
             # state at y (from the rhs call that produced k1)
             _current_stiffness(A, el_out0, Kc)
             _factor(A, h * ROS_G, L, Kc)
-            _w_solve(A, L, Kc, h * ROS_G, k1, k2)                  # k2 <- W^-1 f(y)
+            _w_solve(A, L, Kc, h * ROS_G, k1, k2, wscr)                  # k2 <- W^-1 f(y)
             for i in range(m):
                 yt[i] = y[i] + h * k2[i]
             rhs(A, yt, u, k3, Q, el_out)
             for i in range(m):
                 k3[i] -= 2.0 * k2[i]
-            _w_solve(A, L, Kc, h * ROS_G, k3, k4)                  # k4 <- W^-1 (f(y + h k2) - 2 k2)
+            _w_solve(A, L, Kc, h * ROS_G, k3, k4, wscr)                  # k4 <- W^-1 (f(y + h k2) - 2 k2)
             for i in range(m):
                 yn[i] = y[i] + 1.5 * h * k2[i] + 0.5 * h * k4[i]
                 k6[i] = 0.5 * h * (k2[i] + k4[i])                  # embedded first-order error
             # the embedded linearly implicit Euler is not L-stable (R(inf) = 1 - 1/gamma):
             # any residue of a stiff oscillation would show as error, so filter the
             # estimate with W^-1 as Hairer & Wanner do for RADAU5 (stiff parts / (1 - gh lambda))
-            _w_solve(A, L, Kc, h * ROS_G, k6, k5)
+            _w_solve(A, L, Kc, h * ROS_G, k6, k5, wscr)
             rhs(A, yn, u, k7, Q, el_out)
         else:
             for i in range(m):
@@ -267,13 +269,19 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
             # cubic Hermite interpolant of the step and redo the step up to it
             for e in range(ne):  # rhs(yn) just evaluated every law at yn
                 reg1[e] = int(el_out[e, EL_REGION])
-            changed = False
+            n_changed = 0
             for e in range(ne):
                 if reg1[e] != reg0[e]:
-                    changed = True
-            if changed:
+                    changed_els[n_changed] = e
+                    n_changed += 1
+            if n_changed > 0:
+                # bisect on the elements that switched only: their branch at
+                # the interpolated state decides (the others are not evaluated)
+                # to 1e-12 of the step, so that the redone step's own interpolant
+                # still puts the switch inside it and the next step starts on
+                # the new branch (with ROS2: with the new branch's Jacobian)
                 lo, hi = 0.0, 1.0
-                for _ in range(40):
+                while hi - lo > 1e-12:
                     th = 0.5 * (lo + hi)
                     h00 = (1 + 2 * th) * (1 - th) ** 2
                     h10 = th * (1 - th) ** 2
@@ -281,23 +289,27 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
                     h11 = th * th * (th - 1)
                     for i in range(2 * n):  # cubic Hermite on values and slopes
                         yh[i] = h00 * y[i] + h10 * h * k1[i] + h01 * yn[i] + h11 * h * k7[i]
-                    regions(A, yh, reg1, Qs, els)
+                    regions(A, yh, changed_els, n_changed, reg1, Qs, els)
                     same = True
-                    for e in range(ne):
+                    for k in range(n_changed):
+                        e = changed_els[k]
                         if reg1[e] != reg0[e]:
                             same = False
                     if same:
                         lo = th
                     else:
                         hi = th
-                # refine until the step ends within 1e-12 s after the switch
-                # (each retry shortens the step, so the interpolant converges)
-                if hi * h > 1e-13 and (1.0 - hi) * h > 1e-12:
+                # a switch within 1e-12 s of either end counts as located
+                if hi * h > 1e-12 and (1.0 - hi) * h > 1e-12:
                     if not retry_event:
                         h_resume = h_prop
-                    h = hi * h
-                    last = False
                     retry_event = True
+                    last = False
+                    # redo the step up to the switch (restarting a stiff model
+                    # from the interpolant instead was tried: the interpolated
+                    # state is off the slow manifold and the kicked fast modes
+                    # cost more steps than the redo)
+                    h = hi * h
                     rej += 1
                     fresh = False
                     continue

@@ -55,7 +55,7 @@ def law_region(s, side, fc, fd, has_gap, s1, s2):
     return 9 * (side + 1) + 3 * mode + seg
 
 
-@njit
+@njit(inline="always")
 def _radial_bearing(A, e, y, n, Q, el_out):
     """Isotropic 2-D bearing: deflection vector (dx, dy) from the element's terms
     and its y combination. With radial clearance c > 0 the force acts along the
@@ -104,6 +104,75 @@ def _radial_bearing(A, e, y, n, Q, el_out):
     return p_diss, 0.0
 
 
+@njit(inline="always")
+def force_element(A, e, y, n, Q, el_out):
+    """Add element ``e``'s generalised forces at state ``y`` to ``Q`` and write
+    its row of ``el_out``. Returns (dissipated power, parametric power)."""
+    if A.el_ycmb[e] >= 0:
+        return _radial_bearing(A, e, y, n, Q, el_out)
+    # stiffness factor and its rate from the ripple harmonics (mesh phase)
+    kscale = 1.0
+    kdot = 0.0
+    if A.el_rp_ptr[e + 1] > A.el_rp_ptr[e]:
+        psi, psid = _combination(A, A.el_phase[e], y, n)
+        for r in range(A.el_rp_ptr[e], A.el_rp_ptr[e + 1]):
+            arg = A.rp_order[r] * psi + A.rp_ph[r]
+            kscale += A.rp_amp[r] * math.cos(arg)
+            kdot -= A.rp_amp[r] * A.rp_order[r] * math.sin(arg) * psid
+    # deflection: linear combination + offset + transmission error
+    d = A.el_e0[e]
+    dd = 0.0
+    for r in range(A.el_te_ptr[e], A.el_te_ptr[e + 1]):
+        psi, psid = _combination(A, A.te_cmb[r], y, n)
+        arg = A.te_order[r] * psi + A.te_ph[r]
+        d += A.te_amp[r] * math.sin(arg)
+        dd += A.te_amp[r] * A.te_order[r] * math.cos(arg) * psid
+    wdrive = 0.0
+    for j in range(A.el_ptr[e], A.el_ptr[e + 1]):
+        k = A.el_dof[j]
+        d += A.el_coef[j] * y[k]
+        dd += A.el_coef[j] * y[n + k]
+        if A.el_drive[j]:
+            wdrive += A.el_coef[j] * y[n + k]
+    gap = A.el_gap[e]
+    has_gap = gap > 0.0
+    s, side = dead_zone(d, gap)
+    if not has_gap:
+        side = 1 if d >= 0.0 else -1   # always in contact; the side is the load direction
+    k1 = A.el_k[e, 0] * kscale
+    k2 = A.el_k[e, 1] * kscale
+    k3 = A.el_k[e, 2] * kscale
+    s1 = A.el_s[e, 0]
+    s2 = A.el_s[e, 1]
+    fc = curve_force(s, k1, k2, k3, s1, s2)
+    fd = 0.0 if (has_gap and side == 0) else A.el_damp[e] * dd
+    f = contact_force(fc, fd, side, has_gap)
+    g = loss_factor(f, wdrive, A.el_eta[e], A.el_feps[e], A.el_veps[e])
+    for j in range(A.el_ptr[e], A.el_ptr[e + 1]):
+        k = A.el_dof[j]
+        if A.el_drive[j]:
+            Q[k] -= f * g * A.el_coef[j]
+        else:
+            Q[k] -= f * A.el_coef[j]
+    # the transmission error moves the contact with the angles it depends on
+    for r in range(A.el_te_ptr[e], A.el_te_ptr[e + 1]):
+        c = A.te_cmb[r]
+        psi, _ = _combination(A, c, y, n)
+        grad = A.te_amp[r] * A.te_order[r] * math.cos(A.te_order[r] * psi + A.te_ph[r])
+        for j in range(A.cmb_ptr[c], A.cmb_ptr[c + 1]):
+            Q[A.cmb_dof[j]] -= f * grad * A.cmb_coef[j]
+    p_diss = (f - fc) * dd + (g - 1.0) * f * wdrive
+    p_par = kdot / kscale * curve_energy(s, k1, k2, k3, s1, s2) if kdot != 0.0 else 0.0
+    el_out[e, EL_DEFLECTION] = d
+    el_out[e, EL_FORCE] = f
+    el_out[e, EL_SIDE] = side
+    el_out[e, EL_KSCALE] = kscale
+    el_out[e, EL_RATE] = dd
+    el_out[e, EL_STIFFNESS] = 0.0 if (has_gap and side == 0) else curve_slope(s, k1, k2, k3, s1, s2)
+    el_out[e, EL_REGION] = law_region(s, side, fc, fd, has_gap, s1, s2)
+    return p_diss, p_par
+
+
 @njit
 def internal_forces(A, y, Q, el_out):
     """Fill ``Q`` with the generalised forces of all elements at state ``y``.
@@ -120,71 +189,9 @@ def internal_forces(A, y, Q, el_out):
     p_diss = 0.0
     p_par = 0.0
     for e in range(n_el):
-        if A.el_ycmb[e] >= 0:
-            pd, pp = _radial_bearing(A, e, y, n, Q, el_out)
-            p_diss += pd
-            continue
-        # stiffness factor and its rate from the ripple harmonics (mesh phase)
-        kscale = 1.0
-        kdot = 0.0
-        if A.el_rp_ptr[e + 1] > A.el_rp_ptr[e]:
-            psi, psid = _combination(A, A.el_phase[e], y, n)
-            for r in range(A.el_rp_ptr[e], A.el_rp_ptr[e + 1]):
-                arg = A.rp_order[r] * psi + A.rp_ph[r]
-                kscale += A.rp_amp[r] * math.cos(arg)
-                kdot -= A.rp_amp[r] * A.rp_order[r] * math.sin(arg) * psid
-        # deflection: linear combination + offset + transmission error
-        d = A.el_e0[e]
-        dd = 0.0
-        for r in range(A.el_te_ptr[e], A.el_te_ptr[e + 1]):
-            psi, psid = _combination(A, A.te_cmb[r], y, n)
-            arg = A.te_order[r] * psi + A.te_ph[r]
-            d += A.te_amp[r] * math.sin(arg)
-            dd += A.te_amp[r] * A.te_order[r] * math.cos(arg) * psid
-        wdrive = 0.0
-        for j in range(A.el_ptr[e], A.el_ptr[e + 1]):
-            k = A.el_dof[j]
-            d += A.el_coef[j] * y[k]
-            dd += A.el_coef[j] * y[n + k]
-            if A.el_drive[j]:
-                wdrive += A.el_coef[j] * y[n + k]
-        gap = A.el_gap[e]
-        has_gap = gap > 0.0
-        s, side = dead_zone(d, gap)
-        if not has_gap:
-            side = 1 if d >= 0.0 else -1   # always in contact; the side is the load direction
-        k1 = A.el_k[e, 0] * kscale
-        k2 = A.el_k[e, 1] * kscale
-        k3 = A.el_k[e, 2] * kscale
-        s1 = A.el_s[e, 0]
-        s2 = A.el_s[e, 1]
-        fc = curve_force(s, k1, k2, k3, s1, s2)
-        fd = 0.0 if (has_gap and side == 0) else A.el_damp[e] * dd
-        f = contact_force(fc, fd, side, has_gap)
-        g = loss_factor(f, wdrive, A.el_eta[e], A.el_feps[e], A.el_veps[e])
-        for j in range(A.el_ptr[e], A.el_ptr[e + 1]):
-            k = A.el_dof[j]
-            if A.el_drive[j]:
-                Q[k] -= f * g * A.el_coef[j]
-            else:
-                Q[k] -= f * A.el_coef[j]
-        # the transmission error moves the contact with the angles it depends on
-        for r in range(A.el_te_ptr[e], A.el_te_ptr[e + 1]):
-            c = A.te_cmb[r]
-            psi, _ = _combination(A, c, y, n)
-            grad = A.te_amp[r] * A.te_order[r] * math.cos(A.te_order[r] * psi + A.te_ph[r])
-            for j in range(A.cmb_ptr[c], A.cmb_ptr[c + 1]):
-                Q[A.cmb_dof[j]] -= f * grad * A.cmb_coef[j]
-        p_diss += (f - fc) * dd + (g - 1.0) * f * wdrive
-        if kdot != 0.0:
-            p_par += kdot / kscale * curve_energy(s, k1, k2, k3, s1, s2)
-        el_out[e, EL_DEFLECTION] = d
-        el_out[e, EL_FORCE] = f
-        el_out[e, EL_SIDE] = side
-        el_out[e, EL_KSCALE] = kscale
-        el_out[e, EL_RATE] = dd
-        el_out[e, EL_STIFFNESS] = 0.0 if (has_gap and side == 0) else curve_slope(s, k1, k2, k3, s1, s2)
-        el_out[e, EL_REGION] = law_region(s, side, fc, fd, has_gap, s1, s2)
+        pd, pp = force_element(A, e, y, n, Q, el_out)
+        p_diss += pd
+        p_par += pp
     for r in range(A.fr_cv.shape[0]):
         w = 0.0
         for j in range(A.fr_ptr[r], A.fr_ptr[r + 1]):
@@ -288,11 +295,14 @@ def energy(A, y):
 
 
 @njit
-def regions(A, y, out, Q, el_out):
-    """Branch index (see :func:`law_region`) of every element at state ``y``
+def regions(A, y, elements, n_elements, out, Q, el_out):
+    """Branch index (see :func:`law_region`) at state ``y`` of the first
+    ``n_elements`` elements listed in ``elements``, into ``out[e]``
     (``Q`` and ``el_out`` are scratch arrays)."""
-    internal_forces(A, y, Q, el_out)
-    for e in range(A.el_eta.shape[0]):
+    n = A.mass.shape[0]
+    for k in range(n_elements):
+        e = elements[k]
+        force_element(A, e, y, n, Q, el_out)
         out[e] = int(el_out[e, EL_REGION])
 
 

@@ -151,7 +151,9 @@ def build(values: dict | None = None):
     d2 = add_stage(b, "stage2", s2)
     b.element("coupling", [(d1.carrier[2], 1.0, True), (d2.sun[2], -1.0, False)], Curve.linear(p["k_coupling"]),
               damping=2 * p["zeta_mesh"] * math.sqrt(p["k_coupling"] * s2.I_s))
-    model = b.compile(ports={"input": d1.sun[2], "flange": d2.carrier[2]}, ratio=ratio,
+    # implicit: Table 1's stiff bearings against the tiny I_c1 put the fastest
+    # mode at 3.6e6 rad/s, far above the dynamics of interest (docs/planetary.md)
+    model = b.compile(ports={"input": d1.sun[2], "flange": d2.carrier[2]}, ratio=ratio, integrator="implicit",
                       meta={"params": p, "stages": (d1, d2), "stage_specs": (s1, s2),
                             "kinematics": _kinematics(b, s1, s2, d1, d2, ratio),
                             "excitation_orders": _orders(p, i1, i2)})
