@@ -72,6 +72,7 @@ class BenchResult:
     steady: np.ndarray            # mask of the samples after the transient
     ratio: float
     excitations: list = field(default_factory=list)
+    extra: dict = field(default_factory=dict)   # reducer-specific outputs (accelerometers) [SI]
 
     def summary(self) -> dict:
         k = self.steady
@@ -94,7 +95,23 @@ class BenchResult:
             "tau_out_peaks": [{"f_Hz": f, "amp_Nm": a, "source": self.label(f, st.df)}
                               for f, a in peaks(st, 5)],
             "frequency_resolution_Hz": st.df,
+            **self._extra_summary(),
         }
+
+    def _extra_summary(self) -> dict:
+        """p-p, RMS and labelled spectrum peaks of every extra output, e.g.
+        ``{"extra": {"housing2.ax": {"pp": ..., "rms": ..., "peaks": [...]}}}``."""
+        if not self.extra:
+            return {}
+        k = self.steady
+        out = {}
+        for name, x in self.extra.items():
+            mt = metrics(x[k])
+            sp = spectrum(x[k], self.dt)
+            out[name] = {"pp": mt.pp, "rms": mt.rms, "mean": mt.mean,
+                         "peaks": [{"f_Hz": f, "amp": a, "source": self.label(f, sp.df)}
+                                   for f, a in peaks(sp, 6)]}
+        return {"extra": out}
 
     def label(self, f: float, df: float) -> str:
         """Name of the excitation (or harmonic of one) within one bin of ``f``."""
@@ -127,20 +144,51 @@ def testbench(fmu_path, *, speed_rpm: float, load_nm: float, duration: float, dt
     transient = 0.4 * duration if transient is None else transient
     if not 0.0 <= transient < duration - 10 * dt:
         raise ValueError(f"transient = {transient!r} must be in [0, duration - 10*dt)")
-    sv = dict(start_values or {})
+    sv = {"start_loaded": 1}
+    sv.update(start_values or {})
     sv.update({"drive_mode": 1, "load_mode": 1, "w_in_ref": speed_rpm * RPM, "tau_load": load_nm})
-    res = run_fmu(fmu_path, start_values=sv, stop_time=duration, dt=dt,
-                  label=f"{Path(fmu_path).stem} {speed_rpm:g} rpm {load_nm:g} N·m")
+    spec = None
+    try:
+        from .reducers import get
+        spec = get(Path(fmu_path).stem)
+    except KeyError:
+        pass
+    extra = tuple(spec.bench_outputs) if spec is not None else ()
+    res = run_fmu(fmu_path, start_values=sv, stop_time=duration, dt=dt, outputs=BENCH_OUTPUTS + extra,
+                  label=f"{Path(fmu_path).stem} {speed_rpm:g} rpm {load_nm:g} N·m", progress=progress)
     params = fmu_parameters(fmu_path)
     params.update({k: v for k, v in sv.items() if k in params})
     ratio = params.get("ratio", float("nan"))
     t = res["time"]
-    exc = []
-    try:
-        from .reducers import get
-        spec = get(Path(fmu_path).stem)
-        exc = excitations(spec, params, speed_rpm)
-    except KeyError:
-        pass
+    exc = excitations(spec, params, speed_rpm) if spec is not None else []
     return BenchResult(str(fmu_path), speed_rpm, load_nm, dt, t, res["w_in"], res["w_load"],
-                       res["tau_out"], res["tau_motor"], res["te"], t >= transient, ratio, exc)
+                       res["tau_out"], res["tau_motor"], res["te"], t >= transient, ratio, exc,
+                       {name: np.asarray(res[name], dtype=float) for name in extra})
+
+
+# paper B's test matrix (reducers.md B): input speeds and loads, plus the rated 135 N m
+PAPER_SPEEDS_RPM = (500.0, 1000.0, 1500.0, 2000.0)
+PAPER_LOADS_NM = (0.0, 30.0, 50.0, 80.0, 100.0, 135.0)
+
+
+def matrix(fmu_path, *, speeds_rpm=PAPER_SPEEDS_RPM, loads_nm=PAPER_LOADS_NM, duration: float,
+           dt: float = 1e-4, transient: float | None = None, start_values: dict | None = None,
+           progress: bool = True) -> list:
+    """:func:`testbench` over every speed x load; returns the summaries
+    (one dict per run, in speed-major order). Prints one line per run to
+    stderr when ``progress``."""
+    rows = []
+    total = len(speeds_rpm) * len(loads_nm)
+    t0 = time.perf_counter()
+    for i, sp in enumerate(speeds_rpm):
+        for j, ld in enumerate(loads_nm):
+            r = testbench(fmu_path, speed_rpm=sp, load_nm=ld, duration=duration, dt=dt,
+                          transient=transient, start_values=start_values, progress=False)
+            s = r.summary()
+            s.pop("tau_out_peaks", None)
+            rows.append(s)
+            if progress:
+                k = i * len(loads_nm) + j + 1
+                sys.stderr.write(f"matrix {k}/{total}: {sp:g} rpm {ld:g} N·m done, "
+                                 f"{time.perf_counter() - t0:.0f} s\n")
+    return rows

@@ -106,12 +106,39 @@ def cmd_modes(args) -> int:
     return 0
 
 
+def _print_matrix(rows) -> None:
+    extra = list(rows[0].get("extra", {})) if rows else []
+    head = (f"{'input rpm':>9} {'load N·m':>8} {'out rpm':>9} {'kin rpm':>9} {'TE p-p′':>8} "
+            f"{'TE RMS′':>8}" + "".join(f" {n + ' p-p':>15} {n + ' RMS':>15}" for n in extra))
+    print(head)
+    for r in rows:
+        line = (f"{r['speed_rpm']:9.0f} {r['load_Nm']:8.0f} {r['mean_output_speed_rpm']:9.4f} "
+                f"{r['kinematic_output_speed_rpm']:9.4f} {r['te_pp_arcmin']:8.4f} {r['te_rms_arcmin']:8.4f}")
+        line += "".join(f" {r['extra'][n]['pp']:15.4g} {r['extra'][n]['rms']:15.4g}" for n in extra)
+        print(line)
+    if extra:
+        print("(TE in arcmin; accelerations in m/s²)")
+
+
 def cmd_testbench(args) -> int:
-    from .bench import testbench
+    from .bench import matrix, testbench
     path = _fmu_path(args.model, args.build_dir)
     if not path.exists():
         print(f"error: {path} does not exist; run `reducer-fmu build` first", file=sys.stderr)
         return 2
+    if args.matrix:
+        kw = {}
+        if args.speeds:
+            kw["speeds_rpm"] = args.speeds
+        if args.loads:
+            kw["loads_nm"] = args.loads
+        rows = matrix(path, duration=args.duration, dt=args.dt, transient=args.transient, **kw)
+        if args.json:
+            print(json.dumps(rows, indent=2))
+        else:
+            print(f"{path.stem} test matrix ({args.duration:g} s per run)")
+            _print_matrix(rows)
+        return 0
     res = testbench(path, speed_rpm=args.speed_rpm, load_nm=args.load_nm, duration=args.duration,
                     dt=args.dt, transient=args.transient)
     s = res.summary()
@@ -136,6 +163,10 @@ def cmd_testbench(args) -> int:
         print(f"  largest peaks of {key.replace('_peaks', '').replace('_', ' ')}:")
         for p in s[key]:
             print(f"    {p['f_Hz']:10.2f} Hz  {p[unit]:.4g} {lab}  {p['source']}")
+    for name, e in s.get("extra", {}).items():
+        print(f"  {name:<18}  p-p {e['pp']:.4g}, RMS {e['rms']:.4g}; peaks: "
+              + ", ".join(f"{p['f_Hz']:.1f} Hz {p['amp']:.3g}" + (f" ({p['source']})" if p['source'] else "")
+                          for p in e["peaks"][:4]))
     for f in s.get("plots", []):
         print(f"  wrote {f}")
     return 0
@@ -211,6 +242,10 @@ def main(argv=None) -> int:
     t.add_argument("--transient", type=float, default=None,
                    help="seconds discarded before analysis (default 40%% of the run)")
     t.add_argument("--json", action="store_true")
+    t.add_argument("--matrix", action="store_true", help="run every speed x load of the paper's test "
+                   "matrix (500-2000 rpm x 0-135 N·m, or --speeds/--loads) and print the table")
+    t.add_argument("--speeds", type=float, nargs="+", default=None, help="matrix speeds [rpm]")
+    t.add_argument("--loads", type=float, nargs="+", default=None, help="matrix loads [N·m]")
     t.add_argument("--plot", type=Path, default=None, help="folder for PNG plots")
     t.add_argument("--build-dir", type=Path, default=DEFAULT_BUILD)
     t.set_defaults(func=cmd_testbench)

@@ -23,6 +23,7 @@ DISPLAY_UNITS = {
     "%": ("1", 100.0),
     "kg.mm2": ("kg.m2", 1e6),
     "N.m/arcmin": ("N.m/rad", math.pi / (60.0 * 180.0)),
+    "N/(mm.um)": ("N/m2", 1e-9),
 }
 
 

@@ -214,10 +214,9 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
             for i in range(m):
                 yn[i] = y[i] + 1.5 * h * k2[i] + 0.5 * h * k4[i]
                 k6[i] = 0.5 * h * (k2[i] + k4[i])                  # embedded first-order error
-            # the embedded linearly implicit Euler is not L-stable (R(inf) = 1 - 1/gamma):
-            # any residue of a stiff oscillation would show as error, so filter the
-            # estimate with W^-1 as Hairer & Wanner do for RADAU5 (stiff parts / (1 - gh lambda))
-            _w_solve(A, L, Kc, h * ROS_G, k6, k5, wscr)
+            # not filtered with W^-1 (RADAU5 style): on the planetary the filter
+            # hid the numerical damping of the 1-10 kHz mesh modes (TE p-p 13 % low
+            # at tol 1e-4 against 1 % unfiltered; docs/planetary.md)
             rhs(A, yn, u, k7, Q, el_out)
         else:
             for i in range(m):
@@ -242,7 +241,7 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
         finite = True
         for i in range(nc):
             if stiff:
-                ei = k5[i]
+                ei = k6[i]
             else:
                 ei = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i])
             if i < n:

@@ -219,3 +219,23 @@ def accelerations(model: Model, state: State) -> np.ndarray:
     el = np.zeros((len(model.element_names), N_EL_OUT))
     rhs_packed(*model.packed, state.y, state.u, dy, Q, el)
     return dy[model.n_dof:2 * model.n_dof]
+
+
+def flange_torque(model: Model, state: State) -> float:
+    """Torque the reducer applies to the load at its output flange [N*m]
+    (positive accelerates the load in +phi_out), from ``state.Q``.
+
+    With a diagonal mass matrix this is the internal force on the flange DOF.
+    With inertial coupling (planet masses coupled to the carrier rotation) the
+    reducer also pushes the flange through the coupled members' accelerations:
+    ``Q_fl - sum_{j != fl} M[fl, j] a_j``.
+    """
+    fl = model.ports["flange"]
+    tau = float(state.Q[fl])
+    M = model.arrays.mfull
+    if M.shape[0] > 0:
+        a = accelerations(model, state)
+        row = M[fl].copy()
+        row[fl] = 0.0
+        tau -= float(row @ a)
+    return tau

@@ -57,11 +57,11 @@ OUTPUTS = (
         "friction, mesh losses)"),
 )
 
-SOLVER_PARAMS = (
-    Param("tolerance", 1e-6, "1", "relative tolerance of the error-controlled integrator on "
-          "deflections (overridden by the importer's setupExperiment tolerance when given)",
-          "chosen: deflection errors ~1e-6 of the elastic scale", lo=1e-12, hi=1e-2),
-)
+def solver_params(spec) -> tuple:
+    """The integrator settings every FMU exposes, with the reducer's default."""
+    return (Param("tolerance", spec.default_tol, "1", "relative tolerance of the error-controlled "
+                  "integrator on deflections (overridden by the importer's setupExperiment "
+                  "tolerance when given)", spec.default_tol_source, lo=1e-12, hi=1e-2),)
 
 
 def param_var(p: Param) -> Var:
@@ -73,5 +73,5 @@ def variables(spec) -> tuple:
     """All FMI variables of the reducer ``spec`` in value-reference order."""
     extra = tuple(Var(o.name, "output", o.unit, o.description, display=o.display, integer=o.integer)
                   for o in spec.outputs)
-    params = tuple(param_var(p) for p in spec.all_params + SOLVER_PARAMS)
+    params = tuple(param_var(p) for p in spec.all_params + solver_params(spec))
     return INPUTS + OUTPUTS + extra + params

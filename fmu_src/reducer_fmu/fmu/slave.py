@@ -41,9 +41,10 @@ from ..engine import integrator
 from ..engine.checks import ParameterError
 from ..engine.model import State
 from ..engine.kernel import internal_forces_packed
-from ..engine.simulate import step
+from ..engine.equilibrium import NoEquilibrium, static_equilibrium
+from ..engine.simulate import flange_torque, step
 from ..params import resolve
-from .ports import INPUTS, SOLVER_PARAMS, variables
+from .ports import INPUTS, solver_params, variables
 
 STEP_BUDGET = 5_000_000
 
@@ -61,7 +62,7 @@ class ReducerSlave(Fmi2Slave):
         self.modelName = spec.fmu_name
         self.description = spec.description
         self._vars = variables(spec)
-        self._table = {p.name: p for p in spec.all_params + SOLVER_PARAMS}
+        self._table = {p.name: p for p in spec.all_params + solver_params(spec)}
         self._par = {p.name: p.default for p in self._table.values()}
         self._in = {v.name: v.start for v in INPUTS}
         self._out = {v.name: 0.0 for v in self._vars if v.causality == "output"}
@@ -133,18 +134,25 @@ class ReducerSlave(Fmi2Slave):
         self.tol = self._fmi_tol if self._fmi_tol is not None else self._par["tolerance"]
         if self._fmi_tol is not None:
             self.log(f"integrator tolerance {self.tol:g} from setupExperiment", Fmi2Status.ok)
-        self.state = self._assemble()
+        try:
+            self.state = self._assemble()
+        except NoEquilibrium as e:
+            self.model = None
+            return self._reject("start_loaded", f"start_loaded = 1: {e}")
         self._initialized = True
         self._bind_outputs()
         self._refresh_derived()
 
     def _assemble(self) -> State:
         """Rigid-kinematics start: every DOF at its kinematic position and speed
-        for the given output angle and speed (or the speed source)."""
+        for the given output angle and speed (or the speed source); with
+        ``start_loaded`` then moved to the static equilibrium under the inputs
+        (the TE output stays referred to the rigid assembly)."""
         m = self.model
         kin = m.meta.get("kinematics")
         if kin is None:
-            kin = np.array([m.ratio if i == m.ports["input"] else 1.0 for i in range(m.n_dof)])
+            kin = [m.ratio if i == m.ports["input"] else 1.0 for i in range(m.n_dof)]
+        kin = np.asarray(kin, dtype=float)
         w_out = self._in["w_out"] if self._par["load_mode"] == 0 else 0.0
         if self._par["drive_mode"] == 1:
             w_out = self._in["w_in_ref"] / m.ratio if self._par["load_mode"] == 1 else w_out
@@ -154,6 +162,8 @@ class ReducerSlave(Fmi2Slave):
         self._apply_inputs(st)
         self._te0 = 0.0
         self._te0 = self._te(st)
+        if self._par["start_loaded"] == 1:
+            static_equilibrium(m, st)
         return st
 
     def _apply_inputs(self, st: State):
@@ -194,7 +204,7 @@ class ReducerSlave(Fmi2Slave):
             return sv._in["tau_in"]
 
         g = {
-            "tau_out": lambda: float(sv.state.Q[i_fl]),
+            "tau_out": lambda: flange_torque(m, sv.state),
             "phi_in": lambda: float(sv.state.y[i_in]),
             "w_in": lambda: float(sv.state.y[n + i_in]),
             "phi_load": lambda: float(sv.state.y[i_fl]),
@@ -202,13 +212,24 @@ class ReducerSlave(Fmi2Slave):
             "te": lambda: float(sv._te(sv.state)),
             "tau_motor": tau_motor,
             "P_in": lambda: tau_motor() * float(sv.state.y[n + i_in]),
-            "P_out": lambda: float(sv.state.Q[i_fl] * sv.state.y[n + i_fl]),
+            "P_out": lambda: flange_torque(m, sv.state) * float(sv.state.y[n + i_fl]),
             "E_loss": lambda: float(sv.state.y[3 * n]),
         }
+        self._rate_start = {}     # rate outputs: value of rate_of at the step start
+        self._rate_h = 0.0        # length of the last step (0: none since start/restore)
         for out in type(self).spec.outputs:
             conv = int if out.integer else float
-            g[out.name] = (lambda f=out.value, c=conv: c(f(m, sv.state)))
+            if out.rate_of is not None:
+                g[out.name] = (lambda o=out: sv._rate_output(o))
+            else:
+                g[out.name] = (lambda f=out.value, c=conv: c(f(m, sv.state)))
+        self._rate_outputs = [o for o in type(self).spec.outputs if o.rate_of is not None]
         self._getters = g
+
+    def _rate_output(self, out) -> float:
+        if self._rate_h <= 0.0:
+            return float(out.value(self.model, self.state))
+        return float((out.rate_of(self.model, self.state) - self._rate_start[out.name]) / self._rate_h)
 
     def _refresh_derived(self):
         internal_forces_packed(*self.model.packed, self.state.y, self.state.Q, self.state.el)
@@ -233,6 +254,9 @@ class ReducerSlave(Fmi2Slave):
             return False
         st = self.state
         saved = (st.y.copy(), st.t, st.h)
+        for o in self._rate_outputs:
+            self._rate_start[o.name] = o.rate_of(self.model, st)
+        self._rate_h = 0.0
         self._apply_inputs(st)
         st.t = current_time
         status = step(self.model, st, step_size, tol=self.tol, max_steps=STEP_BUDGET)
@@ -244,6 +268,7 @@ class ReducerSlave(Fmi2Slave):
                      f"(step from {current_time:.9g} s of {step_size:g} s); state kept at the step start",
                      Fmi2Status.error)
             return False
+        self._rate_h = step_size
         return True
 
     # ---- FMU state ----------------------------------------------------------

@@ -22,6 +22,10 @@ BENCH_PARAMS = (
     Param("load_mode", 0, "", "0: output flange follows phi_out/w_out (co-simulation); "
           "1: output carries inertia J_load braked by tau_load (test bench)", "FMU contract",
           lo=0, hi=1, integer=True),
+    Param("start_loaded", 0, "", "0: start at the rigid assembly position (the load steps on at "
+          "t = 0); 1: start from the static equilibrium under the inputs at the start "
+          "(meshes and bearings already deflected: no load-step transient)", "FMU option",
+          lo=0, hi=1, integer=True),
     Param("J_load", 0.05, "kg.m2", "bench load inertia at the output flange (load_mode 1)",
           "chosen: of the order of a humanoid shank+foot about the knee (0.05 kg*m^2)",
           lo=0.0, lo_open=True),
@@ -40,6 +44,9 @@ class Output:
     value: Callable
     display: str | None = None
     integer: bool = False
+    # the FMU reports d(rate_of)/dt averaged over each communication step,
+    # (rate_of(end) - rate_of(start)) / H, instead of ``value`` (anti-aliased)
+    rate_of: Callable | None = None
 
 
 @dataclass(frozen=True)
@@ -53,6 +60,9 @@ class ReducerSpec:
     default_speed_rpm: float = 1000.0
     default_load_nm: float = 30.0
     has_fmu: bool = True      # False: model only (Python API, info, modes), not built as an FMU
+    bench_outputs: tuple = ()  # extra outputs the test bench records and analyses (accelerometers)
+    default_tol: float = 1e-6  # the FMU's default integrator tolerance
+    default_tol_source: str = "chosen: deflection errors ~1e-6 of the elastic scale"
 
     @property
     def all_params(self) -> tuple:

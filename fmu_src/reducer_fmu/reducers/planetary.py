@@ -74,7 +74,8 @@ PARAMS = (
           "speed source holds the input", lo=0.0),
     # ---- stiffness, damping, errors -------------------------------------------
     Param("c_gamma", 20e9, "N/m2", "mesh stiffness per unit face width (transverse, x cos(beta))",
-          "ISO 6336-1 c_gamma 17-21 N/(mm um) for steel (anchors.md); chosen mid-range", lo=1e8, hi=1e12),
+          "ISO 6336-1 c_gamma 17-21 N/(mm um) for steel (anchors.md); chosen mid-range", lo=1e8, hi=1e12,
+          display="N/(mm.um)"),
     Param("k_bearing", 5.5e9, "N/m", "carrier-planet bearing radial stiffness", "paper B prints "
           "5.5e9 'N/mm'; read as N/m (N/mm would be 5.5e12, far stiffer than any needle bearing)",
           lo=1e5, hi=1e13),
@@ -107,6 +108,9 @@ PARAMS = (
           lo=-1e-3, hi=1e-3),
     Param("efficiency", 1.0, "1", "mesh efficiency of every mesh (1 = lossless)", "chosen: lossless; "
           "bench losses are not part of paper B's model", lo=0.5, hi=1.0, lo_open=False),
+    Param("r_accel", 45e-3, "m", "radius of the housing accelerometer (on top of each stage's "
+          "ring/housing section)", "chosen: half the 90 mm frame size of the 90AF25 series",
+          lo=0.0, hi=1.0),
     Param("ratio", 25.0, "1", "signed ratio (calculated from the tooth counts; a value that disagrees "
           "is an error)", "= (1 + z_r1/z_s1)(1 + z_r2/z_s2) = 25 (reducers.md B)", lo=-1e4, hi=1e4),
 )
@@ -198,18 +202,49 @@ def _share(stage, n):
     return f
 
 
+def _housing_point(model, state, stage):
+    """(d, R, th, w, inertial ring-centre velocity, ring angle and speed) of the
+    accelerometer point on stage ``stage``'s ring."""
+    d = model.meta["stages"][stage - 1]
+    n = model.n_dof
+    y = state.y
+    th, w = y[d.carrier[2]], y[n + d.carrier[2]]
+    x, yy = y[d.ring[0]], y[d.ring[1]]
+    vx, vy = y[n + d.ring[0]] - w * yy, y[n + d.ring[1]] + w * x   # frame velocity + W x r
+    c, s = math.cos(th), math.sin(th)
+    return d, model.meta["params"]["r_accel"], th, w, x, yy, c, s, vx, vy
+
+
+def _housing_vel(stage, axis):
+    """Velocity of the housing point at the top of stage ``stage``'s ring
+    (radius ``r_accel``) in the fixed x or y direction [m/s]."""
+    def f(model, state):
+        d, R, th, w, x, yy, c, s, vx, vy = _housing_point(model, state, stage)
+        th_r, w_r = state.y[d.ring[2]], state.y[model.n_dof + d.ring[2]]
+        if axis == "x":   # point at r = R(-sin th_r, cos th_r)
+            return c * vx - s * vy - R * math.cos(th_r) * w_r
+        return s * vx + c * vy - R * math.sin(th_r) * w_r
+    return f
+
+
 def _housing_acc(stage, axis):
+    """Instantaneous acceleration of that point: the ring centre's inertial
+    acceleration plus the ring rotation's tangential and centripetal parts."""
     def f(model, state):
         from ..engine.simulate import accelerations
-        d = model.meta["stages"][stage - 1]
-        a, th, w = accelerations(model, state), state.y[d.carrier[2]], state.y[model.n_dof + d.carrier[2]]
-        x, y = state.y[d.ring[0]], state.y[d.ring[1]]
-        vx, vy = state.y[model.n_dof + d.ring[0]], state.y[model.n_dof + d.ring[1]]
-        # inertial acceleration of the ring centre: rotate frame acceleration + Coriolis + centripetal
+        d, R, th, w, x, yy, c, s, vx_, vy_ = _housing_point(model, state, stage)
+        n = model.n_dof
+        a = accelerations(model, state)
+        vx, vy = state.y[n + d.ring[0]], state.y[n + d.ring[1]]
+        # frame acceleration + Coriolis + centripetal, rotated to the fixed frame
         ax = a[d.ring[0]] - 2 * w * vy - w * w * x
-        ay = a[d.ring[1]] + 2 * w * vx - w * w * y
-        c, s = math.cos(th), math.sin(th)
-        return c * ax - s * ay if axis == "x" else s * ax + c * ay
+        ay = a[d.ring[1]] + 2 * w * vx - w * w * yy
+        ax, ay = c * ax - s * ay, s * ax + c * ay
+        th_r, w_r, al_r = state.y[d.ring[2]], state.y[n + d.ring[2]], a[d.ring[2]]
+        cr, sr = math.cos(th_r), math.sin(th_r)
+        if axis == "x":
+            return ax + R * (sr * w_r * w_r - cr * al_r)
+        return ay - R * (cr * w_r * w_r + sr * al_r)
     return f
 
 
@@ -223,8 +258,11 @@ OUTPUTS = tuple(
            "(3 x its sun-mesh force / sum; 1 = equal share)", _share(k, n))
     for k in (1, 2) for n in (1, 2, 3)
 ) + tuple(
-    Output(f"housing{k}.a{ax}", "m/s2", f"stage-{k} ring (housing) acceleration, fixed {ax} direction, "
-           "as a housing accelerometer reads it", _housing_acc(k, ax))
+    Output(f"housing{k}.a{ax}", "m/s2", f"stage-{k} housing acceleration at the accelerometer on top of "
+           f"the ring (radius r_accel), fixed {ax} direction ({'horizontal' if ax == 'x' else 'vertical'}); "
+           "the mean over the last communication step (velocity change / step: a boxcar "
+           "anti-alias filter, as a sampled accelerometer channel), instantaneous at the start",
+           _housing_acc(k, ax), rate_of=_housing_vel(k, ax))
     for k in (1, 2) for ax in ("x", "y")
 )
 
@@ -233,5 +271,9 @@ SPEC = ReducerSpec(
     description="Two-stage helical planetary reducer of paper B (90AF25-750T3WL): 36-DOF "
                 "translational-torsional model in the carrier frames, 12 meshes with rectangular "
                 "stiffness waves from the contact ratios, TE, backlash, bearings and supports",
-    params=PARAMS, build=build, outputs=OUTPUTS, has_fmu=False,
+    params=PARAMS, build=build, outputs=OUTPUTS,
+    default_tol=1e-4,
+    default_tol_source="measured: at 1000 rpm / 30 N m the TE p-p is within 1 % of the converged "
+                       "value (tol 1e-6); 1e-3 is 3x faster but 22 % low (docs/planetary.md)",
+    bench_outputs=("housing1.ax", "housing1.ay", "housing2.ax", "housing2.ay"),
 )

@@ -1,0 +1,81 @@
+"""Quasi-static equilibrium under load: the start a loaded test bench settles to.
+
+A reducer assembled at its rigid kinematic position and then loaded goes
+through a load-step transient (every mesh and bearing rings, lightly damped,
+and backlash rattles until it decays). :func:`static_equilibrium` instead
+moves the free coordinates to where, at the state's current speeds and
+inputs, the generalised forces balance::
+
+    Q_f(q, v) + u_f = 0        (free DOFs; then M a = 0)
+
+Speeds are kept (a rigidly rotating reducer: the frame, damping and
+transmission-error rate forces at those speeds are part of ``Q``). Prescribed
+coordinates are kept too. Solved by Newton's method with the elements'
+current stiffness as Jacobian; an element inside its backlash or clearance
+counts with its contact stiffness in the Jacobian (so the step closes the gap
+instead of seeing no stiffness).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ._jit import njit
+from .integrator import _current_stiffness
+from .kernel import EL_KSCALE, EL_SIDE, EL_STIFFNESS, N_EL_OUT, internal_forces
+from .model import Model, State
+from .packing import unpack
+
+
+class NoEquilibrium(RuntimeError):
+    """No static equilibrium exists (a free rigid-body mode under net load) or
+    Newton's method did not converge."""
+
+
+@njit
+def _residual_and_jacobian(F, I, y, Q, el, K):
+    A = unpack(F, I)
+    internal_forces(A, y, Q, el)
+    for e in range(el.shape[0]):
+        if el[e, EL_SIDE] == 0.0 and A.el_gap[e] > 0.0:
+            el[e, EL_STIFFNESS] = A.el_k[e, 0] * el[e, EL_KSCALE]
+    _current_stiffness(A, el, K)
+
+
+def static_equilibrium(model: Model, state: State, *, max_iter: int = 200, rtol: float = 1e-10) -> int:
+    """Move ``state``'s free coordinates to the static equilibrium under
+    ``state.u`` at its current speeds (in place). Returns the Newton
+    iterations used. Converged when every free coordinate's correction is below
+    ``rtol`` times its deflection scale (``model.arrays.pos_scale``).
+    Raises :class:`NoEquilibrium` if the free stiffness is singular (a free
+    rigid-body mode: e.g. torque-driven input with a free load) or Newton fails.
+    """
+    A = model.arrays
+    n = model.n_dof
+    free = np.flatnonzero(A.prescribed == 0)
+    if free.size == 0:
+        return 0
+    F, I = model.packed
+    Q = np.zeros(n)
+    el = np.zeros((len(model.element_names), N_EL_OUT))
+    K = np.zeros((n, n))
+    scale = A.pos_scale[free]
+    y = state.y.copy()
+    for it in range(1, max_iter + 1):
+        _residual_and_jacobian(F, I, y, Q, el, K)
+        R = (Q + state.u)[free]
+        Kff = K[np.ix_(free, free)]
+        try:
+            dq = np.linalg.solve(Kff, R)
+        except np.linalg.LinAlgError:
+            dq = None
+        if dq is None or not np.all(np.isfinite(dq)) or np.linalg.cond(Kff) > 1e14:
+            raise NoEquilibrium(f"{model.name}: the free stiffness matrix is singular (a free "
+                                "rigid-body mode): no static equilibrium under load")
+        # Q = -K dq to first order: the correction that balances R
+        y[free] += dq
+        if np.all(np.abs(dq) <= rtol * scale):
+            state.y[:] = y
+            return it
+    raise NoEquilibrium(f"{model.name}: Newton's method for the static equilibrium did not "
+                        f"converge in {max_iter} iterations (largest correction "
+                        f"{np.max(np.abs(dq) / scale):.3g} deflection scales)")
