@@ -328,7 +328,16 @@ class ModelBuilder:
                 if coef != 0.0:
                     pos_scale[d] = min(pos_scale[d], el["scale"] / abs(coef))
         pos_scale[~np.isfinite(pos_scale)] = 1.0
-        vel_scale = pos_scale * max(omega_max, 1.0)
+        if implicit:
+            # the implicit steps are far longer than the fastest period, so the
+            # velocity of each DOF is held to the vibration speed at its *own*
+            # frequency sqrt(K_ii/M_ii) (with omega_max, a light stiff member
+            # would loosen every other DOF's velocity error by orders of
+            # magnitude: housing accelerations 10x off; docs/planetary.md)
+            w_own = np.sqrt(np.clip(np.diag(K), 0.0, None) / np.diag(M))
+            vel_scale = pos_scale * np.clip(w_own, 1.0, max(omega_max, 1.0))
+        else:
+            vel_scale = pos_scale * max(omega_max, 1.0)
 
         def csr(rows, width):
             ptr = np.zeros(len(rows) + 1, dtype=np.int64)

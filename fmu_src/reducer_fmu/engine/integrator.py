@@ -218,6 +218,10 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
             # hid the numerical damping of the 1-10 kHz mesh modes (TE p-p 13 % low
             # at tol 1e-4 against 1 % unfiltered; docs/planetary.md)
             rhs(A, yn, u, k7, Q, el_out)
+            for i in range(2 * n, m):
+                # work accumulators (pure quadratures): trapezoid on the accepted
+                # end point, O(h^3) per step, instead of the predictor point
+                yn[i] = y[i] + 0.5 * h * (k1[i] + k7[i])
         else:
             for i in range(m):
                 yt[i] = y[i] + h * A21 * k1[i]

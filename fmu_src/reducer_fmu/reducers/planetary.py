@@ -136,8 +136,13 @@ def _stage(p, k, prescribed_carrier):
     return spec, sp, rp
 
 
-def build(values: dict | None = None):
-    """Compile the two-stage planetary (SI parameter overrides)."""
+def build(values: dict | None = None, *, integrator: str = "implicit"):
+    """Compile the two-stage planetary (SI parameter overrides).
+
+    ``integrator``: "implicit" (ROS2, the default: Table 1's stiff bearings
+    against the tiny I_c1 put the fastest mode at 3.6e6 rad/s, far above the
+    dynamics of interest) or "explicit" (DOPRI5: 5th order, ~30x slower here;
+    for reference solutions)."""
     p = resolve(PARAMS + BENCH_PARAMS, values)
     i1 = planetary_ratio(p["z_s1"], p["z_r1"])
     i2 = planetary_ratio(p["z_s2"], p["z_r2"])
@@ -155,9 +160,7 @@ def build(values: dict | None = None):
     d2 = add_stage(b, "stage2", s2)
     b.element("coupling", [(d1.carrier[2], 1.0, True), (d2.sun[2], -1.0, False)], Curve.linear(p["k_coupling"]),
               damping=2 * p["zeta_mesh"] * math.sqrt(p["k_coupling"] * s2.I_s))
-    # implicit: Table 1's stiff bearings against the tiny I_c1 put the fastest
-    # mode at 3.6e6 rad/s, far above the dynamics of interest (docs/planetary.md)
-    model = b.compile(ports={"input": d1.sun[2], "flange": d2.carrier[2]}, ratio=ratio, integrator="implicit",
+    model = b.compile(ports={"input": d1.sun[2], "flange": d2.carrier[2]}, ratio=ratio, integrator=integrator,
                       meta={"params": p, "stages": (d1, d2), "stage_specs": (s1, s2),
                             "kinematics": _kinematics(b, s1, s2, d1, d2, ratio),
                             "excitation_orders": _orders(p, i1, i2)})
@@ -272,8 +275,9 @@ SPEC = ReducerSpec(
                 "translational-torsional model in the carrier frames, 12 meshes with rectangular "
                 "stiffness waves from the contact ratios, TE, backlash, bearings and supports",
     params=PARAMS, build=build, outputs=OUTPUTS,
-    default_tol=1e-4,
-    default_tol_source="measured: at 1000 rpm / 30 N m the TE p-p is within 1 % of the converged "
-                       "value (tol 1e-6); 1e-3 is 3x faster but 22 % low (docs/planetary.md)",
+    default_tol=1e-5,
+    default_tol_source="measured against DOPRI5 at 1000 rpm, 30 and 100 N m: TE p-p within 0.4 %, "
+                       "stage-2 housing acceleration p-p within 1 %; 1e-4 is 3x faster with TE "
+                       "within 1 % but housing accelerations 14-80 % high (docs/planetary.md)",
     bench_outputs=("housing1.ax", "housing1.ay", "housing2.ax", "housing2.ay"),
 )
