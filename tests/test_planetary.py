@@ -1,13 +1,40 @@
-"""Two-stage planetary of paper B built from two stages (model level; the FMU
-is not built yet, see the issue)."""
+"""Two-stage planetary of paper B: kinematics, statics, spectrum, energy and
+the FMU, each against an expectation computed here from the tooth counts,
+the lever rule or the energy bookkeeping."""
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 
 from reducer_fmu import State, probe, simulate
 from reducer_fmu.engine.checks import ParameterError
+from reducer_fmu.engine.equilibrium import static_equilibrium
+from reducer_fmu.engine.simulate import flange_torque, step
 from reducer_fmu.reducers import planetary
+
+RPM = 2 * math.pi / 60
+Z = dict(z_s1=18, z_r1=72, z_s2=21, z_r2=84)   # Table 1 (reducers.md B)
+
+
+def bench_start(w_in, tau_load, **over):
+    """Speed source at the input, brake on the output, started from the
+    static equilibrium under the brake at rigid-kinematics speeds."""
+    m = planetary.build(dict(drive_mode=1, load_mode=1, **over))
+    st = State.initial(m, v0=np.array(m.meta["kinematics"]) * w_in / 25.0)
+    st.u[m.ports["flange"]] = -tau_load
+    static_equilibrium(m, st)
+    return m, st
+
+
+def mesh_frequencies(rpm):
+    """Section B's formulas: f_s = n_s/60, n_c = n_s/(1 + z_r/z_s) per stage,
+    f_m = (n_s - n_c) z_s / 60; the stage-2 sun turns with the stage-1 carrier."""
+    n_s1 = rpm
+    n_c1 = n_s1 / (1 + Z["z_r1"] / Z["z_s1"])
+    n_c2 = n_c1 / (1 + Z["z_r2"] / Z["z_s2"])
+    return (n_s1 - n_c1) * Z["z_s1"] / 60, (n_c1 - n_c2) * Z["z_s2"] / 60
 
 
 def test_ratio_is_25_from_the_tooth_counts_and_rigid_motion_deflects_nothing():
@@ -29,15 +56,20 @@ def test_inconsistent_ratio_is_refused():
 
 
 def test_lever_rule_through_both_stages():
-    """Output held, torque on the input sun, no TE, no ripple: the held output
-    carries 25 x the input torque (both stages lossless)."""
-    m = planetary.build({"te_amp": 0.0, "n_harmonics": 0, "zeta_bearing": 0.3, "zeta_mesh": 0.3,
-                         "backlash": 0.0})
+    """Output held, torque on the input sun (TE off: an angle-dependent TE
+    changes the instantaneous ratio): at the static equilibrium the held output
+    carries 25 x the input torque within 1e-6, with backlash and the mesh
+    stiffness ripple in; and the dynamics keep that state (accelerations 0)."""
+    m = planetary.build({"te_amp": 0.0})
     tau = 1.0
     st = State.initial(m)
     st.u[m.ports["input"]] = tau
-    res = simulate(m, 0.03, 1e-3, state=st)
-    assert res.reaction[-1, m.ports["flange"]] == pytest.approx(-25.0 * tau, rel=1e-4)
+    static_equilibrium(m, st)
+    step(m, st, 0.02, tol=1e-6)
+    assert flange_torque(m, st) == pytest.approx(25.0 * tau, rel=1e-6)
+    assert probe(m, st).reaction[m.ports["flange"]] == pytest.approx(-25.0 * tau, rel=1e-6)
+    # the static twist is what the two stages' stiffness gives: it is not zero
+    assert st.y[m.ports["input"]] > 0.0
 
 
 def test_two_stage_modes_fall_into_lin_parker_families():
@@ -65,3 +97,102 @@ def test_cli_modes_and_info_for_the_planetary():
     assert d["ratio"] == 25.0
     assert d["excitation_Hz_per_1000rpm_input"]["stage-1 mesh"] == pytest.approx(240.0)
     assert d["excitation_Hz_per_1000rpm_input"]["stage-2 mesh"] == pytest.approx(56.0)
+
+
+def test_mean_output_speed_is_input_over_25():
+    """Full preset (TE, ripple, backlash) at 1000 rpm / 30 N m: the steady
+    response repeats every 1/8 s (mesh frequencies 240 and 56 Hz, gcd 8 Hz), so
+    over whole periods after the load mode has decayed (zeta ~ 0.01, 60 ms)
+    the mean output speed is the input speed / 25. The mean speed does not
+    depend on vibration accuracy, hence the loose tolerance."""
+    w = 1000 * RPM
+    m, st = bench_start(w, 30.0)
+    res = simulate(m, 0.5, 1e-3, state=st, tol=1e-3)
+    fl = m.ports["flange"]
+    k0, k1 = 250, 500   # t = 0.25 .. 0.5 s: two periods
+    mean = (res.q[k1, fl] - res.q[k0, fl]) / (res.t[k1] - res.t[k0])
+    assert mean == pytest.approx(w / 25.0, rel=1e-6)
+    # and the vibration is there: the output speed is not constant
+    assert np.ptp(res.v[k0:, fl]) > 1e-4 * w / 25.0
+
+
+@pytest.mark.parametrize("rpm", [1000.0, 1500.0])
+def test_spectrum_peaks_at_the_stage_mesh_frequencies(rpm):
+    """TE spectrum of a constant-speed run (30 N m): local peaks within one
+    FFT bin of section B's mesh frequencies of both stages, standing well
+    above the spectrum's median."""
+    from reducer_fmu.analysis.signals import spectrum
+    w = rpm * RPM
+    m, st = bench_start(w, 30.0)
+    dt = 1e-4
+    res = simulate(m, 0.5, dt, state=st, tol=1e-3)
+    fl, ip = m.ports["flange"], m.ports["input"]
+    late = res.t >= 0.25
+    te = res.q[late, fl] - res.q[late, ip] / 25.0
+    sp = spectrum(te, dt)
+    floor = np.median(sp.amp)
+    for f_m in mesh_frequencies(rpm):
+        i = int(round(f_m / sp.df))
+        near = sp.amp[i - 1:i + 2]
+        j = i - 1 + int(np.argmax(near))
+        assert sp.amp[j] >= sp.amp[j - 1] and sp.amp[j] >= sp.amp[j + 1], (rpm, f_m)   # a local peak
+        assert abs(sp.f[j] - f_m) <= sp.df, (rpm, f_m, sp.f[j])
+        assert sp.amp[j] > 100 * floor, (rpm, f_m, sp.amp[j], floor)
+
+
+def test_energy_balance_over_half_a_second():
+    """1000 rpm / 30 N m, full preset, 0.5 s with DOPRI5 (it resolves every
+    mode; ROS2's L-stable damping of the unresolved ones shows as a loss):
+    input work = output work + dissipation + change of stored energy (with the
+    parametric-stiffness and rotating-frame work terms) within 1e-6 of the
+    input work."""
+    w = 1000 * RPM
+    m = planetary.build(dict(drive_mode=1, load_mode=1), integrator="explicit")
+    st = State.initial(m, v0=np.array(m.meta["kinematics"]) * w / 25.0)
+    st.u[m.ports["flange"]] = -30.0
+    static_equilibrium(m, st)
+    res = simulate(m, 0.5, 5e-3, state=st, tol=1e-6)
+    ip, fl = m.ports["input"], m.ports["flange"]
+    w_in = res.work_ext[:, ip] - res.work_ext[0, ip]
+    w_out = -(res.work_ext[:, fl] - res.work_ext[0, fl])          # delivered to the brake
+    d = lambda x: x - x[0]   # noqa: E731
+    lhs = w_in
+    rhs = w_out + d(res.work_diss) + d(res.energy) - d(res.work_par) - d(res.work_frame)
+    assert w_in[-1] == pytest.approx(30.0 / 25.0 * w * 0.5, rel=1e-2)   # ~ lever rule x angle
+    assert np.max(np.abs(lhs - rhs)) <= 1e-6 * w_in[-1]
+    assert res.work_diss[-1] > 0.0
+
+
+@pytest.fixture(scope="module")
+def planetary_fmu(tmp_path_factory):
+    from reducer_fmu.fmu.build import build_fmu
+    from reducer_fmu.reducers import get
+    return build_fmu(get("planetary"), tmp_path_factory.mktemp("pfmu"))
+
+
+def test_fmpy_command_line_bench_run_of_the_planetary(planetary_fmu, tmp_path):
+    """1000 rpm / 30 N m from the fmpy command line alone (default tolerance,
+    loaded start): mean brake torque and output speed over one full period,
+    equal load sharing, housing accelerations and mesh forces present."""
+    out = tmp_path / "out.csv"
+    cmd = [sys.executable, "-m", "fmpy.cli", "simulate", str(planetary_fmu), "--validate",
+           "--start-values", "drive_mode", "1", "w_in_ref", "104.72", "load_mode", "1",
+           "tau_load", "30", "start_loaded", "1", "--stop-time", "0.25", "--output-interval", "1e-4",
+           "--output-file", str(out)]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    d = np.genfromtxt(out, delimiter=",", names=True)
+    late = d["time"] > 0.125
+    assert d["w_load"][late].mean() == pytest.approx(104.72 / 25, rel=1e-4)
+    assert d["tau_out"][late].mean() == pytest.approx(30.0, rel=1e-2)
+    # lever rule per stage on the mean sun-mesh forces: 1.2 N m / (3 r_bs1), 6 N m / (3 r_bs2)
+    from reducer_fmu.reducers.gear_geometry import GearPair
+    r_bs1 = GearPair(18, 27, 0.8e-3, math.radians(20), math.radians(20), 8e-3).base_radius(18)
+    r_bs2 = GearPair(21, 31, 0.8e-3, math.radians(20), math.radians(20), 12e-3).base_radius(21)
+    for k in (1, 2, 3):
+        assert d[f"stage1sun_planet{k}F"][late].mean() == pytest.approx(1.2 / (3 * r_bs1), rel=2e-2)
+        assert d[f"stage2sun_planet{k}F"][late].mean() == pytest.approx(6.0 / (3 * r_bs2), rel=2e-2)
+        assert d[f"stage1load_sharing{k}"][late].mean() == pytest.approx(1.0, abs=1e-9)
+    for name in ("housing1ax", "housing1ay", "housing2ax", "housing2ay"):
+        assert np.all(np.isfinite(d[name]))
+    assert np.ptp(d["housing2ax"][late]) > 0.0

@@ -90,6 +90,11 @@ PARAMS = (
     Param("k_coupling", 1.0e4, "N.m/rad", "stage-1 carrier to stage-2 sun torsional stiffness "
           "(interference fit)", "chosen: a 10 mm x 10 mm steel shaft, G J / L = 7.8e3 N m/rad",
           lo=1e1, hi=1e9),
+    Param("zeta_coupling", 0.02, "1", "damping ratio of the stage-1 carrier to stage-2 sun coupling, "
+          "referred to the output-side inertia it carries", "chosen: light structural damping of a "
+          "shrink-fit joint (0.01-0.05); referred to the carried inertia so that the bench's load "
+          "mode is damped by it (against the stage-2 sun alone it gave that mode zeta = 0.001)",
+          lo=0.0, hi=1.0),
     Param("zeta_mesh", 0.05, "1", "mesh damping ratio", "Kahraman & Singh typical 0.05 (anchors.md)",
           lo=0.0, hi=1.0),
     Param("zeta_bearing", 0.02, "1", "bearing and support damping ratio", "chosen: light rolling-bearing "
@@ -158,8 +163,10 @@ def build(values: dict | None = None, *, integrator: str = "implicit"):
     s1.sun_prescribed = p["drive_mode"] == 1
     d1 = add_stage(b, "stage1", s1)
     d2 = add_stage(b, "stage2", s2)
+    # inertia the coupling carries: the stage-2 sun plus the output side reflected through stage 2
+    I_carried = s2.I_s + s2.I_c / i2 ** 2
     b.element("coupling", [(d1.carrier[2], 1.0, True), (d2.sun[2], -1.0, False)], Curve.linear(p["k_coupling"]),
-              damping=2 * p["zeta_mesh"] * math.sqrt(p["k_coupling"] * s2.I_s))
+              damping=2 * p["zeta_coupling"] * math.sqrt(p["k_coupling"] * I_carried))
     model = b.compile(ports={"input": d1.sun[2], "flange": d2.carrier[2]}, ratio=ratio, integrator=integrator,
                       meta={"params": p, "stages": (d1, d2), "stage_specs": (s1, s2),
                             "kinematics": _kinematics(b, s1, s2, d1, d2, ratio),
