@@ -1,6 +1,8 @@
 """Baseline for the benchmarks: the engine's equations of motion written as a
 plain numpy right-hand side (vectorised over elements, as one would write it
-for scipy.integrate.solve_ivp), reading the same compiled ModelArrays."""
+for scipy.integrate.solve_ivp), reading the same compiled ModelArrays:
+1-D force elements (curve, backlash, ripple, TE, losses), friction, isotropic
+radial bearings, rotating-frame forces and a constant coupled mass matrix."""
 import numpy as np
 
 
@@ -14,6 +16,12 @@ def make_rhs(model, u):
     drive = A.el_drive.astype(bool)
     has_gap = A.el_gap > 0
     free = A.prescribed == 0
+    radial = A.el_ycmb >= 0
+    one_d = ~radial
+    rad_idx = np.flatnonzero(radial)
+    coupled = A.mfull.shape[0] > 0
+    if coupled:
+        Minv_ff = A.minv[np.ix_(free, free)]
 
     def combos(q, v):
         val = A.cmb_off.copy()
@@ -58,6 +66,7 @@ def make_rhs(model, u):
         sigma = np.tanh(f / A.el_feps) * np.tanh(wdrive / A.el_veps)
         gfac = np.where(A.el_eta == 1.0, 1.0,
                         0.5 * (1 / A.el_eta + A.el_eta) + 0.5 * sigma * (1 / A.el_eta - A.el_eta))
+        f = np.where(one_d, f, 0.0)
         Q = np.zeros(n)
         term_f = f[el_of_term] * np.where(drive, gfac[el_of_term], 1.0)
         np.add.at(Q, A.el_dof, -term_f * A.el_coef)
@@ -71,9 +80,39 @@ def make_rhs(model, u):
             np.add.at(w, fr_of_term, A.fr_coef * v[A.fr_dof])
             tau = A.fr_cv * w + A.fr_tc * np.tanh(w / A.fr_ueps)
             np.add.at(Q, A.fr_dof, -tau[fr_of_term] * A.fr_coef)
+        for e in rad_idx:   # isotropic radial bearings: (dx, dy) from the terms and the y combination
+            c = A.el_ycmb[e]
+            sl = slice(A.el_ptr[e], A.el_ptr[e + 1])
+            dx = A.el_e0[e] + A.el_coef[sl] @ q[A.el_dof[sl]]
+            dxd = A.el_coef[sl] @ v[A.el_dof[sl]]
+            dyy, dyd = cv[c], cr[c]
+            r = np.hypot(dx, dyy)
+            k, damp, gap = A.el_k[e, 0], A.el_damp[e], A.el_gap[e]
+            if gap > 0.0:
+                rd = (dx * dxd + dyy * dyd) / r if r > 0 else 0.0
+                if r > gap:
+                    fc, fd = k * (r - gap), damp * rd
+                    fr = 0.0 if fc + fd <= 0 else fc + min(fc, fd)
+                    fx, fy = fr * dx / r, fr * dyy / r
+                else:
+                    fx = fy = 0.0
+            else:
+                fx, fy = k * dx + damp * dxd, k * dyy + damp * dyd
+            np.add.at(Q, A.el_dof[sl], -fx * A.el_coef[sl])
+            cs = slice(A.cmb_ptr[c], A.cmb_ptr[c + 1])
+            np.add.at(Q, A.cmb_dof[cs], -fy * A.cmb_coef[cs])
+        if len(A.fm_x):     # rotating frames: Coriolis and centrifugal from the frame's actual speed
+            om = cr[A.fm_cmb]
+            px, py = q[A.fm_x] + A.fm_ox, q[A.fm_y] + A.fm_oy
+            vx, vy = v[A.fm_x], v[A.fm_y]
+            np.add.at(Q, A.fm_x, A.fm_mass * (2 * om * vy + om * om * px))
+            np.add.at(Q, A.fm_y, A.fm_mass * (-2 * om * vx + om * om * py))
         dy = np.zeros(2 * n)
         dy[:n] = v
-        dy[n:] = np.where(free, (Q + u) / A.mass, 0.0)
+        if coupled:
+            dy[n:][free] = Minv_ff @ (Q + u)[free]
+        else:
+            dy[n:] = np.where(free, (Q + u) / A.mass, 0.0)
         return dy
 
     return rhs

@@ -196,3 +196,15 @@ def test_fmpy_command_line_bench_run_of_the_planetary(planetary_fmu, tmp_path):
     for name in ("housing1ax", "housing1ay", "housing2ax", "housing2ay"):
         assert np.all(np.isfinite(d[name]))
     assert np.ptp(d["housing2ax"][late]) > 0.0
+
+
+def test_bench_labels_harmonics_and_sidebands_of_the_excitations():
+    from reducer_fmu.bench import BenchResult
+    z = np.zeros(3)
+    r = BenchResult("x", 1000.0, 30.0, 1e-4, z, z, z, z, z, z, z > 0, 25.0,
+                    [("sun rotation", 1000 / 60), ("stage-1 mesh", 240.0), ("stage-2 mesh", 56.0)])
+    assert r.label(240.5, 2.0) == "stage-1 mesh"
+    assert r.label(480.0, 2.0) == "2x stage-1 mesh"
+    assert r.label(296.0, 2.0) == "stage-1 mesh + stage-2 mesh"
+    assert r.label(184.0, 2.0) == "stage-1 mesh - stage-2 mesh"
+    assert r.label(1234.5, 0.5) == ""

@@ -114,11 +114,28 @@ class BenchResult:
         return {"extra": out}
 
     def label(self, f: float, df: float) -> str:
-        """Name of the excitation (or harmonic of one) within one bin of ``f``."""
+        """Name of the excitation within one bin of ``f``: a harmonic of one
+        (up to 10x), else a modulation sideband a*f_i +- b*f_j (a, b <= 3) of two."""
+        def h(k, name):
+            return name if k == 1 else f"{k}x {name}"
         for name, fe in self.excitations:
-            for h in range(1, 6):
-                if abs(f - h * fe) <= 1.0 * df:
-                    return name if h == 1 else f"{h}x {name}"
+            for k in range(1, 11):
+                if abs(f - k * fe) <= df:
+                    return h(k, name)
+        best = None   # the simplest combination (smallest a + b) wins
+        for i, (n1, f1) in enumerate(self.excitations):
+            for n2, f2 in self.excitations[i + 1:]:
+                for a in range(1, 4):
+                    for b in range(1, 4):
+                        if best is not None and a + b >= best[0]:
+                            continue
+                        if abs(f - (a * f1 + b * f2)) <= df:
+                            best = (a + b, f"{h(a, n1)} + {h(b, n2)}")
+                        elif abs(f - abs(a * f1 - b * f2)) <= df and abs(a * f1 - b * f2) > df:
+                            hi, lo = (h(a, n1), h(b, n2)) if a * f1 > b * f2 else (h(b, n2), h(a, n1))
+                            best = (a + b, f"{hi} - {lo}")
+        if best is not None:
+            return best[1]
         return ""
 
 

@@ -1,0 +1,183 @@
+"""PlanetaryReducer performance, as ratios against baselines measured in the same run.
+
+    python benchmarks/bench_planetary.py [--json] [--window 0.02]
+
+Bench: 1000 rpm speed source at the input, 30 N*m brake, started from the
+static equilibrium under the brake (as the FMU's start_loaded = 1).
+
+1. Engine vs scipy.integrate.solve_ivp on the same equations
+   (benchmarks/numpy_rhs.py, checked equal to the kernel to 1e-11 first), at
+   matched accuracy: each solve_ivp method's rtol is tightened until its TE
+   error against a tight engine reference (ROS2, tol 1e-8) is no larger than
+   the engine's at its default tolerance. Both are timed over the same
+   ``--window`` of simulated time (default 20 ms: solve_ivp needs minutes per
+   simulated second here) and the ratio of their wall times is the speed-up.
+   Target: >= 50.
+2. One simulated second at 1000 rpm on the engine: wall time next to the
+   simulated time at the default tolerance and at 1e-4 / 1e-3, with the TE
+   peak-to-peak each gives (target: faster than real time).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+sys.path.insert(0, str(Path(__file__).parent))
+from numpy_rhs import make_rhs  # noqa: E402
+
+from reducer_fmu import State, reducers, step  # noqa: E402
+from reducer_fmu.engine.equilibrium import static_equilibrium  # noqa: E402
+from reducer_fmu.engine.kernel import N_EL_OUT, rhs_packed  # noqa: E402
+
+RPM = 2 * math.pi / 60
+W_IN, T_LOAD, DT = 1000 * RPM, 30.0, 1e-4
+SPEC = reducers.get("planetary")
+TOL = SPEC.default_tol
+
+
+def start():
+    m = SPEC.build({"drive_mode": 1, "load_mode": 1})
+    st = State.initial(m, v0=np.array(m.meta["kinematics"]) * W_IN / m.ratio)
+    st.u[m.ports["flange"]] = -T_LOAD
+    static_equilibrium(m, st)
+    return m, st
+
+
+def te(m, q):
+    return q[..., m.ports["flange"]] - q[..., m.ports["input"]] / m.ratio
+
+
+def engine_run(m, st0, tol, t_end):
+    st = st0.copy()
+    n_out = int(round(t_end / DT))
+    q = np.zeros((n_out + 1, m.n_dof))
+    q[0] = st.y[:m.n_dof]
+    t0 = time.perf_counter()
+    for k in range(1, n_out + 1):
+        if step(m, st, DT, tol=tol):
+            raise RuntimeError(f"engine failed at t = {st.t}")
+        q[k] = st.y[:m.n_dof]
+    return time.perf_counter() - t0, q, st.n_steps
+
+
+def scipy_run(m, st0, method, rtol, t_end):
+    n = m.n_dof
+    rhs = make_rhs(m, st0.u.copy())
+    A = m.arrays
+    atol = np.concatenate([A.pos_scale, A.vel_scale]) * rtol
+    t_eval = np.linspace(0.0, t_end, int(round(t_end / DT)) + 1)
+    t0 = time.perf_counter()
+    sol = solve_ivp(rhs, (0.0, t_end), st0.y[:2 * n].copy(), method=method, rtol=rtol, atol=atol,
+                    t_eval=t_eval)
+    wall = time.perf_counter() - t0
+    if sol.status != 0:
+        return wall, None, sol.nfev
+    return wall, sol.y[:n].T, sol.nfev
+
+
+def check_baseline(m, st0):
+    n = m.n_dof
+    rhs = make_rhs(m, st0.u.copy())
+    rng = np.random.default_rng(1)
+    worst = 0.0
+    for _ in range(5):
+        y = st0.y.copy()
+        y[:n] += rng.normal(0.0, 3e-5, n) * m.arrays.pos_scale
+        y[n:2 * n] += rng.normal(0.0, 1e-3, n)
+        dy = np.zeros(m.n_state)
+        rhs_packed(*m.packed, y, st0.u, dy, np.zeros(n), np.zeros((len(m.element_names), N_EL_OUT)))
+        r = rhs(0.0, y[:2 * n])
+        worst = max(worst, float(np.max(np.abs(r - dy[:2 * n])) / np.max(np.abs(dy[:2 * n]))))
+    if worst > 1e-11:
+        raise AssertionError(f"numpy baseline differs from the kernel by {worst:.2e} (relative)")
+    return worst
+
+
+def bench_solve_ivp(report, window):
+    m, st0 = start()
+    report["baseline_max_rel_difference"] = check_baseline(m, st0)
+    engine_run(m, st0, TOL, 2 * DT)   # compile outside the timing
+    _, q_ref, _ = engine_run(m, st0, 1e-8, window)
+    te_ref = te(m, q_ref)
+    t_eng, q_eng, n_eng = engine_run(m, st0, TOL, window)
+    err_eng = float(np.abs(te(m, q_eng) - te_ref).max())
+    report["window_s"] = window
+    report["engine"] = {"tol": TOL, "wall_s": t_eng, "steps": n_eng, "te_error_rad": err_eng}
+    print(f"engine (ROS2, tol {TOL:g}) over {window:g} s: {t_eng:.3f} s wall, {n_eng} steps, "
+          f"TE error {err_eng:.2e} rad", file=sys.stderr)
+    for method, rtols in (("Radau", (1e-4, 1e-5, 1e-6, 1e-7)), ("BDF", (1e-4, 1e-5, 1e-6, 1e-7)),
+                          ("RK45", (1e-5, 1e-6, 1e-7))):
+        tries = []
+        for rtol in rtols:
+            wall, q, nfev = scipy_run(m, st0, method, rtol, window)
+            err = float(np.abs(te(m, q) - te_ref).max()) if q is not None else float("inf")
+            tries.append({"rtol": rtol, "wall_s": wall, "nfev": int(nfev), "te_error_rad": err})
+            print(f"  solve_ivp {method} rtol={rtol:g}: {wall:.2f} s, {nfev} RHS calls, TE error "
+                  f"{err:.2e} rad", file=sys.stderr)
+            if err <= err_eng:
+                break
+        best = tries[-1]
+        matched = best["te_error_rad"] <= err_eng
+        report[f"solve_ivp_{method}"] = {"tries": tries, "matched": matched,
+                                         "speedup": best["wall_s"] / t_eng}
+    matched = [k for k in report if k.startswith("solve_ivp_") and report[k]["matched"]]
+    fastest = min(matched, key=lambda k: report[k]["tries"][-1]["wall_s"]) if matched else None
+    report["speedup_vs_fastest_matched_solve_ivp"] = report[fastest]["speedup"] if fastest else None
+    report["fastest_matched_solve_ivp"] = fastest
+    report["speedup_target"] = 50.0
+
+
+def bench_one_second(report):
+    m, st0 = start()
+    rows = []
+    for tol in (TOL, 1e-4, 1e-3):
+        wall, q, n_steps = engine_run(m, st0, tol, 1.0)
+        x = te(m, q[len(q) // 4:]) * 180 * 60 / math.pi
+        rows.append({"tol": tol, "simulated_s": 1.0, "wall_s": wall, "steps": n_steps,
+                     "real_time_factor": 1.0 / wall, "te_pp_arcmin": float(np.ptp(x))})
+        print(f"1 s simulated at tol {tol:g}: {wall:.2f} s wall ({1.0 / wall:.2f}x real time), "
+              f"{n_steps} steps, TE p-p {np.ptp(x):.4f} arcmin", file=sys.stderr)
+    report["one_second"] = rows
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--window", type=float, default=0.02, help="simulated time of the solve_ivp "
+                    "comparison [s]")
+    args = ap.parse_args(argv)
+    if not (0.0 < args.window <= 1.0):
+        ap.error(f"--window {args.window!r} must be in (0, 1] s")
+    report = {}
+    bench_solve_ivp(report, args.window)
+    bench_one_second(report)
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return
+    print(f"\nPlanetaryReducer, 1000 rpm / 30 N·m (this machine, one run)")
+    e = report["engine"]
+    print(f"engine vs solve_ivp over {args.window:g} s simulated (engine tol {e['tol']:g}, "
+          f"{e['wall_s']:.3f} s wall):")
+    for k in ("solve_ivp_Radau", "solve_ivp_BDF", "solve_ivp_RK45"):
+        r = report[k]
+        b = r["tries"][-1]
+        print(f"  {k[10:]:5s}: {b['wall_s']:.2f} s at rtol {b['rtol']:g} -> {r['speedup']:.0f}x"
+              + ("" if r["matched"] else "  (accuracy not matched: speed-up not counted)"))
+    s = report["speedup_vs_fastest_matched_solve_ivp"]
+    print(f"  speed-up vs the fastest matched solve_ivp: "
+          f"{'n/a' if s is None else f'{s:.0f}x'} (target >= 50)")
+    print("one simulated second (target: faster than real time):")
+    for r in report["one_second"]:
+        print(f"  tol {r['tol']:g}: simulated 1.0 s in {r['wall_s']:.2f} s wall "
+              f"({r['real_time_factor']:.2f}x real time), TE p-p {r['te_pp_arcmin']:.4f} arcmin")
+
+
+if __name__ == "__main__":
+    main()
