@@ -8,14 +8,15 @@ static equilibrium under the brake (as the FMU's start_loaded = 1).
 1. Engine vs scipy.integrate.solve_ivp on the same equations
    (benchmarks/numpy_rhs.py, checked equal to the kernel to 1e-11 first), at
    matched accuracy: each solve_ivp method's rtol is tightened until its TE
-   error against a tight engine reference (ROS2, tol 1e-8) is no larger than
-   the engine's at its default tolerance. Both are timed over the same
+   error against a tight engine reference (DOPRI5, tol 1e-9) is no larger than
+   the engine's (Radau IIA) at its default tolerance. Both are timed over the same
    ``--window`` of simulated time (default 20 ms: solve_ivp needs minutes per
    simulated second here) and the ratio of their wall times is the speed-up.
    Target: >= 50.
 2. One simulated second at 1000 rpm on the engine: wall time next to the
-   simulated time at the default tolerance and at 1e-4 / 1e-3, with the TE
-   peak-to-peak each gives (target: faster than real time).
+   simulated time at the default tolerance (Radau IIA) and a looser one, and
+   for ROS2 at its equal-accuracy tolerance, with the TE peak-to-peak each
+   gives (target: faster than real time). Communication step 1e-4 s.
 """
 from __future__ import annotations
 
@@ -42,8 +43,8 @@ SPEC = reducers.get("planetary")
 TOL = SPEC.default_tol
 
 
-def start():
-    m = SPEC.build({"drive_mode": 1, "load_mode": 1})
+def start(integrator="radau"):
+    m = SPEC.build({"drive_mode": 1, "load_mode": 1}, integrator=integrator)
     st = State.initial(m, v0=np.array(m.meta["kinematics"]) * W_IN / m.ratio)
     st.u[m.ports["flange"]] = -T_LOAD
     static_equilibrium(m, st)
@@ -104,13 +105,14 @@ def bench_solve_ivp(report, window):
     m, st0 = start()
     report["baseline_max_rel_difference"] = check_baseline(m, st0)
     engine_run(m, st0, TOL, 2 * DT)   # compile outside the timing
-    _, q_ref, _ = engine_run(m, st0, 1e-8, window)
+    mx, sx = start("explicit")
+    _, q_ref, _ = engine_run(mx, sx, 1e-9, window)
     te_ref = te(m, q_ref)
     t_eng, q_eng, n_eng = engine_run(m, st0, TOL, window)
     err_eng = float(np.abs(te(m, q_eng) - te_ref).max())
     report["window_s"] = window
     report["engine"] = {"tol": TOL, "wall_s": t_eng, "steps": n_eng, "te_error_rad": err_eng}
-    print(f"engine (ROS2, tol {TOL:g}) over {window:g} s: {t_eng:.3f} s wall, {n_eng} steps, "
+    print(f"engine (Radau IIA, tol {TOL:g}) over {window:g} s: {t_eng:.3f} s wall, {n_eng} steps, "
           f"TE error {err_eng:.2e} rad", file=sys.stderr)
     for method, rtols in (("Radau", (1e-4, 1e-5, 1e-6, 1e-7)), ("BDF", (1e-4, 1e-5, 1e-6, 1e-7)),
                           ("RK45", (1e-5, 1e-6, 1e-7))):
@@ -135,15 +137,16 @@ def bench_solve_ivp(report, window):
 
 
 def bench_one_second(report):
-    m, st0 = start()
     rows = []
-    for tol in (TOL, 1e-4, 1e-3):
+    for integ, tol in (("radau", TOL), ("radau", 1e-4), ("implicit", 1e-5)):
+        m, st0 = start(integ)
+        engine_run(m, st0, tol, 2 * DT)
         wall, q, n_steps = engine_run(m, st0, tol, 1.0)
         x = te(m, q[len(q) // 4:]) * 180 * 60 / math.pi
-        rows.append({"tol": tol, "simulated_s": 1.0, "wall_s": wall, "steps": n_steps,
-                     "real_time_factor": 1.0 / wall, "te_pp_arcmin": float(np.ptp(x))})
-        print(f"1 s simulated at tol {tol:g}: {wall:.2f} s wall ({1.0 / wall:.2f}x real time), "
-              f"{n_steps} steps, TE p-p {np.ptp(x):.4f} arcmin", file=sys.stderr)
+        rows.append({"integrator": m.integrator, "tol": tol, "simulated_s": 1.0, "wall_s": wall,
+                     "steps": n_steps, "real_time_factor": 1.0 / wall, "te_pp_arcmin": float(np.ptp(x))})
+        print(f"1 s simulated, {m.integrator}, tol {tol:g}: {wall:.2f} s wall ({1.0 / wall:.2f}x real "
+              f"time), {n_steps} steps, TE p-p {np.ptp(x):.4f} arcmin", file=sys.stderr)
     report["one_second"] = rows
 
 
@@ -175,7 +178,7 @@ def main(argv=None):
           f"{'n/a' if s is None else f'{s:.0f}x'} (target >= 50)")
     print("one simulated second (target: faster than real time):")
     for r in report["one_second"]:
-        print(f"  tol {r['tol']:g}: simulated 1.0 s in {r['wall_s']:.2f} s wall "
+        print(f"  {r['integrator']}, tol {r['tol']:g}: simulated 1.0 s in {r['wall_s']:.2f} s wall "
               f"({r['real_time_factor']:.2f}x real time), TE p-p {r['te_pp_arcmin']:.4f} arcmin")
 
 

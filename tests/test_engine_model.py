@@ -225,10 +225,11 @@ def test_mass_coupling_conserves_energy_and_momentum():
     np.testing.assert_allclose(L, L0, rtol=1e-9)
 
 
-def test_linearly_implicit_integrator_on_a_stiff_system():
+@pytest.mark.parametrize("stiff", ["implicit", "radau"])
+def test_implicit_integrators_on_a_stiff_system(stiff):
     """A slow mode under a very stiff one (10 rad/s against 1e6 rad/s): ROS2
-    (opt-in) follows DOPRI5's trajectory within the tolerance's promise with an
-    order of magnitude fewer steps; both conserve the slow mode's energy."""
+    and Radau IIA follow DOPRI5's trajectory within the tolerance's promise
+    with an order of magnitude fewer steps."""
     from reducer_fmu import State, simulate
 
     def model(integ):
@@ -239,18 +240,19 @@ def test_linearly_implicit_integrator_on_a_stiff_system():
         return b.compile(ports={"input": i, "flange": j}, ratio=1.0, integrator=integ)
 
     runs = {}
-    for integ in ("explicit", "implicit"):
+    for integ in ("explicit", stiff):
         m = model(integ)
         st = State.initial(m)
         st.y[0] = 1e-3
         runs[integ] = simulate(m, 0.1, 1e-3, state=st, tol=1e-6)
-    assert "ROS2" in model("implicit").integrator
-    ex, im = runs["explicit"], runs["implicit"]
+    assert ("ROS2" if stiff == "implicit" else "Radau") in model(stiff).integrator
+    ex, im = runs["explicit"], runs[stiff]
     assert im.n_steps < ex.n_steps / 10
     np.testing.assert_allclose(im.q[:, 0], ex.q[:, 0], atol=1e-3 * 1e-3 * 0.1)   # 1e-4 of the amplitude
 
 
-def test_implicit_integrator_with_a_speed_driven_dof():
+@pytest.mark.parametrize("stiff", ["implicit", "radau"])
+def test_implicit_integrator_with_a_speed_driven_dof(stiff):
     """A stiff follower dragged by a prescribed shaft at constant speed: the
     W-solve must carry the prescribed DOF's motion through the stiffness
     coupling (K_fp f_q,p), otherwise every step shows an error and the method
@@ -267,15 +269,48 @@ def test_implicit_integrator_with_a_speed_driven_dof():
         return b.compile(ports={"input": a, "flange": f}, ratio=1.0, integrator=integ)
 
     res = {}
-    for integ in ("explicit", "implicit"):
+    for integ in ("explicit", stiff):
         m = model(integ)
         st = State.initial(m)
         st.y[m.n_dof + 0] = st.y[m.n_dof + 1] = 10.0
         res[integ] = simulate(m, 0.05, 1e-3, state=st, tol=1e-6,
                               motion={0: lambda t: (None, 10.0)})
-    ex, im = res["explicit"], res["implicit"]
+    ex, im = res["explicit"], res[stiff]
     assert im.n_steps < ex.n_steps / 10
     lag_ex = ex.q[:, 0] - ex.q[:, 1]
     lag_im = im.q[:, 0] - im.q[:, 1]
     assert lag_ex[-1] == pytest.approx(1e-3 * 10.0 / 1e8, rel=1e-3)   # viscous drag / k at steady state
     np.testing.assert_allclose(lag_im, lag_ex, atol=1e-6 * 1e-6)
+
+
+def test_radau_through_backlash_impacts_matches_dopri5_and_conserves_energy():
+    """Two inertias rattling through a backlash gap (lossless, stiff contact
+    under a soft spring): Radau IIA with event location at every contact
+    follows DOPRI5, its error falls with the tolerance, and energy is kept."""
+    from reducer_fmu import State, simulate
+
+    def model(integ):
+        b = ModelBuilder("rattle")
+        i, j = b.body("a", 1e-3), b.body("b", 1e-3)
+        b.element("soft", [(i, 1.0, True)], Curve.linear(10.0), deflection_scale=1e-3)
+        b.element("mesh", [(i, 1.0, True), (j, -1.0, False)], Curve.linear(1e6), backlash=2e-3,
+                  deflection_scale=1e-5)
+        return b.compile(ports={"input": i, "flange": j}, ratio=1.0, integrator=integ)
+
+    def run(integ, tol):
+        m = model(integ)
+        st = State.initial(m)
+        st.y[m.n_dof] = 1.0          # a flies into b
+        return simulate(m, 0.2, 1e-3, state=st, tol=tol)
+
+    ref = run("explicit", 1e-10)
+    assert np.sum(np.abs(np.diff(ref.side[:, 1])) > 0) >= 6      # several impacts
+    errs, drifts = [], []
+    for tol in (1e-5, 1e-7):
+        r = run("radau", tol)
+        errs.append(np.max(np.abs(r.q - ref.q)))
+        drifts.append(np.max(np.abs(r.energy - r.energy[0])) / r.energy[0])
+    # a Jacobian left on the pre-contact branch lost 1-13 % per impact (fixed)
+    assert drifts[1] < 2e-5 and drifts[1] < drifts[0] / 30
+    assert errs[1] < errs[0] / 10
+    assert errs[1] < 1e-2 * 2e-3            # below 1 % of the gap after ~10 impacts

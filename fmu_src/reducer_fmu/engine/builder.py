@@ -286,12 +286,12 @@ class ModelBuilder:
     def compile(self, ports: dict, ratio: float, meta: dict | None = None,
                 integrator: str = "auto") -> Model:
         """``integrator``: "explicit" (DOPRI5, the default; "auto" is the same
-        for now) or "implicit" (linearly implicit ROS2 with the linear
-        stiffness and damping as Jacobian: far fewer steps on stiff, nearly
-        linear models; on the planetary's load transients it did not beat
-        DOPRI5 yet, see docs/planetary.md)."""
-        if integrator not in ("auto", "explicit", "implicit"):
-            raise ValueError(f"integrator = {integrator!r}; allowed: 'auto', 'explicit', 'implicit'")
+        for now), "radau" (Radau IIA order 5 with the elastic Jacobian: the
+        stiff models' method) or "implicit" (linearly implicit ROS2, order 2;
+        kept as the cheaper-per-step stiff option). docs/engine.md."""
+        allowed = ("auto", "explicit", "implicit", "radau")
+        if integrator not in allowed:
+            raise ValueError(f"integrator = {integrator!r}; allowed: {', '.join(map(repr, allowed))}")
         n = len(self._dofs)
         if n == 0:
             raise ValueError("model has no DOFs")
@@ -313,7 +313,7 @@ class ModelBuilder:
             minv = mfull = np.zeros((0, n))
         K = self.stiffness_matrix(use_max=True)
         omega_max = highest_frequency(K[np.ix_(free, free)], M[np.ix_(free, free)]) if free.any() else 0.0
-        implicit = integrator == "implicit"
+        implicit = integrator in ("implicit", "radau")
         if implicit:
             lin_K, lin_C = self.stiffness_matrix(), self.damping_matrix()
         else:
@@ -397,7 +397,8 @@ class ModelBuilder:
             a.setflags(write=False)
         return Model(name=self.name, arrays=A, dof_names=tuple(d[0] for d in self._dofs),
                      element_names=tuple(e["name"] for e in self._els), ports=dict(ports),
-                     ratio=float(ratio), omega_max=omega_max, meta=dict(meta or {}), packed=pack(A))
+                     ratio=float(ratio), omega_max=omega_max, meta=dict(meta or {}), packed=pack(A),
+                     method={"implicit": "ros2", "radau": "radau"}.get(integrator, "dopri5"))
 
 
 def highest_frequency(K: np.ndarray, M: np.ndarray) -> float:

@@ -146,6 +146,84 @@ def _w_solve(A, L, K, gh, f, out, r):
 
 
 @njit
+def clip_step(t, t1, h, h_max):
+    """(proposal, step, last, code) for the next trial step: the proposal
+    limited to h_max, the step clipped to end exactly at t1. code 1: the
+    remaining interval is below 1e-14 s (done); 2: the step underflowed."""
+    h_prop = min(h, h_max)
+    h = h_prop
+    last = False
+    if t + h >= t1 - 1e-15 * max(1.0, abs(t1)):
+        h = t1 - t
+        last = True
+    code = 0
+    if h < 1e-14:
+        code = 1 if last else 2
+    return h_prop, h, last, code
+
+
+@njit
+def changed_elements(el_out, reg0, reg1, changed_els):
+    """Branches ``reg1`` of every element from ``el_out``; the elements whose
+    branch differs from ``reg0`` go to ``changed_els``. Returns their count."""
+    k = 0
+    for e in range(reg0.shape[0]):
+        reg1[e] = int(el_out[e, EL_REGION])
+        if reg1[e] != reg0[e]:
+            changed_els[k] = e
+            k += 1
+    return k
+
+
+@njit
+def interpolate(kind, th, h, a0, a1, a2, a3, out, k_end):
+    """The step's interpolant at fraction ``th``, first ``k_end`` components.
+    kind 0: cubic Hermite (a0 = y0, a1 = f(y0), a2 = y1, a3 = f(y1));
+    kind 1: Radau collocation polynomial (a0 = y0, a1..a3 = stage increments
+    Z1..Z3 at c = (4 - sqrt 6)/10, (4 + sqrt 6)/10, 1)."""
+    if kind == 0:
+        h00 = (1 + 2 * th) * (1 - th) ** 2
+        h10 = th * (1 - th) ** 2
+        h01 = th * th * (3 - 2 * th)
+        h11 = th * th * (th - 1)
+        for i in range(k_end):
+            out[i] = h00 * a0[i] + h10 * h * a1[i] + h01 * a2[i] + h11 * h * a3[i]
+        return
+    c1 = (4.0 - math.sqrt(6.0)) / 10.0
+    c2 = (4.0 + math.sqrt(6.0)) / 10.0
+    l1 = th * (th - c2) * (th - 1.0) / (c1 * (c1 - c2) * (c1 - 1.0))
+    l2 = th * (th - c1) * (th - 1.0) / (c2 * (c2 - c1) * (c2 - 1.0))
+    l3 = th * (th - c1) * (th - c2) / ((1.0 - c1) * (1.0 - c2))
+    for i in range(k_end):
+        out[i] = a0[i] + l1 * a1[i] + l2 * a2[i] + l3 * a3[i]
+
+
+@njit
+def locate_switch(A, kind, h, a0, a1, a2, a3, reg0, changed_els, n_changed, yh, reg1, Qs, els):
+    """Fraction of the step at which the first of the ``changed_els`` leaves
+    its branch ``reg0``, by bisection on the step's interpolant (only the
+    switching elements are evaluated), to 1e-12 of the step: the redone step's
+    own interpolant then still puts the switch inside it, so the next step
+    starts on the new branch (with an implicit method: with its Jacobian)."""
+    n = A.mass.shape[0]
+    lo, hi = 0.0, 1.0
+    while hi - lo > 1e-12:
+        th = 0.5 * (lo + hi)
+        interpolate(kind, th, h, a0, a1, a2, a3, yh, 2 * n)
+        regions(A, yh, changed_els, n_changed, reg1, Qs, els)
+        same = True
+        for k in range(n_changed):
+            e = changed_els[k]
+            if reg1[e] != reg0[e]:
+                same = False
+        if same:
+            lo = th
+        else:
+            hi = th
+    return hi
+
+
+@njit
 def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
     """Integrate ``y`` in place from ``t0`` to ``t1`` with external forces ``u``.
 
@@ -188,16 +266,11 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
     while t < t1:
         if acc + rej >= max_steps:
             return TOO_MANY_STEPS, t, h_next, acc, rej
-        h = min(h, h_max)
-        h_prop = h
-        last = False
-        if t + h >= t1 - 1e-15 * max(1.0, abs(t1)):
-            h = t1 - t
-            last = True
-        if h < 1e-14:
-            if last:
-                t = t1
-                break
+        h_prop, h, last, code = clip_step(t, t1, h, h_max)
+        if code == 1:
+            t = t1
+            break
+        if code == 2:
             return STEP_UNDERFLOW, t, h, acc, rej
         if stiff:
             # Rosenbrock with the current elastic Jacobian: el_out holds the laws'
@@ -270,38 +343,9 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
             # stop exactly where an element's law changes branch (contact,
             # separation, damper limit, curve break): locate the switch on the
             # cubic Hermite interpolant of the step and redo the step up to it
-            for e in range(ne):  # rhs(yn) just evaluated every law at yn
-                reg1[e] = int(el_out[e, EL_REGION])
-            n_changed = 0
-            for e in range(ne):
-                if reg1[e] != reg0[e]:
-                    changed_els[n_changed] = e
-                    n_changed += 1
+            n_changed = changed_elements(el_out, reg0, reg1, changed_els)   # rhs(yn) set el_out
             if n_changed > 0:
-                # bisect on the elements that switched only: their branch at
-                # the interpolated state decides (the others are not evaluated)
-                # to 1e-12 of the step, so that the redone step's own interpolant
-                # still puts the switch inside it and the next step starts on
-                # the new branch (with ROS2: with the new branch's Jacobian)
-                lo, hi = 0.0, 1.0
-                while hi - lo > 1e-12:
-                    th = 0.5 * (lo + hi)
-                    h00 = (1 + 2 * th) * (1 - th) ** 2
-                    h10 = th * (1 - th) ** 2
-                    h01 = th * th * (3 - 2 * th)
-                    h11 = th * th * (th - 1)
-                    for i in range(2 * n):  # cubic Hermite on values and slopes
-                        yh[i] = h00 * y[i] + h10 * h * k1[i] + h01 * yn[i] + h11 * h * k7[i]
-                    regions(A, yh, changed_els, n_changed, reg1, Qs, els)
-                    same = True
-                    for k in range(n_changed):
-                        e = changed_els[k]
-                        if reg1[e] != reg0[e]:
-                            same = False
-                    if same:
-                        lo = th
-                    else:
-                        hi = th
+                hi = locate_switch(A, 0, h, y, k1, yn, k7, reg0, changed_els, n_changed, yh, reg1, Qs, els)
                 # a switch within 1e-12 s of either end counts as located
                 if hi * h > 1e-12 and (1.0 - hi) * h > 1e-12:
                     if not retry_event:

@@ -121,6 +121,7 @@ class Model:
     omega_max: float                  # highest natural frequency [rad/s], prescribed DOFs held
     meta: dict = field(default_factory=dict)
     packed: tuple = ()                # (F, I) buffers of ``arrays`` for compiled calls (packing.py)
+    method: str = "dopri5"            # integrator: "dopri5" | "ros2" | "radau" (builder.compile)
 
     @property
     def n_dof(self) -> int:
@@ -139,7 +140,8 @@ class Model:
 
     @property
     def integrator(self) -> str:
-        return "ROS2 (linearly implicit)" if self.arrays.lin_K.shape[0] > 0 else "DOPRI5 (explicit)"
+        return {"dopri5": "DOPRI5 (explicit)", "ros2": "ROS2 (linearly implicit)",
+                "radau": "Radau IIA (implicit, order 5)"}[self.method]
 
     @property
     def n_state(self) -> int:

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import integrator
+from . import integrator, radau
 from .kernel import (EL_DEFLECTION, EL_FORCE, EL_SIDE, EL_STIFFNESS, N_EL_OUT, energy_packed,
                      internal_forces_packed)
 from .model import Model, State
@@ -40,7 +40,8 @@ def step(model: Model, state: State, h: float, *, tol: float = DEFAULT_TOL,
     if not (0.0 < tol < 1.0):
         raise ValueError(f"tol = {tol!r} is outside the allowed range (0, 1)")
     F, I = model.packed
-    status, t_reached, h_next, acc, rej = integrator.advance_packed(
+    advance = radau.advance_packed if model.method == "radau" else integrator.advance_packed
+    status, t_reached, h_next, acc, rej = advance(
         F, I, state.y, state.u, state.t, state.t + h, tol, state.h, model.h_max, max_steps,
         state.Q, state.el)
     state.t = t_reached if status else state.t + h

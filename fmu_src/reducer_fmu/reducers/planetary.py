@@ -141,13 +141,13 @@ def _stage(p, k, prescribed_carrier):
     return spec, sp, rp
 
 
-def build(values: dict | None = None, *, integrator: str = "implicit"):
+def build(values: dict | None = None, *, integrator: str = "radau"):
     """Compile the two-stage planetary (SI parameter overrides).
 
-    ``integrator``: "implicit" (ROS2, the default: Table 1's stiff bearings
+    ``integrator``: "radau" (Radau IIA, the default: Table 1's stiff bearings
     against the tiny I_c1 put the fastest mode at 3.6e6 rad/s, far above the
-    dynamics of interest) or "explicit" (DOPRI5: 5th order, ~30x slower here;
-    for reference solutions)."""
+    dynamics of interest), "implicit" (ROS2, order 2) or "explicit" (DOPRI5,
+    resolves every mode: ~100x slower here; for reference solutions)."""
     p = resolve(PARAMS + BENCH_PARAMS, values)
     i1 = planetary_ratio(p["z_s1"], p["z_r1"])
     i2 = planetary_ratio(p["z_s2"], p["z_r2"])
@@ -283,8 +283,8 @@ SPEC = ReducerSpec(
                 "stiffness waves from the contact ratios, TE, backlash, bearings and supports",
     params=PARAMS, build=build, outputs=OUTPUTS,
     default_tol=1e-5,
-    default_tol_source="measured against DOPRI5 at 1000 rpm, 30 and 100 N m: TE p-p within 0.4 %, "
-                       "stage-2 housing acceleration p-p within 1 %; 1e-4 is 3x faster with TE "
-                       "within 1 % but housing accelerations 14-80 % high (docs/planetary.md)",
+    default_tol_source="measured (Radau IIA) against DOPRI5 at 1000 rpm, 30 and 100 N m: TE p-p, "
+                       "both housing accelerations p-p and RMS within 0.5 %; in the rattling "
+                       "regime (5 N m) use 1e-6 (docs/planetary.md)",
     bench_outputs=("housing1.ax", "housing1.ay", "housing2.ax", "housing2.ay"),
 )

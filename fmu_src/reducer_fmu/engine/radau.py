@@ -1,0 +1,459 @@
+"""Radau IIA (order 5, 3 stages, L-stable) for stiff models, compiled with the RHS.
+
+Hairer & Wanner's RADAU5 scheme (Solving ODEs II, IV.8) specialised to the
+engine's first-order form y = (q, v, W) with v' = M_ff^-1 (Q + u)_f:
+
+* the collocation system is solved by simplified Newton iterations in the
+  eigenbasis of A^-1 (one real and one complex linear system per iteration);
+* the Jacobian is the engine's elastic one at the step start, as for ROS2
+  (integrator.py): every element's current stiffness K and the linear damping
+  C, so ``(lambda I - J) z = r`` reduces to the n x n system
+  ``(lambda^2 M + lambda C + K) z_q = M r_v + (lambda M + C) r_q`` (free DOFs,
+  prescribed DOFs' coupling on the right), with ``z_v = lambda z_q - r_q``;
+* error estimate: RADAU5's embedded order-3 solution filtered by
+  (u1/h I - J)^-1, which is L-stable (its stiff residue is damped, not
+  reported), with the deflection/velocity scales of integrator.py;
+* law-branch switches (contact, damper branch, curve segment) are located on
+  the collocation polynomial and the step is redone up to the switch, as in
+  integrator.py.
+
+Same signature and return values as :func:`integrator.advance`.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._jit import njit
+from .integrator import (NONFINITE, OK, STEP_UNDERFLOW, TOO_MANY_STEPS, _current_stiffness, changed_elements,
+                         clip_step, interpolate, locate_switch)
+from .kernel import EL_REGION, internal_forces, rhs
+from .packing import unpack
+
+
+def _coefficients():
+    s6 = math.sqrt(6.0)
+    A = np.array([[(88 - 7 * s6) / 360, (296 - 169 * s6) / 1800, (-2 + 3 * s6) / 225],
+                  [(296 + 169 * s6) / 1800, (88 + 7 * s6) / 360, (-2 - 3 * s6) / 225],
+                  [(16 - s6) / 36, (16 + s6) / 36, 1 / 9]])
+    w, V = np.linalg.eig(np.linalg.inv(A))
+    ir = int(np.argmin(np.abs(w.imag)))
+    ic = [i for i in range(3) if w[i].imag > 0][0]
+    T = np.column_stack([V[:, ir].real, V[:, ic].real, V[:, ic].imag])
+    # T^-1 A^-1 T = [[u1, 0, 0], [0, alpha, beta], [0, -beta, alpha]]
+    L = np.linalg.inv(T) @ np.linalg.inv(A) @ T
+    return (np.array([(4 - s6) / 10, (4 + s6) / 10, 1.0]), T, np.linalg.inv(T), L[0, 0], L[1, 1], L[1, 2],
+            np.array([-(13 + 7 * s6) / 3, (-13 + 7 * s6) / 3, -1.0 / 3.0]))
+
+
+_C, _T, _TI, U1, ALPHA, BETA, _DD = _coefficients()
+C1, C2 = float(_C[0]), float(_C[1])
+T11, T12, T13, T21, T22, T23, T31, T32, T33 = (float(x) for x in _T.ravel())
+TI11, TI12, TI13, TI21, TI22, TI23, TI31, TI32, TI33 = (float(x) for x in _TI.ravel())
+U1, ALPHA, BETA = float(U1), float(ALPHA), float(BETA)
+DD1, DD2, DD3 = (float(x) for x in _DD)
+NEWTON_MAX = 7
+THETA_JAC = 0.1    # RADAU5's THET: recompute the Jacobian when Newton contracts slower
+
+
+@njit
+def _lu(S, piv):
+    """In-place LU with partial pivoting (real or complex)."""
+    n = S.shape[0]
+    for k in range(n):
+        p = k
+        big = abs(S[k, k])
+        for i in range(k + 1, n):
+            if abs(S[i, k]) > big:
+                big = abs(S[i, k])
+                p = i
+        piv[k] = p
+        if p != k:
+            for j in range(n):
+                tmp = S[k, j]
+                S[k, j] = S[p, j]
+                S[p, j] = tmp
+        d = S[k, k]
+        if d == 0:
+            continue
+        for i in range(k + 1, n):
+            S[i, k] = S[i, k] / d
+            f = S[i, k]
+            if f != 0:
+                for j in range(k + 1, n):
+                    S[i, j] -= f * S[k, j]
+
+
+@njit
+def _lu_solve(S, piv, b):
+    n = S.shape[0]
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            tmp = b[k]
+            b[k] = b[p]
+            b[p] = tmp
+    for i in range(n):
+        acc = b[i]
+        for k in range(i):
+            acc -= S[i, k] * b[k]
+        b[i] = acc
+    for i in range(n - 1, -1, -1):
+        acc = b[i]
+        for k in range(i + 1, n):
+            acc -= S[i, k] * b[k]
+        b[i] = acc / S[i, i]
+
+
+@njit
+def _assemble(A, lam, K, S, free_idx):
+    """S = lam^2 M_ff + lam C_ff + K_ff (free DOFs, compressed)."""
+    coupled = A.mfull.shape[0] > 0
+    nf = free_idx.shape[0]
+    for a in range(nf):
+        i = free_idx[a]
+        for b in range(nf):
+            j = free_idx[b]
+            mij = A.mfull[i, j] if coupled else (A.mass[i] if i == j else 0.0)
+            S[a, b] = lam * lam * mij + lam * A.lin_C[i, j] + K[i, j]
+
+
+@njit
+def _solve(A, lam, S, piv, K, r, z, rhs_f, free_idx, n, m):
+    """z = (lam I - J)^-1 r for the engine's Jacobian (S = factored
+    lam^2 M + lam C + K over the free DOFs). ``rhs_f`` is scratch [nf]."""
+    coupled = A.mfull.shape[0] > 0
+    for i in range(n):
+        if A.prescribed[i]:
+            z[n + i] = r[n + i] / lam
+            z[i] = (r[i] + z[n + i]) / lam
+    for i in range(2 * n, m):
+        z[i] = r[i] / lam
+    nf = free_idx.shape[0]
+    for a in range(nf):
+        i = free_idx[a]
+        acc = 0.0 * lam
+        for j in range(n):
+            if A.prescribed[j]:
+                acc -= K[i, j] * z[j] + A.lin_C[i, j] * z[n + j]
+            else:
+                mij = A.mfull[i, j] if coupled else (A.mass[i] if i == j else 0.0)
+                acc += mij * (r[n + j] + lam * r[j]) + A.lin_C[i, j] * r[j]
+        rhs_f[a] = acc
+    _lu_solve(S, piv, rhs_f)
+    for a in range(nf):
+        i = free_idx[a]
+        z[i] = rhs_f[a]
+        z[n + i] = lam * rhs_f[a] - r[i]
+
+
+@njit
+def _rms(e, sc, nc):
+    acc = 0.0
+    for i in range(nc):
+        a = e[i] / sc[i]
+        acc += a * a
+    return max(math.sqrt(acc / nc), 1e-10)
+
+
+@njit
+def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
+    n = A.mass.shape[0]
+    m = y.shape[0]
+    nc = 2 * n
+    ne = A.el_eta.shape[0]
+    nf = 0
+    for i in range(n):
+        if not A.prescribed[i]:
+            nf += 1
+    free_idx = np.empty(nf, dtype=np.int64)
+    k = 0
+    for i in range(n):
+        if not A.prescribed[i]:
+            free_idx[k] = i
+            k += 1
+    Kc = np.zeros((n, n))
+    S1 = np.zeros((nf, nf))
+    S2 = np.zeros((nf, nf), dtype=np.complex128)
+    p1 = np.zeros(nf, dtype=np.int64)
+    p2 = np.zeros(nf, dtype=np.int64)
+    b1 = np.zeros(nf)
+    b2 = np.zeros(nf, dtype=np.complex128)
+    work = np.zeros((16, m))
+    f0, Z1, Z2, Z3, W1, W2, W3, F1, F2, F3, yt, r1, d1, yn, yh, ev = (
+        work[0], work[1], work[2], work[3], work[4], work[5], work[6], work[7], work[8], work[9],
+        work[10], work[11], work[12], work[13], work[14], work[15])
+    prev = np.zeros((3, m))
+    P1, P2, P3 = prev[0], prev[1], prev[2]
+    have_prev = False     # Z1..Z3 hold the last accepted step's stages (smooth step)
+    h_prev = 0.0
+    rc = np.zeros(m, dtype=np.complex128)
+    dc = np.zeros(m, dtype=np.complex128)
+    sc = np.empty(m)
+    for i in range(m):
+        if i < n:
+            sc[i] = tol * A.pos_scale[i]
+        elif i < 2 * n:
+            sc[i] = tol * A.vel_scale[i - n]
+        else:
+            sc[i] = math.inf
+    regs = np.empty((2, ne), dtype=np.int64)
+    reg0, reg1 = regs[0], regs[1]
+    changed_els = np.empty(ne, dtype=np.int64)
+    Qs = np.empty(n)
+    els = np.empty((ne, el_out.shape[1]))
+    el_out0 = el_out.copy()
+    eps = 2.2e-16
+    w_top = 1.0
+    for i in range(n):
+        if not A.prescribed[i] and A.pos_scale[i] > 0.0:
+            w_top = max(w_top, A.vel_scale[i] / A.pos_scale[i])
+    h_restart = 0.5 / w_top
+    jac_switched = False   # the Jacobian was just re-taken past a switch at the step start
+    rtoll = 0.1 * tol ** (2.0 / 3.0)      # RADAU5: rtol is mapped so that err ~ tol
+    fnewt = max(10.0 * eps / rtoll, min(0.03, math.sqrt(rtoll)))
+    if h <= 0.0:
+        h = 0.1 * h_max
+    t = t0
+    acc = 0
+    rej = 0
+    h_next = h
+    retry_event = False
+    h_resume = 0.0
+    fresh = True
+    rhs(A, y, u, f0, Q, el_out)
+    el_out0[:, :] = el_out
+    for e in range(ne):
+        reg0[e] = int(el_out[e, EL_REGION])
+    _current_stiffness(A, el_out0, Kc)
+    h_fact = -1.0      # step size the factorisations belong to
+    faccon = 1.0
+    while t < t1:
+        if acc + rej >= max_steps:
+            return TOO_MANY_STEPS, t, h_next, acc, rej
+        h_prop, h, last, code = clip_step(t, t1, h, h_max)
+        if code == 1:
+            t = t1
+            break
+        if code == 2:
+            return STEP_UNDERFLOW, t, h, acc, rej
+        if abs(h - h_fact) > 1e-6 * h:
+            _assemble(A, U1 / h, Kc, S1, free_idx)
+            _lu(S1, p1)
+            _assemble(A, complex(ALPHA, -BETA) / h, Kc, S2, free_idx)
+            _lu(S2, p2)
+            h_fact = h
+        # simplified Newton on the collocation system, in the eigenbasis of A^-1,
+        # started from the previous step's collocation polynomial (extrapolated)
+        # when that step was smooth
+        if have_prev:
+            q = h / h_prev
+            for j in range(3):
+                th = 1.0 + (C1 if j == 0 else (C2 if j == 1 else 1.0)) * q
+                l1 = th * (th - C2) * (th - 1.0) / (C1 * (C1 - C2) * (C1 - 1.0))
+                l2 = th * (th - C1) * (th - 1.0) / (C2 * (C2 - C1) * (C2 - 1.0))
+                l3 = th * (th - C1) * (th - C2) / ((1.0 - C1) * (1.0 - C2))
+                row = P1 if j == 0 else (P2 if j == 1 else P3)
+                for i in range(m):
+                    row[i] = l1 * Z1[i] + l2 * Z2[i] + (l3 - 1.0) * Z3[i]
+            for i in range(m):
+                Z1[i] = P1[i]
+                Z2[i] = P2[i]
+                Z3[i] = P3[i]
+                W1[i] = TI11 * Z1[i] + TI12 * Z2[i] + TI13 * Z3[i]
+                W2[i] = TI21 * Z1[i] + TI22 * Z2[i] + TI23 * Z3[i]
+                W3[i] = TI31 * Z1[i] + TI32 * Z2[i] + TI33 * Z3[i]
+        else:
+            # no smooth history: start from the tangent, Z_i = c_i h f(y0)
+            for i in range(m):
+                Z1[i] = C1 * h * f0[i]
+                Z2[i] = C2 * h * f0[i]
+                Z3[i] = h * f0[i]
+                W1[i] = TI11 * Z1[i] + TI12 * Z2[i] + TI13 * Z3[i]
+                W2[i] = TI21 * Z1[i] + TI22 * Z2[i] + TI23 * Z3[i]
+                W3[i] = TI31 * Z1[i] + TI32 * Z2[i] + TI33 * Z3[i]
+        faccon = max(faccon, eps) ** 0.8
+        theta = 0.0          # one-iteration convergence counts as fast
+        dynold = 1.0
+        thqold = 1.0
+        converged = False
+        diverged = False
+        newt = 0
+        lam1 = U1 / h_fact        # the factorised matrices' shifts (h may differ by rounding)
+        lam2 = complex(ALPHA, -BETA) / h_fact
+        while newt < NEWTON_MAX:
+            for i in range(m):
+                yt[i] = y[i] + Z1[i]
+            rhs(A, yt, u, F1, Q, el_out)
+            for i in range(m):
+                yt[i] = y[i] + Z2[i]
+            rhs(A, yt, u, F2, Q, el_out)
+            for i in range(m):
+                yt[i] = y[i] + Z3[i]
+            rhs(A, yt, u, F3, Q, el_out)
+            for i in range(m):
+                g1 = TI11 * F1[i] + TI12 * F2[i] + TI13 * F3[i]
+                g2 = TI21 * F1[i] + TI22 * F2[i] + TI23 * F3[i]
+                g3 = TI31 * F1[i] + TI32 * F2[i] + TI33 * F3[i]
+                r1[i] = g1 - U1 / h * W1[i]
+                rc[i] = complex(g2 - (ALPHA * W2[i] + BETA * W3[i]) / h,
+                                g3 - (-BETA * W2[i] + ALPHA * W3[i]) / h)
+            _solve(A, lam1, S1, p1, Kc, r1, d1, b1, free_idx, n, m)
+            _solve(A, lam2, S2, p2, Kc, rc, dc, b2, free_idx, n, m)
+            dyno = 0.0
+            finite = True
+            for i in range(nc):
+                a1 = d1[i] / sc[i]
+                a2 = dc[i].real / sc[i]
+                a3 = dc[i].imag / sc[i]
+                dyno += a1 * a1 + a2 * a2 + a3 * a3
+                if not (math.isfinite(d1[i]) and math.isfinite(dc[i].real) and math.isfinite(dc[i].imag)):
+                    finite = False
+            dyno = math.sqrt(dyno / (3 * nc))
+            if not finite:
+                diverged = True
+                break
+            if newt >= 1:
+                thq = dyno / dynold
+                theta = thq if newt == 1 else math.sqrt(thq * thqold)
+                thqold = thq
+                if theta < 0.99:
+                    faccon = theta / (1.0 - theta)
+                    dyth = faccon * dyno * theta ** (NEWTON_MAX - 1 - newt) / fnewt
+                    if dyth >= 1.0:   # will not converge in time: shorter step
+                        diverged = True
+                        break
+                else:
+                    diverged = True
+                    break
+            dynold = max(dyno, eps)
+            for i in range(m):
+                W1[i] += d1[i]
+                W2[i] += dc[i].real
+                W3[i] += dc[i].imag
+                Z1[i] = T11 * W1[i] + T12 * W2[i] + T13 * W3[i]
+                Z2[i] = T21 * W1[i] + T22 * W2[i] + T23 * W3[i]
+                Z3[i] = T31 * W1[i] + T32 * W2[i] + T33 * W3[i]
+            newt += 1
+            if faccon * dyno <= fnewt:
+                converged = True
+                break
+        if not converged:
+            have_prev = False
+            if h < 1e-12:
+                return NONFINITE, t, h, acc, rej
+            h *= 0.5
+            faccon = 1.0
+            rej += 1
+            retry_event = False
+            fresh = False
+            continue
+        # error estimate (RADAU5's ESTRAD): (u1/h I - J)^-1 (f(y0) + (dd . Z)/h)
+        for i in range(m):
+            r1[i] = f0[i] + (DD1 * Z1[i] + DD2 * Z2[i] + DD3 * Z3[i]) / h
+        _solve(A, lam1, S1, p1, Kc, r1, ev, b1, free_idx, n, m)
+        err = _rms(ev, sc, nc)
+        for i in range(m):
+            yn[i] = y[i] + Z3[i]
+        if err >= 1.0 and (acc == 0 or rej > 0):
+            # RADAU5's second estimate for the first/after-rejection step:
+            # one more filtering pass with f at y0 + err
+            for i in range(m):
+                yt[i] = y[i] + ev[i]
+            rhs(A, yt, u, F1, Q, el_out)
+            for i in range(m):
+                r1[i] = F1[i] + (DD1 * Z1[i] + DD2 * Z2[i] + DD3 * Z3[i]) / h
+            _solve(A, lam1, S1, p1, Kc, r1, ev, b1, free_idx, n, m)
+            err = _rms(ev, sc, nc)
+        fac = min(0.9, 0.9 * (2 * NEWTON_MAX + 1) / (2 * NEWTON_MAX + newt))
+        if not (err < 1.0):
+            have_prev = False
+            h = h * max(0.2, fac * err ** -0.25)
+            rej += 1
+            retry_event = False
+            fresh = False
+            continue
+        rhs(A, yn, u, F1, Q, el_out)       # f at the new point: next f0, laws' branches
+        n_changed = changed_elements(el_out, reg0, reg1, changed_els)
+        if n_changed > 0:
+            hi = locate_switch(A, 1, h, y, Z1, Z2, Z3, reg0, changed_els, n_changed, yh, reg1, Qs, els)
+            if hi * h > 1e-12 and (1.0 - hi) * h > 1e-12:
+                if not retry_event:
+                    h_resume = h_prop
+                retry_event = True
+                have_prev = False
+                h = hi * h
+                rej += 1
+                fresh = False
+                continue
+            if hi * h <= 1e-12 and not jac_switched:
+                # the switch is at the very start (the previous step ended a
+                # hair before it): this whole step ran on the new branch with
+                # the old branch's Jacobian, which Newton's first-iteration
+                # test cannot see. Take the branch and Jacobian just past the
+                # switch and redo the step.
+                interpolate(1, hi, h, y, Z1, Z2, Z3, yh, 2 * n)
+                for i in range(2 * n, m):
+                    yh[i] = y[i]
+                internal_forces(A, yh, Qs, els)
+                for e in range(ne):
+                    reg0[e] = int(els[e, EL_REGION])
+                _current_stiffness(A, els, Kc)
+                h_fact = -1.0
+                faccon = 1.0
+                have_prev = False
+                jac_switched = True
+                rej += 1
+                fresh = False
+                continue
+        jac_switched = False
+        # accept
+        have_prev = n_changed == 0
+        h_prev = h
+        t = t1 if last else t + h
+        for i in range(m):
+            y[i] = yn[i]
+            f0[i] = F1[i]
+        acc += 1
+        fresh = True
+        for e in range(ne):
+            reg0[e] = int(el_out[e, EL_REGION])
+        el_out0[:, :] = el_out
+        if n_changed > 0 or theta > THETA_JAC:
+            # a contact/branch change or slow Newton convergence: new Jacobian
+            # (a stale one only slows Newton; the solution is the collocation one)
+            _current_stiffness(A, el_out0, Kc)
+            h_fact = -1.0
+            if n_changed > 0:
+                faccon = 1.0      # new branch: no first-iteration convergence on old contraction
+        hnew = h * min(5.0, max(0.2, fac * err ** -0.25))
+        if h_fact > 0.0 and 1.0 <= hnew / h <= 1.2:
+            hnew = h        # keep the factorisations (RADAU5's quot1/quot2)
+        if retry_event:
+            # restart after a switch from a step that resolves the fastest
+            # local mode (0.5 / omega): started with the long pre-switch step,
+            # an impact's contact oscillation can be under-resolved in the
+            # stage values and the embedded solution alike, so that their
+            # difference (the estimate) stays small; from here the step
+            # grows under error control
+            retry_event = False
+            h = min(h_resume, h_restart)
+            h_next = h
+            if last:
+                break
+            continue
+        if last:
+            h_next = max(h_prop, hnew)
+            break
+        h = hnew
+        h_next = h
+    if not fresh:
+        internal_forces(A, y, Q, el_out)
+    return OK, t, h_next, acc, rej
+
+
+@njit
+def advance_packed(F, I, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
+    """:func:`advance` on a model given as packed buffers (see packing.py)."""
+    return advance(unpack(F, I), y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out)
