@@ -314,3 +314,29 @@ def test_radau_through_backlash_impacts_matches_dopri5_and_conserves_energy():
     assert drifts[1] < 2e-5 and drifts[1] < drifts[0] / 30
     assert errs[1] < errs[0] / 10
     assert errs[1] < 1e-2 * 2e-3            # below 1 % of the gap after ~10 impacts
+
+
+def test_radau_workspace_carried_between_steps_changes_nothing_but_cost():
+    """Radau keeps its Jacobian, factorisations and last stages in
+    ``state.work`` between calls; stepping with it and with it cleared before
+    every call gives the same trajectory within the tolerance, and a copied
+    state starts without it."""
+    from reducer_fmu import State, step
+
+    b = ModelBuilder("rattle")
+    i, j = b.body("a", 1e-3), b.body("b", 1e-3)
+    b.element("soft", [(i, 1.0, True)], Curve.linear(10.0), deflection_scale=1e-3)
+    b.element("mesh", [(i, 1.0, True), (j, -1.0, False)], Curve.linear(1e6), backlash=2e-3,
+              deflection_scale=1e-5)
+    m = b.compile(ports={"input": i, "flange": j}, ratio=1.0, integrator="radau")
+    runs = []
+    for keep in (True, False):
+        st = State.initial(m)
+        st.y[m.n_dof] = 1.0
+        for _ in range(200):
+            if not keep:
+                st.work.clear()
+            assert step(m, st, 1e-4, tol=1e-8) == 0
+        runs.append(st)
+    assert "radau" in runs[0].work and not runs[0].copy().work
+    np.testing.assert_allclose(runs[0].y[:2], runs[1].y[:2], atol=1e-6 * 2e-3)

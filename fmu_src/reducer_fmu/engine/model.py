@@ -167,7 +167,9 @@ class State:
     ``y`` is the integrated vector laid out as described in the module
     docstring; ``u`` holds the external generalised force on each DOF for the
     current step; ``h`` is the step size the integrator proposes next (kept so
-    that a restored state repeats a step bit for bit).
+    that a restored state repeats a step bit for bit; with Radau IIA to within
+    its Newton tolerance, as the restored state rebuilds the integrator's
+    scratch ``work``).
     """
 
     y: np.ndarray
@@ -178,6 +180,10 @@ class State:
     n_rejected: int = 0
     Q: np.ndarray = None      # derived: generalised forces after the last step
     el: np.ndarray = None     # derived: element quantities after the last step
+    # integrator scratch carried between steps (Radau: Jacobian, factorisations,
+    # last stages); not part of the state proper: copies and restores start
+    # without it, and it is rebuilt whenever the state does not continue
+    work: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self):
         if self.Q is None:

@@ -158,7 +158,11 @@ def _rms(e, sc, nc):
 
 
 @njit
-def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
+def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out, Kc, S1, S2, p1, p2, Zp, kreg, meta):
+    """``Kc``..``meta``: the workspace of :func:`workspace`, carried from one
+    call to the next (Jacobian, factorisations, last stages): valid while the
+    state continues from the previous call's end (t0 equal to its end time and
+    the laws on the branches the Jacobian was taken for); else rebuilt."""
     n = A.mass.shape[0]
     m = y.shape[0]
     nc = 2 * n
@@ -173,21 +177,18 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
         if not A.prescribed[i]:
             free_idx[k] = i
             k += 1
-    Kc = np.zeros((n, n))
-    S1 = np.zeros((nf, nf))
-    S2 = np.zeros((nf, nf), dtype=np.complex128)
-    p1 = np.zeros(nf, dtype=np.int64)
-    p2 = np.zeros(nf, dtype=np.int64)
     b1 = np.zeros(nf)
     b2 = np.zeros(nf, dtype=np.complex128)
     work = np.zeros((16, m))
-    f0, Z1, Z2, Z3, W1, W2, W3, F1, F2, F3, yt, r1, d1, yn, yh, ev = (
+    f0, _z1, _z2, _z3, W1, W2, W3, F1, F2, F3, yt, r1, d1, yn, yh, ev = (
         work[0], work[1], work[2], work[3], work[4], work[5], work[6], work[7], work[8], work[9],
         work[10], work[11], work[12], work[13], work[14], work[15])
-    prev = np.zeros((3, m))
-    P1, P2, P3 = prev[0], prev[1], prev[2]
-    have_prev = False     # Z1..Z3 hold the last accepted step's stages (smooth step)
-    h_prev = 0.0
+    Z1, Z2, Z3 = Zp[0], Zp[1], Zp[2]
+    P1, P2, P3 = work[1], work[2], work[3]
+    continues = meta[0] == 1.0 and t0 == meta[4]
+    meta[0] = 0.0         # valid again only after a successful call
+    have_prev = continues and meta[2] == 1.0   # Z1..Z3: the last accepted step's stages (smooth)
+    h_prev = meta[3]
     rc = np.zeros(m, dtype=np.complex128)
     dc = np.zeros(m, dtype=np.complex128)
     sc = np.empty(m)
@@ -224,11 +225,19 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
     fresh = True
     rhs(A, y, u, f0, Q, el_out)
     el_out0[:, :] = el_out
+    same_branches = True
     for e in range(ne):
         reg0[e] = int(el_out[e, EL_REGION])
-    _current_stiffness(A, el_out0, Kc)
-    h_fact = -1.0      # step size the factorisations belong to
-    faccon = 1.0
+        if reg0[e] != kreg[e]:
+            same_branches = False
+    if continues and same_branches:
+        h_fact = meta[1]   # step size the factorisations belong to
+        faccon = meta[5]
+    else:
+        _current_stiffness(A, el_out0, Kc)
+        kreg[:] = reg0
+        h_fact = -1.0
+        faccon = 1.0
     while t < t1:
         if acc + rej >= max_steps:
             return TOO_MANY_STEPS, t, h_next, acc, rej
@@ -400,6 +409,7 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
                 for e in range(ne):
                     reg0[e] = int(els[e, EL_REGION])
                 _current_stiffness(A, els, Kc)
+                kreg[:] = reg0
                 h_fact = -1.0
                 faccon = 1.0
                 have_prev = False
@@ -424,6 +434,7 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
             # a contact/branch change or slow Newton convergence: new Jacobian
             # (a stale one only slows Newton; the solution is the collocation one)
             _current_stiffness(A, el_out0, Kc)
+            kreg[:] = reg0
             h_fact = -1.0
             if n_changed > 0:
                 faccon = 1.0      # new branch: no first-iteration convergence on old contraction
@@ -450,10 +461,28 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
         h_next = h
     if not fresh:
         internal_forces(A, y, Q, el_out)
+    meta[0] = 1.0
+    meta[1] = h_fact
+    meta[2] = 1.0 if have_prev else 0.0
+    meta[3] = h_prev
+    meta[4] = t
+    meta[5] = faccon
     return OK, t, h_next, acc, rej
 
 
+def workspace(model):
+    """Arrays :func:`advance` carries between calls for ``model`` (empty = rebuild)."""
+    A = model.arrays
+    n, m, ne = model.n_dof, model.n_state, len(model.element_names)
+    nf = int(np.sum(A.prescribed == 0))
+    return (np.zeros((n, n)), np.zeros((nf, nf)), np.zeros((nf, nf), dtype=np.complex128),
+            np.zeros(nf, dtype=np.int64), np.zeros(nf, dtype=np.int64), np.zeros((3, m)),
+            np.full(ne, -1, dtype=np.int64), np.zeros(8))
+
+
 @njit
-def advance_packed(F, I, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
+def advance_packed(F, I, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out, Kc, S1, S2, p1, p2, Zp, kreg,
+                   meta):
     """:func:`advance` on a model given as packed buffers (see packing.py)."""
-    return advance(unpack(F, I), y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out)
+    return advance(unpack(F, I), y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out, Kc, S1, S2, p1, p2, Zp,
+                   kreg, meta)

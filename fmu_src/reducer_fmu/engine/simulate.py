@@ -40,10 +40,17 @@ def step(model: Model, state: State, h: float, *, tol: float = DEFAULT_TOL,
     if not (0.0 < tol < 1.0):
         raise ValueError(f"tol = {tol!r} is outside the allowed range (0, 1)")
     F, I = model.packed
-    advance = radau.advance_packed if model.method == "radau" else integrator.advance_packed
-    status, t_reached, h_next, acc, rej = advance(
-        F, I, state.y, state.u, state.t, state.t + h, tol, state.h, model.h_max, max_steps,
-        state.Q, state.el)
+    if model.method == "radau":
+        ws = state.work.get("radau")
+        if ws is None:
+            ws = state.work["radau"] = radau.workspace(model)
+        status, t_reached, h_next, acc, rej = radau.advance_packed(
+            F, I, state.y, state.u, state.t, state.t + h, tol, state.h, model.h_max, max_steps,
+            state.Q, state.el, *ws)
+    else:
+        status, t_reached, h_next, acc, rej = integrator.advance_packed(
+            F, I, state.y, state.u, state.t, state.t + h, tol, state.h, model.h_max, max_steps,
+            state.Q, state.el)
     state.t = t_reached if status else state.t + h
     state.h = h_next
     state.n_steps += acc
