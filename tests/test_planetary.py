@@ -102,14 +102,14 @@ def test_cli_modes_and_info_for_the_planetary():
 def test_mean_output_speed_is_input_over_25():
     """Full preset (TE, ripple, backlash) at 1000 rpm / 30 N m: the steady
     response repeats every 1/8 s (mesh frequencies 240 and 56 Hz, gcd 8 Hz), so
-    over whole periods after the load mode has decayed (zeta ~ 0.01, 60 ms)
+    over whole periods after the load mode has decayed (zeta ~ 0.01, 1/e in 60 ms)
     the mean output speed is the input speed / 25. The mean speed does not
     depend on vibration accuracy, hence the loose tolerance."""
     w = 1000 * RPM
     m, st = bench_start(w, 30.0)
-    res = simulate(m, 0.5, 1e-3, state=st, tol=1e-3)
+    res = simulate(m, 0.75, 1e-3, state=st, tol=1e-3)
     fl = m.ports["flange"]
-    k0, k1 = 250, 500   # t = 0.25 .. 0.5 s: two periods
+    k0, k1 = 500, 750   # t = 0.5 .. 0.75 s: two periods, the load mode decayed by e^-8
     mean = (res.q[k1, fl] - res.q[k0, fl]) / (res.t[k1] - res.t[k0])
     assert mean == pytest.approx(w / 25.0, rel=1e-6)
     # and the vibration is there: the output speed is not constant
