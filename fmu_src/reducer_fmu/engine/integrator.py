@@ -400,5 +400,11 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
 
 @njit
 def advance_packed(F, I, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
-    """:func:`advance` on a model given as packed buffers (see packing.py)."""
-    return advance(unpack(F, I), y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out)
+    """:func:`advance` on a model given as packed buffers (see packing.py).
+    On any status other than OK, ``Q``/``el_out`` are refreshed to describe
+    the kept state (the last evaluation may have been a failed trial)."""
+    A = unpack(F, I)
+    res = advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out)
+    if res[0] != OK:
+        internal_forces(A, y, Q, el_out)
+    return res

@@ -483,6 +483,10 @@ def workspace(model):
 @njit
 def advance_packed(F, I, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out, Kc, S1, S2, p1, p2, Zp, kreg,
                    meta):
-    """:func:`advance` on a model given as packed buffers (see packing.py)."""
-    return advance(unpack(F, I), y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out, Kc, S1, S2, p1, p2, Zp,
-                   kreg, meta)
+    """:func:`advance` on a model given as packed buffers (see packing.py);
+    as :func:`integrator.advance_packed`, Q/el_out describe the kept state."""
+    A = unpack(F, I)
+    res = advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out, Kc, S1, S2, p1, p2, Zp, kreg, meta)
+    if res[0] != OK:
+        internal_forces(A, y, Q, el_out)
+    return res

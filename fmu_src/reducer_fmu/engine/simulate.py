@@ -229,21 +229,27 @@ def accelerations(model: Model, state: State) -> np.ndarray:
     return dy[model.n_dof:2 * model.n_dof]
 
 
+def coupled_force(model: Model, state: State, dof: int) -> float:
+    """Generalised force the reducer applies on ``dof`` from ``state.Q``,
+    including the push of inertially coupled members: ``Q_d - sum_{j != d}
+    M[d, j] a_j`` (just ``Q_d`` with a diagonal mass matrix)."""
+    f = float(state.Q[dof])
+    M = model.arrays.mfull
+    if M.shape[0] > 0 and np.any(M[dof] != 0.0):
+        row = M[dof].copy()
+        row[dof] = 0.0
+        if np.any(row != 0.0):
+            f -= float(row @ accelerations(model, state))
+    return f
+
+
 def flange_torque(model: Model, state: State) -> float:
     """Torque the reducer applies to the load at its output flange [N*m]
     (positive accelerates the load in +phi_out), from ``state.Q``.
 
     With a diagonal mass matrix this is the internal force on the flange DOF.
     With inertial coupling (planet masses coupled to the carrier rotation) the
-    reducer also pushes the flange through the coupled members' accelerations:
-    ``Q_fl - sum_{j != fl} M[fl, j] a_j``.
+    reducer also pushes the flange through the coupled members' accelerations
+    (:func:`coupled_force`).
     """
-    fl = model.ports["flange"]
-    tau = float(state.Q[fl])
-    M = model.arrays.mfull
-    if M.shape[0] > 0:
-        a = accelerations(model, state)
-        row = M[fl].copy()
-        row[fl] = 0.0
-        tau -= float(row @ a)
-    return tau
+    return coupled_force(model, state, model.ports["flange"])

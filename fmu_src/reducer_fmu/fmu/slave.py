@@ -42,7 +42,7 @@ from ..engine.checks import ParameterError
 from ..engine.model import State
 from ..engine.kernel import internal_forces_packed
 from ..engine.equilibrium import NoEquilibrium, static_equilibrium
-from ..engine.simulate import flange_torque, step
+from ..engine.simulate import coupled_force, flange_torque, step
 from ..params import resolve
 from .ports import INPUTS, solver_params, variables
 
@@ -200,7 +200,7 @@ class ReducerSlave(Fmi2Slave):
         def tau_motor():
             st = sv.state
             if speed_source:  # what holds the input at the commanded speed
-                return -float(st.Q[i_in] + st.u[i_in])
+                return -(coupled_force(m, st, i_in) + float(st.u[i_in]))
             return sv._in["tau_in"]
 
         g = {
