@@ -31,7 +31,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 sys.path.insert(0, str(Path(__file__).parent))
-from numpy_rhs import make_rhs  # noqa: E402
+from numpy_rhs import make_rhs, tighten_until_matched  # noqa: E402
 
 from reducer_fmu import State, probe, reducers, step  # noqa: E402
 
@@ -95,18 +95,13 @@ def bench_solve_ivp(report):
     dy = np.zeros(m.n_state)
     kernel_rhs(m.arrays, st.y, st.u, dy, np.zeros(m.n_dof), np.zeros((1, N_EL_OUT)))
     np.testing.assert_allclose(rhs(0.0, st.y[:2 * m.n_dof]), dy[:2 * m.n_dof], rtol=1e-12, atol=1e-9)
-    tries = []
-    for rtol in (1e-6, 1e-7, 1e-8, 1e-9, 1e-10):
+    def run(rtol):
         t_sp, q_sp, nfev = scipy_run(m, rtol, t_eval)
-        err = np.abs(te_series(m, q_sp) - te_ref).max()
-        tries.append({"rtol": rtol, "wall_s": t_sp, "nfev": int(nfev), "te_error_rad": err})
-        print(f"  solve_ivp rtol={rtol:g}: {t_sp:.2f} s, {nfev} RHS calls, TE error {err:.2e} rad "
-              f"(engine {err_eng:.2e})", file=sys.stderr)
-        if err <= err_eng:
-            break
-    best = tries[-1]
-    report["solve_ivp_RK45"] = {"tries": tries, "matched": best["te_error_rad"] <= err_eng}
-    report["speedup_engine_vs_solve_ivp"] = best["wall_s"] / t_eng
+        return t_sp, float(np.abs(te_series(m, q_sp) - te_ref).max()), nfev
+
+    tries, matched = tighten_until_matched(run, (1e-6, 1e-7, 1e-8, 1e-9, 1e-10), err_eng, "solve_ivp")
+    report["solve_ivp_RK45"] = {"tries": tries, "matched": matched}
+    report["speedup_engine_vs_solve_ivp"] = tries[-1]["wall_s"] / t_eng
     report["speedup_target"] = 50.0
 
 

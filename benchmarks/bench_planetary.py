@@ -31,7 +31,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 sys.path.insert(0, str(Path(__file__).parent))
-from numpy_rhs import make_rhs  # noqa: E402
+from numpy_rhs import make_rhs, tighten_until_matched  # noqa: E402
 
 from reducer_fmu import State, reducers, step  # noqa: E402
 from reducer_fmu.engine.equilibrium import static_equilibrium  # noqa: E402
@@ -116,19 +116,13 @@ def bench_solve_ivp(report, window):
           f"TE error {err_eng:.2e} rad", file=sys.stderr)
     for method, rtols in (("Radau", (1e-4, 1e-5, 1e-6, 1e-7)), ("BDF", (1e-4, 1e-5, 1e-6, 1e-7)),
                           ("RK45", (1e-5, 1e-6, 1e-7))):
-        tries = []
-        for rtol in rtols:
+        def run(rtol, method=method):
             wall, q, nfev = scipy_run(m, st0, method, rtol, window)
-            err = float(np.abs(te(m, q) - te_ref).max()) if q is not None else float("inf")
-            tries.append({"rtol": rtol, "wall_s": wall, "nfev": int(nfev), "te_error_rad": err})
-            print(f"  solve_ivp {method} rtol={rtol:g}: {wall:.2f} s, {nfev} RHS calls, TE error "
-                  f"{err:.2e} rad", file=sys.stderr)
-            if err <= err_eng:
-                break
-        best = tries[-1]
-        matched = best["te_error_rad"] <= err_eng
+            return wall, (float(np.abs(te(m, q) - te_ref).max()) if q is not None else float("inf")), nfev
+
+        tries, matched = tighten_until_matched(run, rtols, err_eng, f"solve_ivp {method}")
         report[f"solve_ivp_{method}"] = {"tries": tries, "matched": matched,
-                                         "speedup": best["wall_s"] / t_eng}
+                                         "speedup": tries[-1]["wall_s"] / t_eng}
     matched = [k for k in report if k.startswith("solve_ivp_") and report[k]["matched"]]
     fastest = min(matched, key=lambda k: report[k]["tries"][-1]["wall_s"]) if matched else None
     report["speedup_vs_fastest_matched_solve_ivp"] = report[fastest]["speedup"] if fastest else None

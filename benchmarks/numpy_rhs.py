@@ -3,6 +3,8 @@ plain numpy right-hand side (vectorised over elements, as one would write it
 for scipy.integrate.solve_ivp), reading the same compiled ModelArrays:
 1-D force elements (curve, backlash, ripple, TE, losses), friction, isotropic
 radial bearings, rotating-frame forces and a constant coupled mass matrix."""
+import sys
+
 import numpy as np
 
 
@@ -116,3 +118,19 @@ def make_rhs(model, u):
         return dy
 
     return rhs
+
+
+def tighten_until_matched(run, rtols, err_target, label):
+    """Try ``run(rtol) -> (wall_s, error, n_rhs)`` for each rtol in turn until
+    the error is no larger than ``err_target`` (the engine's): the baseline's
+    cheapest setting at matched accuracy. Returns (tries, matched); the last
+    try is the one to compare with."""
+    tries = []
+    for rtol in rtols:
+        wall, err, nfev = run(rtol)
+        tries.append({"rtol": rtol, "wall_s": wall, "nfev": int(nfev), "te_error_rad": err})
+        print(f"  {label} rtol={rtol:g}: {wall:.2f} s, {nfev} RHS calls, TE error {err:.2e} rad "
+              f"(engine {err_target:.2e})", file=sys.stderr)
+        if err <= err_target:
+            break
+    return tries, tries[-1]["te_error_rad"] <= err_target

@@ -1,5 +1,8 @@
 """Bench helpers for the physics tests: drive a compact reducer model through
 the engine API exactly as a test stand would."""
+import subprocess
+import sys
+
 import numpy as np
 
 from reducer_fmu import State, reducers, simulate
@@ -44,3 +47,15 @@ def speed_brake(model, w_in, tau_load, t_end, dt=1e-4, tol=1e-6, state=None):
 
     return simulate(model, t_end, dt, state=st, tol=tol, forces=forces,
                     motion={i_in: lambda t: (None, w_in)})
+
+
+def fmpy_cli_bench(fmu, out_csv, *, stop_time, start_values):
+    """Run ``fmpy simulate FMU --validate`` from the command line with the
+    given start values (output interval 1e-4 s); returns the CSV as a
+    structured array (fmpy/numpy drop the dots of structured names)."""
+    sv = [str(x) for kv in start_values.items() for x in kv]
+    cmd = [sys.executable, "-m", "fmpy.cli", "simulate", str(fmu), "--validate", "--start-values", *sv,
+           "--stop-time", str(stop_time), "--output-interval", "1e-4", "--output-file", str(out_csv)]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    return np.genfromtxt(out_csv, delimiter=",", names=True)

@@ -1,8 +1,6 @@
 """CompactReducer.fmu: contract, fmpy validation, FMU-vs-engine identity,
 bad-input handling, FMU state."""
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -11,7 +9,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, \
     fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
 
-from helpers import start
+from helpers import fmpy_cli_bench, start
 from reducer_fmu import State, reducers, step, probe
 
 CONTRACT = {"tau_in": "input", "phi_out": "input", "w_out": "input", "w_in_ref": "input",
@@ -248,14 +246,8 @@ def test_fmu_state_restore_repeats_a_step_bit_for_bit(inst):
 
 
 def test_fmpy_command_line_bench_run(compact_fmu, tmp_path):
-    out = tmp_path / "out.csv"
-    cmd = [sys.executable, "-m", "fmpy.cli", "simulate", str(compact_fmu), "--validate",
-           "--start-values", "drive_mode", "1", "w_in_ref", "104.72", "load_mode", "1",
-           "tau_load", "30", "--stop-time", "0.3", "--output-interval", "1e-4",
-           "--output-file", str(out)]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    data = np.genfromtxt(out, delimiter=",", names=True)
+    data = fmpy_cli_bench(compact_fmu, tmp_path / "out.csv", stop_time=0.3,
+                          start_values={"drive_mode": 1, "w_in_ref": 104.72, "load_mode": 1, "tau_load": 30})
     late = data["time"] > 0.2
     assert data["w_load"][late].mean() == pytest.approx(104.72 / 25, rel=1e-3)
     assert data["tau_out"][late].mean() == pytest.approx(30.0, rel=2e-2)

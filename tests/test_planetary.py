@@ -2,12 +2,11 @@
 the FMU, each against an expectation computed here from the tooth counts,
 the lever rule or the energy bookkeeping."""
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
+from helpers import fmpy_cli_bench
 from reducer_fmu import State, probe, simulate
 from reducer_fmu.engine.checks import ParameterError
 from reducer_fmu.engine.equilibrium import static_equilibrium
@@ -174,14 +173,9 @@ def test_fmpy_command_line_bench_run_of_the_planetary(planetary_fmu, tmp_path):
     """1000 rpm / 30 N m from the fmpy command line alone (default tolerance,
     loaded start): mean brake torque and output speed over one full period,
     equal load sharing, housing accelerations and mesh forces present."""
-    out = tmp_path / "out.csv"
-    cmd = [sys.executable, "-m", "fmpy.cli", "simulate", str(planetary_fmu), "--validate",
-           "--start-values", "drive_mode", "1", "w_in_ref", "104.72", "load_mode", "1",
-           "tau_load", "30", "start_loaded", "1", "--stop-time", "0.25", "--output-interval", "1e-4",
-           "--output-file", str(out)]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    d = np.genfromtxt(out, delimiter=",", names=True)
+    d = fmpy_cli_bench(planetary_fmu, tmp_path / "out.csv", stop_time=0.25,
+                       start_values={"drive_mode": 1, "w_in_ref": 104.72, "load_mode": 1, "tau_load": 30,
+                                     "start_loaded": 1})
     late = d["time"] > 0.125
     assert d["w_load"][late].mean() == pytest.approx(104.72 / 25, rel=1e-4)
     assert d["tau_out"][late].mean() == pytest.approx(30.0, rel=1e-2)
@@ -208,3 +202,19 @@ def test_bench_labels_harmonics_and_sidebands_of_the_excitations():
     assert r.label(296.0, 2.0) == "stage-1 mesh + stage-2 mesh"
     assert r.label(184.0, 2.0) == "stage-1 mesh - stage-2 mesh"
     assert r.label(1234.5, 0.5) == ""
+
+
+def test_housing_velocity_and_acceleration_outputs_agree():
+    """The FMU reports the housing acceleration as the change of the housing
+    point's velocity over a step; the instantaneous acceleration output must be
+    that velocity's derivative (checked by a 1e-7 s difference quotient)."""
+    w = 1000 * RPM
+    m, st = bench_start(w, 30.0)
+    step(m, st, 0.02, tol=1e-6)
+    outs = {o.name: o for o in planetary.OUTPUTS}
+    for name in ("housing1.ax", "housing1.ay", "housing2.ax", "housing2.ay"):
+        o = outs[name]
+        s2 = st.copy()
+        step(m, s2, 1e-7, tol=1e-9)
+        dv = (o.rate_of(m, s2) - o.rate_of(m, st)) / 1e-7
+        assert dv == pytest.approx(o.value(m, st), rel=2e-3, abs=1e-9), name

@@ -176,6 +176,19 @@ def changed_elements(el_out, reg0, reg1, changed_els):
 
 
 @njit
+def colloc_weights(th):
+    """Weights of the Radau IIA stages in the collocation polynomial at
+    fraction ``th`` of the step (Lagrange basis on 0, c1, c2, 1; the node 0
+    carries y0 itself): y(th) = y0 + l1 Z1 + l2 Z2 + l3 Z3."""
+    c1 = (4.0 - math.sqrt(6.0)) / 10.0
+    c2 = (4.0 + math.sqrt(6.0)) / 10.0
+    l1 = th * (th - c2) * (th - 1.0) / (c1 * (c1 - c2) * (c1 - 1.0))
+    l2 = th * (th - c1) * (th - 1.0) / (c2 * (c2 - c1) * (c2 - 1.0))
+    l3 = th * (th - c1) * (th - c2) / ((1.0 - c1) * (1.0 - c2))
+    return l1, l2, l3
+
+
+@njit
 def interpolate(kind, th, h, a0, a1, a2, a3, out, k_end):
     """The step's interpolant at fraction ``th``, first ``k_end`` components.
     kind 0: cubic Hermite (a0 = y0, a1 = f(y0), a2 = y1, a3 = f(y1));
@@ -189,11 +202,7 @@ def interpolate(kind, th, h, a0, a1, a2, a3, out, k_end):
         for i in range(k_end):
             out[i] = h00 * a0[i] + h10 * h * a1[i] + h01 * a2[i] + h11 * h * a3[i]
         return
-    c1 = (4.0 - math.sqrt(6.0)) / 10.0
-    c2 = (4.0 + math.sqrt(6.0)) / 10.0
-    l1 = th * (th - c2) * (th - 1.0) / (c1 * (c1 - c2) * (c1 - 1.0))
-    l2 = th * (th - c1) * (th - 1.0) / (c2 * (c2 - c1) * (c2 - 1.0))
-    l3 = th * (th - c1) * (th - c2) / ((1.0 - c1) * (1.0 - c2))
+    l1, l2, l3 = colloc_weights(th)
     for i in range(k_end):
         out[i] = a0[i] + l1 * a1[i] + l2 * a2[i] + l3 * a3[i]
 

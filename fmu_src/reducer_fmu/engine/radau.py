@@ -27,7 +27,7 @@ import numpy as np
 
 from ._jit import njit
 from .integrator import (NONFINITE, OK, STEP_UNDERFLOW, TOO_MANY_STEPS, _current_stiffness, changed_elements,
-                         clip_step, interpolate, locate_switch)
+                         clip_step, colloc_weights, interpolate, locate_switch)
 from .kernel import EL_REGION, internal_forces, rhs
 from .packing import unpack
 
@@ -180,11 +180,10 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out, Kc, S1, S2, p1
     b1 = np.zeros(nf)
     b2 = np.zeros(nf, dtype=np.complex128)
     work = np.zeros((16, m))
-    f0, _z1, _z2, _z3, W1, W2, W3, F1, F2, F3, yt, r1, d1, yn, yh, ev = (
+    f0, P1, P2, P3, W1, W2, W3, F1, F2, F3, yt, r1, d1, yn, yh, ev = (
         work[0], work[1], work[2], work[3], work[4], work[5], work[6], work[7], work[8], work[9],
         work[10], work[11], work[12], work[13], work[14], work[15])
-    Z1, Z2, Z3 = Zp[0], Zp[1], Zp[2]
-    P1, P2, P3 = work[1], work[2], work[3]
+    Z1, Z2, Z3 = Zp[0], Zp[1], Zp[2]   # P1..P3: scratch for the extrapolated start
     continues = meta[0] == 1.0 and t0 == meta[4]
     meta[0] = 0.0         # valid again only after a successful call
     have_prev = continues and meta[2] == 1.0   # Z1..Z3: the last accepted step's stages (smooth)
@@ -259,35 +258,29 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out, Kc, S1, S2, p1
         if have_prev:
             q = h / h_prev
             for j in range(3):
-                th = 1.0 + (C1 if j == 0 else (C2 if j == 1 else 1.0)) * q
-                l1 = th * (th - C2) * (th - 1.0) / (C1 * (C1 - C2) * (C1 - 1.0))
-                l2 = th * (th - C1) * (th - 1.0) / (C2 * (C2 - C1) * (C2 - 1.0))
-                l3 = th * (th - C1) * (th - C2) / ((1.0 - C1) * (1.0 - C2))
+                # the old polynomial at 1 + c_j q, minus its end value y0 = y_old + Z3
+                l1, l2, l3 = colloc_weights(1.0 + (C1 if j == 0 else (C2 if j == 1 else 1.0)) * q)
                 row = P1 if j == 0 else (P2 if j == 1 else P3)
                 for i in range(m):
                     row[i] = l1 * Z1[i] + l2 * Z2[i] + (l3 - 1.0) * Z3[i]
-            for i in range(m):
-                Z1[i] = P1[i]
-                Z2[i] = P2[i]
-                Z3[i] = P3[i]
-                W1[i] = TI11 * Z1[i] + TI12 * Z2[i] + TI13 * Z3[i]
-                W2[i] = TI21 * Z1[i] + TI22 * Z2[i] + TI23 * Z3[i]
-                W3[i] = TI31 * Z1[i] + TI32 * Z2[i] + TI33 * Z3[i]
+            Z1[:] = P1
+            Z2[:] = P2
+            Z3[:] = P3
         else:
             # no smooth history: start from the tangent, Z_i = c_i h f(y0)
             for i in range(m):
                 Z1[i] = C1 * h * f0[i]
                 Z2[i] = C2 * h * f0[i]
                 Z3[i] = h * f0[i]
-                W1[i] = TI11 * Z1[i] + TI12 * Z2[i] + TI13 * Z3[i]
-                W2[i] = TI21 * Z1[i] + TI22 * Z2[i] + TI23 * Z3[i]
-                W3[i] = TI31 * Z1[i] + TI32 * Z2[i] + TI33 * Z3[i]
+        for i in range(m):
+            W1[i] = TI11 * Z1[i] + TI12 * Z2[i] + TI13 * Z3[i]
+            W2[i] = TI21 * Z1[i] + TI22 * Z2[i] + TI23 * Z3[i]
+            W3[i] = TI31 * Z1[i] + TI32 * Z2[i] + TI33 * Z3[i]
         faccon = max(faccon, eps) ** 0.8
         theta = 0.0          # one-iteration convergence counts as fast
         dynold = 1.0
         thqold = 1.0
         converged = False
-        diverged = False
         newt = 0
         lam1 = U1 / h_fact        # the factorised matrices' shifts (h may differ by rounding)
         lam2 = complex(ALPHA, -BETA) / h_fact
@@ -321,7 +314,6 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out, Kc, S1, S2, p1
                     finite = False
             dyno = math.sqrt(dyno / (3 * nc))
             if not finite:
-                diverged = True
                 break
             if newt >= 1:
                 thq = dyno / dynold
@@ -331,10 +323,8 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out, Kc, S1, S2, p1
                     faccon = theta / (1.0 - theta)
                     dyth = faccon * dyno * theta ** (NEWTON_MAX - 1 - newt) / fnewt
                     if dyth >= 1.0:   # will not converge in time: shorter step
-                        diverged = True
                         break
-                else:
-                    diverged = True
+                else:       # diverging
                     break
             dynold = max(dyno, eps)
             for i in range(m):

@@ -235,10 +235,10 @@ def coupled_force(model: Model, state: State, dof: int) -> float:
     M[d, j] a_j`` (just ``Q_d`` with a diagonal mass matrix)."""
     f = float(state.Q[dof])
     M = model.arrays.mfull
-    if M.shape[0] > 0 and np.any(M[dof] != 0.0):
+    if M.shape[0] > 0:
         row = M[dof].copy()
         row[dof] = 0.0
-        if np.any(row != 0.0):
+        if np.any(row != 0.0):      # the accelerations cost one RHS evaluation
             f -= float(row @ accelerations(model, state))
     return f
 

@@ -212,24 +212,23 @@ def _share(stage, n):
     return f
 
 
-def _housing_point(model, state, stage):
-    """(d, R, th, w, inertial ring-centre velocity, ring angle and speed) of the
-    accelerometer point on stage ``stage``'s ring."""
+def _ring_in_frame(model, state, stage):
+    """Stage ``stage``'s DOF layout, the accelerometer radius, and the ring
+    centre (x, y), its frame-relative velocity, the carrier speed w and the
+    carrier frame's orientation (cos, sin) at ``state``."""
     d = model.meta["stages"][stage - 1]
-    n = model.n_dof
-    y = state.y
+    n, y = model.n_dof, state.y
     th, w = y[d.carrier[2]], y[n + d.carrier[2]]
-    x, yy = y[d.ring[0]], y[d.ring[1]]
-    vx, vy = y[n + d.ring[0]] - w * yy, y[n + d.ring[1]] + w * x   # frame velocity + W x r
-    c, s = math.cos(th), math.sin(th)
-    return d, model.meta["params"]["r_accel"], th, w, x, yy, c, s, vx, vy
+    return (d, model.meta["params"]["r_accel"], y[d.ring[0]], y[d.ring[1]], y[n + d.ring[0]],
+            y[n + d.ring[1]], w, math.cos(th), math.sin(th))
 
 
 def _housing_vel(stage, axis):
     """Velocity of the housing point at the top of stage ``stage``'s ring
     (radius ``r_accel``) in the fixed x or y direction [m/s]."""
     def f(model, state):
-        d, R, th, w, x, yy, c, s, vx, vy = _housing_point(model, state, stage)
+        d, R, x, yy, vx, vy, w, c, s = _ring_in_frame(model, state, stage)
+        vx, vy = vx - w * yy, vy + w * x            # frame velocity + W x r
         th_r, w_r = state.y[d.ring[2]], state.y[model.n_dof + d.ring[2]]
         if axis == "x":   # point at r = R(-sin th_r, cos th_r)
             return c * vx - s * vy - R * math.cos(th_r) * w_r
@@ -242,10 +241,9 @@ def _housing_acc(stage, axis):
     acceleration plus the ring rotation's tangential and centripetal parts."""
     def f(model, state):
         from ..engine.simulate import accelerations
-        d, R, th, w, x, yy, c, s, vx_, vy_ = _housing_point(model, state, stage)
+        d, R, x, yy, vx, vy, w, c, s = _ring_in_frame(model, state, stage)
         n = model.n_dof
         a = accelerations(model, state)
-        vx, vy = state.y[n + d.ring[0]], state.y[n + d.ring[1]]
         # frame acceleration + Coriolis + centripetal, rotated to the fixed frame
         ax = a[d.ring[0]] - 2 * w * vy - w * w * x
         ay = a[d.ring[1]] + 2 * w * vx - w * w * yy
