@@ -45,7 +45,7 @@ TOL = SPEC.default_tol
 
 def start(integrator="radau"):
     m = SPEC.build({"drive_mode": 1, "load_mode": 1}, integrator=integrator)
-    st = State.initial(m, v0=np.array(m.meta["kinematics"]) * W_IN / m.ratio)
+    st = State.initial(m, v0=np.array(m.kinematics) * W_IN / m.ratio)
     st.u[m.ports["flange"]] = -T_LOAD
     static_equilibrium(m, st)
     return m, st

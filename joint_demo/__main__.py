@@ -1,4 +1,5 @@
-"""python -m joint_demo run SCENARIO [--reducer FMU | --ideal] [--H 0.0005] [--plot DIR] [--iterative]"""
+"""python -m joint_demo run SCENARIO [--reducer FMU | --ideal] [--H 0.0005] [--coupling interface|motion]
+[--iterative] [--plot DIR] [--json]"""
 from __future__ import annotations
 
 import argparse
@@ -19,6 +20,9 @@ def main(argv=None) -> int:
                    help="reducer FMU for the knee (default build/CompactReducer.fmu)")
     r.add_argument("--ideal", action="store_true", help="MuJoCo's ideal transmission instead of the FMU")
     r.add_argument("--H", type=float, default=None, help="communication step [s] (default: scenario's)")
+    r.add_argument("--coupling", choices=("interface", "motion"), default="interface",
+                   help="interface: the FMU holds the link inertia and returns the step's mean torque "
+                   "(default); motion: the FMU's flange follows the link (explicit, needs w*H <= 1)")
     r.add_argument("--iterative", action="store_true", help="repeat each step until tau_out converges")
     r.add_argument("--fmu-joints", nargs="+", default=["knee"], choices=["hip", "knee", "ankle"],
                    help="joints driven through their own reducer FMU instance (default: knee)")
@@ -29,10 +33,15 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     try:
         overrides = {k: float(v) for k, v in args.set}
-        ideal = run(args.scenario, H=args.H)
-        res = ideal if args.ideal else run(args.scenario, fmu=args.reducer, H=args.H, reducer=overrides,
-                                           iterative=args.iterative, progress=True,
-                                           fmu_joints=tuple(args.fmu_joints))
+        res = None
+        if not args.ideal:
+            res = run(args.scenario, fmu=args.reducer, H=args.H, reducer=overrides,
+                      coupling=args.coupling, iterative=args.iterative, progress=True,
+                      fmu_joints=tuple(args.fmu_joints))
+        con = res.contract if res is not None else {}
+        kw = {"ratio": con["ratio"], "armature": con["input_inertia"] + con["flange_inertia"]} if con else {}
+        ideal = run(args.scenario, H=args.H, **kw)
+        res = res or ideal
     except (FileNotFoundError, KeyError, ValueError, RuntimeError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -55,7 +64,7 @@ def main(argv=None) -> int:
               f"max {m['vs_ideal_max_rad']:.5f} rad")
         print(f"  TE p-p {m['te_pp_arcmin']:.3f} arcmin, RMS {m['te_rms_arcmin']:.3f} arcmin; "
               f"backlash impacts {m['backlash_impacts']} (peak {m['impact_peak_torque_Nm']:.2f} N·m)")
-        print(f"  coupling advisor: w*H = {res.advisor['omega_H']:.2f} "
+        print(f"  {res.advisor['coupling']} coupling: reducer mode w*H = {res.advisor['omega_H']:.2f} "
               f"({'ok' if res.advisor['ok'] else res.advisor['warning']})")
     print(f"  real-time factor {m['real_time_factor']:.1f}")
     for f in m.get("plots", []):

@@ -56,14 +56,16 @@ class ReducerFMU:
         self._check("initialization")
         self.params = {v.name: (params.get(v.name, _start(v))) for v in self.md.modelVariables
                        if v.causality == "parameter"}
-        self.vr_in = [self.var[n].valueReference for n in ("tau_in", "phi_out", "w_out")]
+        self.link_mode = int(self.params.get("load_mode", 0)) == 2
+        names_in = ("tau_in", "phi_out", "w_out") + (("tau_link",) if self.link_mode else ())
+        self.vr_in = [self.var[n].valueReference for n in names_in]
         self.out_names = ["tau_out", "phi_in", "w_in", "te"] + [n for n in ("contact",) if n in self.var]
         self.real_names = [n for n in self.out_names if self.var[n].type == "Real"]
         self.int_names = [n for n in self.out_names if self.var[n].type == "Integer"]
         # preallocated ctypes buffers: the master loop calls the FMI functions directly
         # (fmpy's wrappers rebuild these arrays on every call)
-        self._vr_in = (fmi2ValueReference * 3)(*self.vr_in)
-        self._val_in = (fmi2Real * 3)()
+        self._vr_in = (fmi2ValueReference * len(self.vr_in))(*self.vr_in)
+        self._val_in = (fmi2Real * len(self.vr_in))()
         self._vr_r = (fmi2ValueReference * len(self.real_names))(
             *[self.var[n].valueReference for n in self.real_names])
         self._val_r = (fmi2Real * len(self.real_names))()
@@ -87,12 +89,27 @@ class ReducerFMU:
         for k, v in kw.items():
             self._set(k, v)
 
-    def step(self, t: float, H: float, tau_in: float, phi_out: float, w_out: float) -> dict:
+    def contract(self, lost_motion: bool = False) -> dict:
+        """The contract's calculated parameters (SI): output_stiffness,
+        input_inertia, flange_inertia (and lost_motion, which costs two static
+        solves), and the ratio."""
+        names = ("output_stiffness", "input_inertia", "flange_inertia") + \
+            (("lost_motion",) if lost_motion else ())
+        vals = self.s.getReal([self.var[n].valueReference for n in names])
+        out = dict(zip(names, vals))
+        out["ratio"] = float(self.params["ratio"])
+        return out
+
+    def step(self, t: float, H: float, tau_in: float, phi_out: float, w_out: float,
+             tau_link: float = 0.0) -> dict:
+        """One doStep; ``tau_link`` is used in load_mode 2 (interface coupling)."""
         s, c = self.s, self.s.component
         v = self._val_in
         v[0], v[1], v[2] = tau_in, phi_out, w_out
+        if self.link_mode:
+            v[3] = tau_link
         try:
-            s.fmi2SetReal(c, self._vr_in, 3, v)
+            s.fmi2SetReal(c, self._vr_in, len(self.vr_in), v)
             s.fmi2DoStep(c, t, H, 1)
         except FMICallException as e:
             raise FmuError(f"doStep at t = {t:.6g} s failed: {e}; FMU log: "

@@ -3,10 +3,13 @@
 Variants of ``leg.xml``:
 
 - ``knee="fmu"``: the knee motor has ``gear="1"`` and takes the reducer FMU's
-  ``tau_out`` as ``ctrl``; the knee armature holds only what moves with the link
-  (the reducer's output member ``J_out``), the rotor inertia lives in the FMU.
+  ``tau_out`` as ``ctrl``; the knee armature holds what of the reducer moves
+  with the link outside the FMU (``fmu_armature``: the output member with
+  motion coupling, nothing with interface coupling, where the FMU holds it).
 - ``knee="ideal"``: MuJoCo's own ideal transmission, ``gear = ratio`` and
-  ``armature = J_in * ratio**2 + J_out``; ``ctrl`` is the motor torque.
+  ``armature`` = the whole reducer as one rigid inertia at the output
+  (rotor and gears reflected: the contract's input + flange inertia);
+  ``ctrl`` is the motor torque.
 """
 from __future__ import annotations
 
@@ -43,13 +46,20 @@ class Leg:
         return mujoco.MjData(self.model)
 
 
-def load(*, knee: str = "fmu", fmu_joints=None, ratio: float = 25.0,
-         J_in: float = 0.0251 / 22.5 ** 2, J_out: float = 144.21e-6,
+# the CompactReducer preset as one rigid inertia at the output: G1 knee rotor
+# (Menagerie armature 0.0251 kg m^2 at N = 22.5) through ratio 25, plus the
+# output member 144.21 kg mm^2 (paper B Table 1)
+DEFAULT_RATIO = 25.0
+DEFAULT_ARMATURE = 0.0251 / 22.5 ** 2 * 25.0 ** 2 + 144.21e-6
+
+
+def load(*, knee: str = "fmu", fmu_joints=None, ratio: float = DEFAULT_RATIO,
+         armature: float = DEFAULT_ARMATURE, fmu_armature: float = 0.0,
          timestep: float | None = None) -> Leg:
     """Compile the leg. ``fmu_joints`` (default: the knee if ``knee="fmu"``)
-    get ``gear = 1`` and armature ``J_out`` (their rotor lives in the FMU); the
-    others MuJoCo's ideal transmission, ``gear = ratio`` and armature
-    ``J_in * ratio**2 + J_out``."""
+    get ``gear = 1`` and armature ``fmu_armature`` (the reducer lives in the
+    FMU); the others MuJoCo's ideal transmission, ``gear = ratio`` and
+    ``armature`` [kg m^2] (the reducer's reflected inertia at the output)."""
     if knee not in ("fmu", "ideal"):
         raise ValueError(f"knee = {knee!r}; allowed: 'fmu', 'ideal'")
     if fmu_joints is None:
@@ -61,10 +71,10 @@ def load(*, knee: str = "fmu", fmu_joints=None, ratio: float = 25.0,
     for j in DRIVEN:
         if j in fmu_joints:
             spec.actuator(j).gear[0] = 1.0
-            spec.joint(j).armature = J_out
+            spec.joint(j).armature = fmu_armature
         else:
             spec.actuator(j).gear[0] = ratio
-            spec.joint(j).armature = J_in * ratio ** 2 + J_out
+            spec.joint(j).armature = armature
     if timestep is not None:
         spec.option.timestep = timestep
     m = spec.compile()

@@ -1,16 +1,31 @@
 """Co-simulation master: MuJoCo leg + reducer FMU at a fixed communication step H.
 
-Each communication step (Gauss-Seidel, explicit, one step of coupling delay):
-read the knee's q, q_dot from MuJoCo -> the controller computes the motor
-torque from the motor-side encoder -> FMU doStep over H with the flange
-following the knee (phi_out, w_out) -> write the FMU's tau_out to the knee
-motor's ctrl -> mj_step through H. With ``iterative=True`` each step is
-repeated from saved FMU and MuJoCo states (fmi2Get/SetFMUstate,
-mj_get/setState) with the link's mean speed over the step until tau_out
-converges.
+Each communication step (Gauss-Seidel, FMU first): read the knee's q, q_dot
+from MuJoCo -> the controller computes the motor torque from the motor-side
+encoder -> FMU doStep over H -> write the FMU's tau_out to the knee motor's
+ctrl -> mj_step through H. Two couplings (``coupling=``):
+
+- ``"interface"`` (default): the FMU runs in load_mode 2. It holds the link's
+  inertia J_link as the joint sees it (from MuJoCo's joint-space inertia at
+  the start pose), starts each step at the link's q, q_dot and moves the link
+  under its own reducer torque plus ``tau_link``, the rest of the link's
+  torque, estimated from the last step as J_link (q_dot_new - q_dot_old) / H
+  - tau_out. It returns the step's mean torque, which MuJoCo then applies over
+  the same step. The stiff reducer mode (input side against the link) is
+  integrated inside the FMU, so H no longer has to resolve it: the knee
+  armature in MuJoCo is zero, all reducer inertia is in the FMU.
+- ``"motion"``: the FMU's flange follows the link's q, q_dot (load_mode 0)
+  and returns the instantaneous torque; explicit, stable only for
+  w*H <~ 1 with w the reducer mode (``advise``). The output member's inertia
+  is the knee armature.
+
+With ``iterative=True`` each step is repeated from saved FMU and MuJoCo
+states (fmi2Get/SetFMUstate, mj_get/setState) with the link's mean speed over
+the step until tau_out converges.
 
 Without an FMU (``fmu=None``) the same scenario runs on MuJoCo's own ideal
-transmission (knee motor gear = ratio, armature = rotor inertia x ratio^2).
+transmission (knee motor gear = ratio, armature = the reducer's reflected
+inertia at the output).
 """
 from __future__ import annotations
 
@@ -25,10 +40,11 @@ import mujoco
 import numpy as np
 
 from .fmu_io import ReducerFMU
-from .leg import Leg, link_inertia, load, squat_pose
+from .leg import DEFAULT_ARMATURE, DEFAULT_RATIO, Leg, link_inertia, load, squat_pose
 
 SCENARIOS = Path(__file__).with_name("scenarios")
 JOINTS = ("hip", "knee", "ankle")
+COUPLINGS = ("interface", "motion")
 
 
 def load_scenario(name_or_path) -> dict:
@@ -92,6 +108,7 @@ class CosimResult:
     fmu_joints: tuple = ()
     tau: dict = field(default_factory=dict)         # joint -> drive torque on the joint
     advisors: dict = field(default_factory=dict)    # joint -> coupling advice
+    contract: dict = field(default_factory=dict)    # the FMU's contract figures (FMU runs)
 
     @property
     def knee_error(self):
@@ -102,24 +119,36 @@ class CosimResult:
         return (self.t[-1] - self.t[0]) / self.wall_s if self.wall_s > 0 else math.inf
 
 
-def advise(k: float, J_motor: float, J_link: float, H: float, limit: float = 1.0) -> dict:
-    """Coupling-step advice for the explicit, one-step-delay coupling of the
-    reducer spring k between the motor-side inertia J_motor (reflected to the
-    output) and the link inertia J_link: w = sqrt(k (1/J_motor + 1/J_link)).
+def advise(k: float, J_motor: float, J_link: float, H: float, coupling: str = "motion",
+           limit: float = 1.0) -> dict:
+    """Coupling-step advice for the reducer spring k between the input-side
+    inertia J_motor (reflected to the output) and the link inertia J_link
+    (output member included): w = sqrt(k (1/J_motor + 1/J_link)).
 
-    Warns when w*H > ``limit`` and proposes H = 0.5/w. The limit 1 is measured,
-    not assumed: with the default CompactReducer (w = 1575 rad/s) the swing and
-    squat scenarios run stable and converge at w*H = 0.76 (H = 5e-4 s, knee
-    error against H/16 ~1e-4 rad RMS) and still run at 1.5; stiffer or less
-    damped reducers should stay lower or use the iterative mode."""
+    Motion coupling (explicit, one step of delay) needs w*H <= ``limit``; it
+    proposes H = 0.5/w otherwise. The limit 1 is measured, not assumed: with
+    the default CompactReducer (w = 1575 rad/s) the swing and squat scenarios
+    run stable and converge at w*H = 0.76 and still run at 1.5. Interface
+    coupling integrates that mode inside the FMU: any w*H is ok (the
+    convergence tests show its accuracy at the scenarios' H)."""
+    if coupling not in COUPLINGS:
+        raise ValueError(f"coupling = {coupling!r}; allowed: {', '.join(COUPLINGS)}")
     w = math.sqrt(k * (1.0 / J_motor + 1.0 / J_link))
-    out = {"omega_rad_s": w, "omega_H": w * H, "H": H, "limit": limit,
-           "proposed_H": 0.5 / w, "ok": w * H <= limit}
-    if not out["ok"]:
-        out["warning"] = (f"coupling step H = {H:g} s gives w*H = {w * H:.2f} > {limit} for the "
-                          f"reducer mode at {w / (2 * math.pi):.0f} Hz; use H <= {0.5 / w:.3g} s "
-                          "or the iterative mode")
+    ok = coupling == "interface" or w * H <= limit
+    out = {"coupling": coupling, "omega_rad_s": w, "omega_H": w * H, "H": H, "limit": limit,
+           "proposed_H": H if ok else 0.5 / w, "ok": ok}
+    if not ok:
+        out["warning"] = (f"motion coupling at H = {H:g} s gives w*H = {w * H:.2f} > {limit} for the "
+                          f"reducer mode at {w / (2 * math.pi):.0f} Hz; use H <= {0.5 / w:.3g} s, "
+                          "the interface coupling or the iterative mode")
     return out
+
+
+def advised_H(H: float, advice: dict) -> float:
+    """The largest whole fraction of ``H`` the advice accepts."""
+    if advice["ok"]:
+        return H
+    return H / math.ceil(H / advice["proposed_H"])
 
 
 def _pd(sc, leg, data, q_ref, qd_ref, joint, q_meas, qd_meas, support: bool):
@@ -144,19 +173,42 @@ def _foot_contact(leg: Leg, data) -> bool:
 class _Drive:
     """One actuated joint: a reducer FMU instance or MuJoCo's ideal gear."""
 
-    def __init__(self, joint, inst=None):
+    def __init__(self, joint, inst=None, J_link: float = 0.0):
         self.joint = joint
         self.inst = inst
+        self.J_link = J_link          # interface coupling: the link inertia inside the FMU
+        self.tau_link = 0.0           # interface coupling: estimate of the rest of the link's torque
         self.out = inst.outputs() if inst is not None else None
 
 
+def _posed(leg: Leg, sc: dict, q0, qd0, slide0):
+    m = leg.model
+    d = leg.new_data()
+    for j in JOINTS:
+        d.qpos[leg.qadr[j]] = q0[j]
+        d.qvel[leg.dadr[j]] = qd0[j]
+    d.qpos[leg.qadr["slide"]] = slide0
+    lock = sc.get("pelvis_lock")
+    if lock is not None:
+        eq = m.equality("pelvis_lock").id
+        m.eq_data[eq, 0] = lock
+        d.eq_active[eq] = 1
+        d.qpos[leg.qadr["slide"]] = lock
+    mujoco.mj_forward(m, d)
+    return d
+
+
 def run(scenario, *, fmu=None, H: float | None = None, reducer: dict | None = None,
-        fmu_joints=("knee",), iterative: bool = False, iter_tol: float = 1e-6, max_iter: int = 20,
-        duration: float | None = None, progress: bool = False, ratio: float | None = None,
-        J_in: float | None = None, J_out: float | None = None) -> CosimResult:
+        fmu_joints=("knee",), coupling: str = "interface", iterative: bool = False,
+        iter_tol: float = 1e-6, max_iter: int = 20, duration: float | None = None,
+        progress: bool = False, ratio: float = DEFAULT_RATIO,
+        armature: float = DEFAULT_ARMATURE) -> CosimResult:
     """Run a scenario (name, path or dict). With ``fmu`` (path to any reducer
-    FMU of the contract) each joint in ``fmu_joints`` gets its own instance;
-    with ``fmu=None`` every joint uses MuJoCo's ideal transmission."""
+    FMU of the contract) each joint in ``fmu_joints`` gets its own instance,
+    coupled by ``coupling`` ("interface" or "motion", see the module doc); the
+    other joints, and every joint with ``fmu=None``, use MuJoCo's ideal
+    transmission with ``ratio`` and ``armature`` [kg m^2], which an FMU run
+    takes from the FMU's contract instead."""
     sc = load_scenario(scenario) if not isinstance(scenario, dict) else scenario
     H = float(H if H is not None else sc["H"])
     T = float(duration if duration is not None else sc["duration"])
@@ -164,51 +216,55 @@ def run(scenario, *, fmu=None, H: float | None = None, reducer: dict | None = No
         raise ValueError(f"H = {H!r} must be a finite number > 0")
     if not (T > 0 and math.isfinite(T)):
         raise ValueError(f"duration = {T!r} must be a finite number > 0")
+    if coupling not in COUPLINGS:
+        raise ValueError(f"coupling = {coupling!r}; allowed: {', '.join(COUPLINGS)}")
     overrides = dict(sc.get("reducer", {}))
     overrides.update(reducer or {})
+    for k in ("load_mode", "J_load", "drive_mode"):
+        if k in overrides:
+            raise ValueError(f"reducer parameter {k!r} is set by the master (coupling="
+                             f"{coupling!r}); choose the coupling instead")
     n_sub = max(1, int(math.ceil(H / 5e-4 - 1e-9)))
     q0, qd0, slide0 = reference(sc, 0.0)
     fmu_joints = tuple(fmu_joints) if fmu is not None else ()
 
     drives = {}
     try:
+        # the link inertia a joint sees does not depend on the armatures elsewhere
+        probe = load(fmu_joints=fmu_joints, timestep=H / n_sub)
+        d_probe = _posed(probe, sc, q0, qd0, slide0)
         for j in JOINTS:
-            inst = None
+            inst, J_link = None, link_inertia(probe, d_probe, j)
             if j in fmu_joints:
-                inst = ReducerFMU(fmu, params=overrides, name=f"{j}_reducer", phi_out0=q0[j],
+                params = dict(overrides, load_mode=2 if coupling == "interface" else 0)
+                if coupling == "interface":
+                    params["J_load"] = J_link
+                    # the inputs are held over H anyway; the implicit integrators
+                    # need not cut it shorter (DOPRI5 keeps its stability limit)
+                    params.setdefault("max_step", H)
+                inst = ReducerFMU(fmu, params=params, name=f"{j}_reducer", phi_out0=q0[j],
                                   w_out0=qd0[j])
-            drives[j] = _Drive(j, inst)
-        if fmu_joints:
-            p = drives[fmu_joints[0]].inst.params
-            ratio = p["ratio"]
-            J_in, J_out = p.get("J_in", 4.96e-5), p.get("J_out", 0.0)
-        else:
-            ratio = 25.0 if ratio is None else ratio
-            J_in = 0.0251 / 22.5 ** 2 if J_in is None else J_in
-            J_out = 144.21e-6 if J_out is None else J_out
-        leg = load(fmu_joints=fmu_joints, ratio=ratio, J_in=J_in, J_out=J_out, timestep=H / n_sub)
+            drives[j] = _Drive(j, inst, J_link)
+        contract = drives[fmu_joints[0]].inst.contract() if fmu_joints else None
+        if contract is not None:
+            ratio = contract["ratio"]
+            armature = contract["input_inertia"] + contract["flange_inertia"]
+        fmu_armature = contract["flange_inertia"] if coupling == "motion" and contract else 0.0
+        leg = load(fmu_joints=fmu_joints, ratio=ratio, armature=armature, fmu_armature=fmu_armature,
+                   timestep=H / n_sub)
         m = leg.model
-        d = leg.new_data()
-        for j in JOINTS:
-            d.qpos[leg.qadr[j]] = q0[j]
-            d.qvel[leg.dadr[j]] = qd0[j]
-        d.qpos[leg.qadr["slide"]] = slide0
-        lock = sc.get("pelvis_lock")
-        if lock is not None:
-            eq = m.equality("pelvis_lock").id
-            m.eq_data[eq, 0] = lock
-            d.eq_active[eq] = 1
-            d.qpos[leg.qadr["slide"]] = lock
-        mujoco.mj_forward(m, d)
+        d = _posed(leg, sc, q0, qd0, slide0)
 
         advice = {}
         for j in fmu_joints:
-            inst = drives[j].inst
-            k = inst.params.get("K1", math.nan)
-            a = advise(k, J_in * ratio ** 2, link_inertia(leg, d, j) + J_out, H)
+            drv = drives[j]
+            a = advise(contract["output_stiffness"], contract["input_inertia"],
+                       drv.J_link + contract["flange_inertia"], H, coupling)
             advice[j] = a
             if not a["ok"]:
                 print(f"warning: {j}: {a['warning']}", file=sys.stderr)
+            # the rest of the link's torque at the start: what accelerates it without a drive
+            drv.tau_link = drv.J_link * float(d.qacc[leg.dadr[j]])
         n = int(round(T / H))
         rec = _Recorder(n, leg, d)
         t_wall = time.perf_counter()
@@ -225,7 +281,8 @@ def run(scenario, *, fmu=None, H: float | None = None, reducer: dict | None = No
     params = drives[fmu_joints[0]].inst.params if fmu_joints else {}
     return CosimResult(sc["name"], "fmu" if "knee" in fmu_joints else "ideal", H, rec.t, rec.q,
                        rec.q_ref, rec.tau["knee"], rec.tau_motor, rec.te, rec.contact.astype(int),
-                       rec.phi_in, wall, knee_adv, iters, params, fmu_joints, rec.tau, advice)
+                       rec.phi_in, wall, knee_adv, iters, params, fmu_joints, rec.tau, advice,
+                       contract or {})
 
 
 class _Recorder:
@@ -290,6 +347,10 @@ def _loop(sc, leg, d, drives, n, H, n_sub, ratio, iterative, iter_tol, max_iter,
         else:
             iters[k + 1] = _iterate(leg, d, fmu_drives, t, H, n_sub, tau_m, q_link, qd_link, tau,
                                     mj_state, iter_tol, max_iter)
+        for drv in fmu_drives:
+            if drv.inst.link_mode:   # the rest of the link's torque over this step, for the next
+                j = drv.joint
+                drv.tau_link = drv.J_link * (d.qvel[leg.dadr[j]] - qd_link[j]) / H - tau[j]
         rec(k + 1, t + H, q_ref, drives, tau, tau_m["knee"])
         if not np.isfinite(d.qpos).all():
             raise RuntimeError(f"MuJoCo state diverged at t = {t:.4g} s (H = {H:g} s)")
@@ -306,16 +367,18 @@ def _advance(leg, d, fmu_drives, t, H, n_sub, tau_m, q_link, w_link, tau):
     through H."""
     for drv in fmu_drives:
         j = drv.joint
-        drv.out = drv.inst.step(t, H, tau_m[j], q_link[j], w_link[j])
+        drv.out = drv.inst.step(t, H, tau_m[j], q_link[j], w_link[j], drv.tau_link)
         d.ctrl[leg.act[j]] = tau[j] = drv.out["tau_out"]
     for _ in range(n_sub):
         mujoco.mj_step(leg.model, d)
 
 
 def _iterate(leg, d, fmu_drives, t, H, n_sub, tau_m, q_link, qd_link, tau, mj_state, tol, max_iter):
-    """Repeat one communication step from saved FMU and MuJoCo states, feeding
-    each FMU the link's mean speed over the previous try, until every tau_out
-    changes by less than tol * (1 + |tau_out|). Returns the number of tries."""
+    """Repeat one communication step from saved FMU and MuJoCo states until
+    every tau_out changes by less than tol * (1 + |tau_out|), feeding each FMU
+    what the previous try measured: with motion coupling the link's mean
+    speed over the step, with interface coupling the rest of the link's
+    torque over it. Returns the number of tries."""
     m = leg.model
     saved = [drv.inst.get_state() for drv in fmu_drives]
     mujoco.mj_getState(m, d, mj_state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
@@ -331,7 +394,11 @@ def _iterate(leg, d, fmu_drives, t, H, n_sub, tau_m, q_link, qd_link, tau, mj_st
             break
         prev = now
         for drv in fmu_drives:
-            w_est[drv.joint] = (d.qpos[leg.qadr[drv.joint]] - q_link[drv.joint]) / H
+            j = drv.joint
+            if drv.inst.link_mode:
+                drv.tau_link = drv.J_link * (d.qvel[leg.dadr[j]] - qd_link[j]) / H - tau[j]
+            else:
+                w_est[j] = (d.qpos[leg.qadr[j]] - q_link[j]) / H
         for drv, st in zip(fmu_drives, saved):
             drv.inst.set_state(st)
         mujoco.mj_setState(m, d, mj_state, mujoco.mjtState.mjSTATE_FULLPHYSICS)

@@ -8,7 +8,7 @@ import numpy as np
 
 from reducer_fmu.analysis.signals import peaks, spectrum
 
-ARCMIN = math.pi / (180 * 60)
+from reducer_fmu.units import ARCMIN
 
 
 def _highpass(x, dt, f_cut):

@@ -1,6 +1,11 @@
-"""The default study: each scenario on MuJoCo's ideal transmission and through
-the reducer FMU, sweeping reducer stiffness, backlash and TE amplitude.
-Writes PNG plots and returns the numbers for build/report/summary.json."""
+"""The default leg study: each scenario on MuJoCo's ideal transmission and
+through each reducer FMU, sweeping the contract's study scales (stiffness,
+backlash, TE amplitude), so it works for any reducer of the contract.
+Writes PNG plots and returns the numbers for build/report/summary.json.
+
+Quick by default (``full=False``): every scenario with every sweep on the
+first reducer, the squat alone for each other one; ``full=True`` runs every
+sweep of every scenario on every reducer."""
 from __future__ import annotations
 
 import json
@@ -13,83 +18,102 @@ from pathlib import Path
 import numpy as np
 
 from .master import load_scenario, run
-from .metrics import ARCMIN, run_metrics
+from .metrics import run_metrics
 
 SCENARIOS = ("squat", "swing", "drop")
-STIFFNESS_SCALES = (0.25, 1.0, 4.0)
-BACKLASH_ARCMIN = (0.0, 6.0, 12.0, 24.0)
-TE_SCALES = (0.0, 1.0, 5.0)
+QUICK_SCENARIOS = ("squat",)
+SWEEPS = {
+    "stiffness_scale": (0.25, 1.0, 4.0),
+    "backlash_scale": (0.0, 0.5, 1.0, 2.0),
+    "te_scale": (0.0, 1.0, 5.0),
+}
 
 
-def _sweeps(fmu_params: dict):
-    K = {k: fmu_params[k] for k in ("K1", "K2", "K3")}
-    te = {k: fmu_params[k] for k in ("te1_amp", "te2_amp")}
-    out = []
-    for s in STIFFNESS_SCALES:
-        out.append(("stiffness", s, {k: v * s for k, v in K.items()}))
-    for b in BACKLASH_ARCMIN:
-        out.append(("backlash", b, {"backlash": b * ARCMIN}))
-    for s in TE_SCALES:
-        out.append(("te", s, {k: v * s for k, v in te.items()}))
-    return out
+def study_fmus(build_dir) -> list:
+    """The FMUs of every registered reducer in ``build_dir`` (registry order)."""
+    from reducer_fmu import reducers
+    return [p for p in (Path(build_dir) / f"{s.fmu_name}.fmu" for s in reducers.all_specs())
+            if p.exists()]
 
 
-def _run_advised(sc, fmu, overrides):
-    """Run at the scenario's H, or at the advisor's H when the reducer is too
-    stiff for it (rounded down to a whole fraction of the scenario step)."""
-    res = run(sc, fmu=fmu, reducer=overrides)
-    adv = res.advisor
-    if adv and not adv["ok"]:
-        H = sc["H"] / math.ceil(sc["H"] / adv["proposed_H"])
-        res = run(sc, fmu=fmu, reducer=overrides, H=H)
-    return res
-
-
-def default_study(build_dir, report_dir, *, fmu_name: str = "CompactReducer.fmu",
+def reducer_study(fmu, out_dir, *, scenarios=SCENARIOS, sweeps: bool = True,
                   progress: bool = True) -> dict:
-    build_dir, report_dir = Path(build_dir), Path(report_dir)
-    fmu = build_dir / fmu_name
-    out_dir = report_dir / "leg"
+    """One reducer FMU through ``scenarios``; with ``sweeps`` each study
+    scale too. Returns the summary entry of the FMU."""
+    fmu = Path(fmu)
+    name = fmu.stem
+    out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    from reducer_fmu.bench import fmu_parameters
-    params = fmu_parameters(fmu)
-    summary = {"fmu": str(fmu), "scenarios": {}}
-    for name in SCENARIOS:
-        sc = load_scenario(name)
+    from joint_demo.fmu_io import ReducerFMU
+    probe = ReducerFMU(fmu, params={"load_mode": 1})
+    try:
+        contract = probe.contract(lost_motion=True)
+    finally:
+        probe.close()
+    entry = {"fmu": str(fmu), "contract": contract, "scenarios": {}}
+    for sc_name in scenarios:
+        sc = load_scenario(sc_name)
         if progress:
-            print(f"leg study: {name} ...", file=sys.stderr)
-        ideal = run(sc)
-        default = run(sc, fmu=fmu)
-        entry = {"description": sc["description"], "ideal": run_metrics(ideal),
-                 "reducer_default": run_metrics(default, ideal), "advisor": default.advisor,
-                 "sweeps": {"stiffness": [], "backlash": [], "te": []}}
-        traces = {"ideal": ideal, "reducer (default)": default}
-        for kind, value, overrides in _sweeps(params):
-            res = _run_advised(sc, fmu, overrides)
-            mm = run_metrics(res, ideal)
-            mm["value"] = value
-            entry["sweeps"][kind].append(mm)
-            if kind == "backlash" and value == BACKLASH_ARCMIN[-1]:
-                traces[f"backlash {value:g} arcmin"] = res
-            if kind == "stiffness" and value == STIFFNESS_SCALES[0]:
-                traces[f"stiffness x{value:g}"] = res
-        entry["plots"] = _plots(name, traces, entry, out_dir)
-        summary["scenarios"][name] = entry
-        rd, ri = entry["reducer_default"], entry["ideal"]
-        print(f"  {name}: knee tracking RMS {math.degrees(ri['knee_error_rms_rad']):.3f} deg ideal, "
-              f"{math.degrees(rd['knee_error_rms_rad']):.3f} deg through the reducer "
-              f"({math.degrees(rd['vs_ideal_rms_rad']):.3f} deg apart); TE p-p {rd['te_pp_arcmin']:.2f} arcmin; "
-              f"{rd['backlash_impacts']} backlash impacts, peak {rd['impact_peak_torque_Nm']:.1f} N·m; "
-              f"{rd['real_time_factor']:.1f}x real time", file=sys.stderr)
+            print(f"leg study: {name} {sc_name} ...", file=sys.stderr)
+        ideal = run(sc, ratio=contract["ratio"],
+                    armature=contract["input_inertia"] + contract["flange_inertia"])
+        default = run(sc, fmu=fmu, progress=progress)
+        e = {"description": sc["description"], "ideal": run_metrics(ideal),
+             "reducer_default": run_metrics(default, ideal), "advisor": default.advisor, "sweeps": {}}
+        traces = {"ideal": ideal, f"{name} (default)": default}
+        for param, values in (SWEEPS.items() if sweeps else ()):
+            rows = []
+            for v in values:
+                res = default if v == 1.0 else run(sc, fmu=fmu, reducer={param: v}, progress=progress)
+                mm = run_metrics(res, ideal)
+                mm["value"] = v
+                rows.append(mm)
+                if param == "backlash_scale" and v == values[-1]:
+                    traces[f"backlash x{v:g}"] = res
+                if param == "stiffness_scale" and v == values[0]:
+                    traces[f"stiffness x{v:g}"] = res
+            e["sweeps"][param] = rows
+        e["plots"] = _plots(f"{name} {sc_name}", traces, e, out_dir, contract, sweeps=sweeps,
+                            stem=f"{name}_{sc_name}")
+        entry["scenarios"][sc_name] = e
+        rd, ri = e["reducer_default"], e["ideal"]
+        print(f"  {name} {sc_name}: knee tracking RMS {math.degrees(ri['knee_error_rms_rad']):.3f} deg "
+              f"ideal, {math.degrees(rd['knee_error_rms_rad']):.3f} deg through the reducer "
+              f"({math.degrees(rd['vs_ideal_rms_rad']):.3f} deg apart); TE p-p {rd['te_pp_arcmin']:.2f} "
+              f"arcmin; {rd['backlash_impacts']} backlash impacts, peak {rd['impact_peak_torque_Nm']:.1f} "
+              f"N·m; {rd['real_time_factor']:.2f}x real time", file=sys.stderr)
+    return entry
+
+
+def default_study(build_dir, report_dir, *, full: bool = False, progress: bool = True) -> dict:
+    """Every reducer FMU in ``build_dir`` through the leg (see the module doc)."""
+    out_dir = Path(report_dir) / "leg"
+    fmus = study_fmus(build_dir)
+    if not fmus:
+        raise FileNotFoundError(f"no reducer FMU in {build_dir} (run `reducer-fmu build`)")
+    summary = {"full": full, "reducers": {}}
+    for i, fmu in enumerate(fmus):
+        first = i == 0
+        summary["reducers"][fmu.stem] = reducer_study(
+            fmu, out_dir, scenarios=SCENARIOS if (full or first) else QUICK_SCENARIOS,
+            sweeps=full or first, progress=progress)
     summary["render"] = render_strip(out_dir)
     (out_dir / "leg_summary.json").write_text(json.dumps(summary, indent=2, default=float))
     return summary
 
 
-def _plots(name, traces, entry, out_dir, sweeps: bool = True) -> list:
+SWEEP_AXES = {
+    "stiffness_scale": ("output stiffness [N·m/arcmin]", "output_stiffness", math.pi / (180 * 60)),
+    "backlash_scale": ("lost motion [arcmin]", "lost_motion", 180 * 60 / math.pi),
+    "te_scale": ("TE amplitude scale", None, 1.0),
+}
+
+
+def _plots(title, traces, entry, out_dir, contract=None, sweeps: bool = True, stem=None) -> list:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    stem = stem or title.replace(" ", "_")
     files = []
     fig, ax = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
     ref = traces["ideal"]
@@ -103,40 +127,41 @@ def _plots(name, traces, entry, out_dir, sweeps: bool = True) -> list:
     ax[2].set_ylabel("knee torque [N·m]")
     ax[2].set_xlabel("time [s]")
     ax[0].legend(fontsize=7, ncol=2)
-    ax[0].set_title(f"{name}: MuJoCo ideal transmission vs reducer FMU")
+    ax[0].set_title(f"{title}: MuJoCo ideal transmission vs reducer FMU")
     for a in ax:
         a.grid(alpha=0.3)
     fig.tight_layout()
-    files.append(out_dir / f"{name}_trajectories.png")
+    files.append(Path(out_dir) / f"{stem}_trajectories.png")
     fig.savefig(files[-1], dpi=110)
     plt.close(fig)
-
-    if not sweeps:
+    if not sweeps or not entry.get("sweeps"):
         return [str(f) for f in files]
-    fig, ax = plt.subplots(1, 3, figsize=(12, 3.8))
-    for a, kind, xlabel in ((ax[0], "stiffness", "stiffness scale"), (ax[1], "backlash", "backlash [arcmin]"),
-                            (ax[2], "te", "TE amplitude scale")):
-        rows = entry["sweeps"][kind]
-        x = [r["value"] for r in rows]
+
+    fig, ax = plt.subplots(1, len(SWEEPS), figsize=(12, 3.8))
+    for a, param in zip(ax, SWEEPS):
+        rows = entry["sweeps"][param]
+        xlabel, key, unit = SWEEP_AXES[param]
+        base = contract.get(key) if (contract and key) else None
+        x = [r["value"] * base * unit if base is not None else r["value"] for r in rows]
         a.plot(x, [np.degrees(r["knee_error_rms_rad"]) for r in rows], "o-", label="tracking RMS [deg]")
         a.plot(x, [np.degrees(r["vs_ideal_rms_rad"]) for r in rows], "s-", label="vs ideal RMS [deg]")
         a.axhline(np.degrees(entry["ideal"]["knee_error_rms_rad"]), color="k", ls=":", lw=1,
                   label="ideal tracking RMS")
-        if kind == "backlash":
+        if param == "backlash_scale":
             b = a.twinx()
             b.plot(x, [r["impact_peak_torque_Nm"] for r in rows], "r^--", label="impact peak torque")
             b.set_ylabel("impact peak torque [N·m]", color="r")
             for xi, r in zip(x, rows):
                 b.annotate(f"{r['backlash_impacts']} impacts", (xi, r["impact_peak_torque_Nm"]),
                            fontsize=6, color="r", textcoords="offset points", xytext=(3, -9))
-        if kind == "stiffness":
+        if param == "stiffness_scale":
             a.set_xscale("log")
         a.set_xlabel(xlabel)
         a.grid(alpha=0.3)
     ax[0].legend(fontsize=7)
-    fig.suptitle(f"{name}: sweeps")
+    fig.suptitle(f"{title}: sweeps of the contract's study scales")
     fig.tight_layout()
-    files.append(out_dir / f"{name}_sweeps.png")
+    files.append(Path(out_dir) / f"{stem}_sweeps.png")
     fig.savefig(files[-1], dpi=110)
     plt.close(fig)
     return [str(f) for f in files]

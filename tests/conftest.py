@@ -7,8 +7,19 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 
 @pytest.fixture(scope="session")
-def compact_fmu(tmp_path_factory):
-    """CompactReducer.fmu built once per test session."""
+def reducer_fmus(tmp_path_factory):
+    """{name: FMU path} of every registered reducer, built once per session."""
     from reducer_fmu.fmu.build import build_fmu
-    from reducer_fmu.reducers import get
-    return build_fmu(get("compact"), tmp_path_factory.mktemp("fmu"))
+    from reducer_fmu.reducers import all_specs
+    out = tmp_path_factory.mktemp("fmu")
+    return {s.name: build_fmu(s, out) for s in all_specs()}
+
+
+@pytest.fixture(scope="session")
+def compact_fmu(reducer_fmus):
+    return reducer_fmus["compact"]
+
+
+@pytest.fixture(scope="session")
+def planetary_fmu(reducer_fmus):
+    return reducer_fmus["planetary"]

@@ -128,7 +128,7 @@ def test_torque_spectrum_peaks_at_mesh_order(rpm):
     k = res.t > 0.3
     s = spectrum(res.Q[k, m.ports["flange"]], 1e-4)
     f_peak = peaks(s, 1, f_min=5.0)[0][0]
-    f_mesh = m.meta["params"]["ripple_order"] * rpm / 60
+    f_mesh = m.params["ripple_order"] * rpm / 60
     assert abs(f_peak - f_mesh) <= s.df
 
 

@@ -53,7 +53,7 @@ def test_compact_output_stiffness_series_with_shaft():
 
 def test_compact_mode_with_output_held_is_reflected_rotor_on_k1():
     m = compact()
-    N, J = 25.0, m.meta["params"]["J_in"]
+    N, J = 25.0, m.params["J_in"]
     f = modes(m).frequencies_hz
     assert f[0] == pytest.approx(math.sqrt(6.7e4 / (J * N * N)) / (2 * math.pi), rel=1e-12)
 

@@ -1,5 +1,7 @@
-"""CompactReducer.fmu: contract, fmpy validation, FMU-vs-engine identity,
-bad-input handling, FMU state."""
+"""The FMU contract, parametrised over every registered reducer: fmpy
+validation, ports and units, FMU-vs-engine identity, lever rule and rigid
+kinematics through the FMU, the interface coupling (load_mode 2), the
+bad-input matrix, the FMU state round trip and an fmpy command-line bench."""
 import math
 
 import numpy as np
@@ -9,13 +11,25 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, \
     fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
 
-from helpers import fmpy_cli_bench, start
-from reducer_fmu import State, reducers, step, probe
+from helpers import fmpy_cli_bench
+from reducer_fmu import reducers, step
+from reducer_fmu.engine.simulate import assembled_state, flange_torque, transmission_error
 
+SPECS = reducers.all_specs()
+NAMES = [s.name for s in SPECS]
 CONTRACT = {"tau_in": "input", "phi_out": "input", "w_out": "input", "w_in_ref": "input",
-            "tau_load": "input", "tau_out": "output", "phi_in": "output", "w_in": "output",
-            "te": "output", "ratio": "parameter", "efficiency": "parameter",
-            "drive_mode": "parameter", "load_mode": "parameter", "J_load": "parameter"}
+            "tau_load": "input", "tau_link": "input", "tau_out": "output", "phi_in": "output",
+            "w_in": "output", "te": "output", "ratio": "parameter", "drive_mode": "parameter",
+            "load_mode": "parameter", "J_load": "parameter", "stiffness_scale": "parameter",
+            "backlash_scale": "parameter", "te_scale": "parameter", "tolerance": "parameter",
+            "output_stiffness": "calculatedParameter", "lost_motion": "calculatedParameter",
+            "input_inertia": "calculatedParameter", "flange_inertia": "calculatedParameter"}
+LOSSLESS = {"efficiency": 1.0, "tau_coulomb": 0.0, "c_viscous": 0.0}
+
+
+def lossless(spec) -> dict:
+    names = {p.name for p in spec.params}
+    return {k: v for k, v in LOSSLESS.items() if k in names}
 
 
 class Instance:
@@ -52,8 +66,9 @@ class Instance:
         return [self.s.getInteger([self.vr[n]])[0] if self.types[n] == "Integer"
                 else self.s.getReal([self.vr[n]])[0] for n in names]
 
-    def init(self, **params):
+    def init(self, inputs=None, **params):
         self.s.setupExperiment(startTime=0.0)
+        self.set(**(inputs or {}))
         self.set(**params)
         self.s.enterInitializationMode()
         self.s.exitInitializationMode()
@@ -65,25 +80,30 @@ class Instance:
         self.s.fmi2FreeInstance(self.s.component)
 
 
-@pytest.fixture(scope="module")
-def unzipped(compact_fmu, tmp_path_factory):
-    return extract(str(compact_fmu), unzipdir=str(tmp_path_factory.mktemp("unzipped")))
+@pytest.fixture(scope="module", params=SPECS, ids=NAMES)
+def built(request, reducer_fmus, tmp_path_factory):
+    """(spec, FMU path, unzipped folder) of each registered reducer."""
+    spec = request.param
+    path = reducer_fmus[spec.name]
+    return spec, path, extract(str(path), unzipdir=str(tmp_path_factory.mktemp("unzipped")))
 
 
 @pytest.fixture
-def inst(compact_fmu, unzipped):
-    i = Instance(compact_fmu, unzipped)
+def inst(built):
+    spec, path, unzipped = built
+    i = Instance(path, unzipped)
+    i.spec = spec
     yield i
     i.close()
 
 
-def test_fmpy_validate_reports_no_problems(compact_fmu):
+def test_fmpy_validate_reports_no_problems(built):
     from fmpy.validation import validate_fmu
-    assert validate_fmu(str(compact_fmu)) == []
+    assert validate_fmu(str(built[1])) == []
 
 
-def test_contract_ports_units_and_descriptions(compact_fmu):
-    md = read_model_description(str(compact_fmu))
+def test_contract_ports_units_and_descriptions(built):
+    md = read_model_description(str(built[1]))
     by = {v.name: v for v in md.modelVariables}
     for name, causality in CONTRACT.items():
         assert by[name].causality == causality, name
@@ -92,6 +112,7 @@ def test_contract_ports_units_and_descriptions(compact_fmu):
         if v.type == "Real":
             assert v.unit, f"{v.name} has no unit"
     assert by["te"].displayUnit == "arcmin" and by["w_in"].displayUnit == "rpm"
+    assert by["lost_motion"].displayUnit == "arcmin"
     units = {u.name: [d.name for d in u.displayUnits] for u in md.unitDefinitions}
     assert {"deg", "arcmin", "arcsec"} <= set(units["rad"]) and "rpm" in units["rad/s"]
     assert md.defaultExperiment.stopTime and md.coSimulation.canGetAndSetFMUstate
@@ -101,17 +122,18 @@ def test_contract_ports_units_and_descriptions(compact_fmu):
 def test_fmu_run_equals_engine_driven_directly(inst):
     """Co-simulation layout with time-varying tau_in and a moving output:
     the FMU through fmpy and the engine stepped by hand agree to 1e-12."""
-    H, n_steps = 2e-4, 400
+    H, n_steps = 2e-4, 200
     inst.init()
-    m = reducers.get("compact").build({})
-    st = start(m)
+    m = inst.spec.build({})
+    tol = inst.get("tolerance")[0]
+    st = assembled_state(m)
     i_in, i_fl = m.ports["input"], m.ports["flange"]
     n = m.n_dof
-    te0 = st.y[i_fl] - st.y[i_in] / m.ratio
+    amp = 50.0 / abs(m.ratio)             # 50 N m at the output
     fmu_rows, eng_rows = [], []
     for k in range(n_steps):
         t = k * H
-        tau_in, w_out = 2.0 * math.sin(40 * t), 3.0 * math.cos(7 * t)
+        tau_in, w_out = amp * math.sin(40 * t), 3.0 * math.cos(7 * t)
         phi_out = 3.0 / 7.0 * math.sin(7 * t)
         inst.set(tau_in=tau_in, phi_out=phi_out, w_out=w_out)
         inst.s.doStep(currentCommunicationPoint=t, communicationStepSize=H)
@@ -120,16 +142,85 @@ def test_fmu_run_equals_engine_driven_directly(inst):
         st.u[i_in] = tau_in
         st.y[i_fl], st.y[n + i_fl] = phi_out, w_out
         st.t = t                      # the master's communication point, as the FMU uses
-        assert step(m, st, H) == 0
-        p = probe(m, st)
-        eng_rows.append([p.Q[i_fl], st.y[i_in], st.y[n + i_in],
-                         st.y[i_fl] - st.y[i_in] / m.ratio - te0])
+        assert step(m, st, H, tol=tol) == 0
+        eng_rows.append([flange_torque(m, st), st.y[i_in], st.y[n + i_in], transmission_error(m, st.y)])
     fmu_rows, eng_rows = np.array(fmu_rows), np.array(eng_rows)
     np.testing.assert_allclose(fmu_rows, eng_rows, rtol=1e-12, atol=1e-15)
     assert np.abs(fmu_rows[:, 0]).max() > 10.0   # the run loaded the reducer
 
 
-@pytest.mark.parametrize("name", ["tau_in", "phi_out", "w_out", "w_in_ref", "tau_load"])
+def test_lever_rule_through_the_fmu(inst):
+    """Output held (w_out = 0), input torque, lossless and TE-free, started at
+    the static equilibrium: tau_out = ratio * tau_in (virtual work), at the
+    start and after 20 ms of dynamics."""
+    ratio = inst.get("ratio")[0]
+    tau_in = 40.0 / abs(ratio)
+    inst.init({"tau_in": tau_in}, start_loaded=1, te_scale=0.0, **lossless(inst.spec))
+    assert inst.get("tau_out")[0] / tau_in == pytest.approx(ratio, rel=1e-9)
+    t, H = 0.0, 5e-4
+    for _ in range(40):
+        inst.s.doStep(currentCommunicationPoint=t, communicationStepSize=H)
+        t += H
+    # starting at the equilibrium nothing moves: still balanced
+    assert inst.get("tau_out")[0] / tau_in == pytest.approx(ratio, rel=1e-6)
+
+
+def test_rigid_kinematics_through_the_fmu(inst):
+    """Interface coupling with a free link (tau_link = 0) turning at 2 rad/s:
+    the input turns at ratio x that, and TE stays at the elastic level."""
+    ratio = inst.get("ratio")[0]
+    w = 2.0
+    inst.init({"w_out": w}, load_mode=2, J_load=0.1, te_scale=0.0, **lossless(inst.spec))
+    t, H = 0.0, 5e-4
+    for _ in range(20):
+        phi, wl = inst.get("phi_load", "w_load")
+        inst.set(phi_out=phi, w_out=wl)
+        inst.s.doStep(currentCommunicationPoint=t, communicationStepSize=H)
+        t += H
+    w_in, w_load = inst.get("w_in", "w_load")
+    assert w_load == pytest.approx(w, rel=1e-9)      # nothing acts on the free, unloaded link
+    assert w_in == pytest.approx(ratio * w, rel=1e-9)
+
+
+def test_interface_coupling_with_a_perfect_link_model_is_the_bench(built):
+    """load_mode 2 fed back its own flange state and tau_link = -tau_load is
+    load_mode 1: same motion, and tau_out is the step mean of the bench's
+    instantaneous flange torque (the impulse over the step / H)."""
+    spec, path, unzipped = built
+    ratio = spec.build({}).ratio
+    common = dict(drive_mode=1, start_loaded=1, J_load=0.05)
+    w_in, load = 50.0, 20.0
+    runs = {}
+    for mode in (1, 2):
+        i = Instance(path, unzipped)
+        try:
+            i.s.setupExperiment(startTime=0.0)
+            i.set(w_in_ref=w_in, tau_load=load, tau_link=-load, w_out=w_in / ratio)
+            i.set(load_mode=mode, **common)
+            i.s.enterInitializationMode()
+            i.s.exitInitializationMode()
+            t, H, rows = 0.0, 5e-4, []
+            for _ in range(40):
+                if mode == 2:
+                    phi, wl = i.get("phi_load", "w_load")
+                    i.set(phi_out=phi, w_out=wl)
+                sub = []
+                for _ in range(10 if mode == 1 else 1):     # the bench sampled inside the step
+                    h = H / 10 if mode == 1 else H
+                    i.s.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+                    t += h
+                    sub.append(i.get("tau_out")[0])
+                rows.append((np.mean(sub), *i.get("w_load", "te")))
+            runs[mode] = np.array(rows)
+        finally:
+            i.close()
+    np.testing.assert_allclose(runs[2][:, 1:], runs[1][:, 1:], rtol=1e-6, atol=1e-9)
+    # the bench's 10-sample mean approximates the exact step mean
+    np.testing.assert_allclose(runs[2][:, 0], runs[1][:, 0], rtol=0, atol=0.02 * load)
+    assert runs[2][-10:, 0].mean() == pytest.approx(load, rel=2e-2)
+
+
+@pytest.mark.parametrize("name", ["tau_in", "phi_out", "w_out", "w_in_ref", "tau_load", "tau_link"])
 @pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf")])
 def test_non_finite_input_is_rejected_and_named(inst, name, bad):
     """The value is not applied, an fmi2Error log line names the variable and
@@ -190,34 +281,71 @@ def _out_of_range(p):
     return p.lo - 1.0 if math.isfinite(p.lo) else float("nan")
 
 
-PARAMS = [p for p in reducers.get("compact").all_params]
+PARAMS = [(s, p) for s in SPECS for p in s.all_params]
 
 
-@pytest.mark.parametrize("p", PARAMS, ids=[p.name for p in PARAMS])
-def test_each_parameter_out_of_range_is_rejected_and_named(inst, p):
-    inst.s.setupExperiment(startTime=0.0)
-    inst.set(**{p.name: _out_of_range(p)})
-    assert inst.get(p.name)[0] == p.default
-    _assert_error_logged(inst, p.name)
-    inst.s.enterInitializationMode()
-    inst.s.exitInitializationMode()
-    _assert_step_refused(inst, p.name)
-    _reset_and_reuse(inst)
+@pytest.mark.parametrize("spec,p", PARAMS, ids=[f"{s.name}-{p.name}" for s, p in PARAMS])
+def test_each_parameter_out_of_range_is_rejected_and_named(reducer_fmus, tmp_path_factory, spec, p):
+    path = reducer_fmus[spec.name]
+    inst = Instance(path, _unzipped(path, tmp_path_factory))
+    try:
+        inst.s.setupExperiment(startTime=0.0)
+        inst.set(**{p.name: _out_of_range(p)})
+        assert inst.get(p.name)[0] == p.default
+        _assert_error_logged(inst, p.name)
+        inst.s.enterInitializationMode()
+        inst.s.exitInitializationMode()
+        _assert_step_refused(inst, p.name)
+        _reset_and_reuse(inst)
+    finally:
+        inst.close()
 
 
-def test_inconsistent_parameters_are_reported_at_initialization(inst):
-    inst.init(T1=50.0, T2=40.0)
-    _assert_error_logged(inst, "T2")
-    _assert_step_refused(inst, "T2")
-    _reset_and_reuse(inst)
+_UNZIPPED = {}
+
+
+def _unzipped(path, tmp_path_factory):
+    if path not in _UNZIPPED:
+        _UNZIPPED[path] = extract(str(path), unzipdir=str(tmp_path_factory.mktemp("unzipped")))
+    return _UNZIPPED[path]
+
+
+def test_inconsistent_parameters_are_reported_at_initialization(reducer_fmus, tmp_path_factory):
+    """Each reducer's own consistency rule: the compact's T2 >= T1, the
+    planetary's ratio against its tooth counts."""
+    cases = {"compact": ({"T1": 50.0, "T2": 40.0}, "T2"), "planetary": ({"ratio": 24.0}, "ratio")}
+    for name, (params, culprit) in cases.items():
+        path = reducer_fmus[name]
+        inst = Instance(path, _unzipped(path, tmp_path_factory))
+        try:
+            inst.init(**params)
+            _assert_error_logged(inst, culprit)
+            _assert_step_refused(inst, culprit)
+            _reset_and_reuse(inst)
+        finally:
+            inst.close()
 
 
 def test_parameter_change_after_initialization_is_refused(inst):
     inst.init()
-    inst.set(ratio=10.0)
-    assert inst.get("ratio")[0] == 25.0
-    assert any("ratio" in msg and "fixed" in msg for _, msg in inst.log)
-    _assert_step_refused(inst, "ratio")
+    ratio = inst.get("ratio")[0]
+    inst.set(stiffness_scale=2.0)
+    assert inst.get("stiffness_scale")[0] == 1.0 and inst.get("ratio")[0] == ratio
+    assert any("stiffness_scale" in msg and "fixed" in msg for _, msg in inst.log)
+    _assert_step_refused(inst, "stiffness_scale")
+
+
+def test_calculated_parameters_follow_the_study_scales(inst):
+    """output_stiffness scales with stiffness_scale, lost_motion with
+    backlash_scale (both exactly: the laws are linear in them)."""
+    inst.init()
+    k1, lm1, j_in = inst.get("output_stiffness", "lost_motion", "input_inertia")
+    assert k1 > 0 and lm1 > 0 and j_in > 0
+    inst.s.reset()
+    inst.init(stiffness_scale=4.0, backlash_scale=0.5)
+    k4, lm_half = inst.get("output_stiffness", "lost_motion")
+    assert k4 == pytest.approx(4.0 * k1, rel=1e-9)
+    assert lm_half == pytest.approx(0.5 * lm1, rel=1e-6)
 
 
 def test_fmu_state_restore_repeats_a_step_bit_for_bit(inst):
@@ -245,9 +373,14 @@ def test_fmu_state_restore_repeats_a_step_bit_for_bit(inst):
     inst.s.freeFMUstate(saved)
 
 
-def test_fmpy_command_line_bench_run(compact_fmu, tmp_path):
-    data = fmpy_cli_bench(compact_fmu, tmp_path / "out.csv", stop_time=0.3,
-                          start_values={"drive_mode": 1, "w_in_ref": 104.72, "load_mode": 1, "tau_load": 30})
+def test_fmpy_command_line_bench_run(built, tmp_path):
+    """1000 rpm / 30 N m from the fmpy command line alone, from the static
+    equilibrium: mean output speed and brake torque over the last 0.1 s."""
+    spec, path, _ = built
+    ratio = spec.build({}).ratio
+    data = fmpy_cli_bench(path, tmp_path / "out.csv", stop_time=0.3,
+                          start_values={"drive_mode": 1, "w_in_ref": 104.72, "load_mode": 1,
+                                        "tau_load": 30, "start_loaded": 1})
     late = data["time"] > 0.2
-    assert data["w_load"][late].mean() == pytest.approx(104.72 / 25, rel=1e-3)
+    assert data["w_load"][late].mean() == pytest.approx(104.72 / ratio, rel=1e-3)
     assert data["tau_out"][late].mean() == pytest.approx(30.0, rel=2e-2)

@@ -21,7 +21,7 @@ def bench_start(w_in, tau_load, **over):
     """Speed source at the input, brake on the output, started from the
     static equilibrium under the brake at rigid-kinematics speeds."""
     m = planetary.build(dict(drive_mode=1, load_mode=1, **over))
-    st = State.initial(m, v0=np.array(m.meta["kinematics"]) * w_in / 25.0)
+    st = State.initial(m, v0=np.array(m.kinematics) * w_in / 25.0)
     st.u[m.ports["flange"]] = -tau_load
     static_equilibrium(m, st)
     return m, st
@@ -39,9 +39,9 @@ def mesh_frequencies(rpm):
 def test_ratio_is_25_from_the_tooth_counts_and_rigid_motion_deflects_nothing():
     m = planetary.build({})
     assert m.ratio == 25.0 and m.n_dof == 36
-    kin = np.array(m.meta["kinematics"])
+    kin = np.array(m.kinematics)
     assert kin[m.ports["input"]] == pytest.approx(25.0) and kin[m.ports["flange"]] == 1.0
-    d1, d2 = m.meta["stages"]
+    d1, d2 = m.layout
     meshes = d1.meshes_sp + d1.meshes_rp + d2.meshes_sp + d2.meshes_rp
     # rigid motion at 4 rad/s output: no mesh force (TE off: its rate would be the only term)
     m0 = planetary.build({"te_amp": 0.0})
@@ -79,7 +79,7 @@ def test_two_stage_modes_fall_into_lin_parker_families():
     from reducer_fmu.engine.modes import classify_planetary, modes
     m = planetary.build({})
     md = modes(m)
-    kinds = classify_planetary(m, md, m.meta["stages"])
+    kinds = classify_planetary(m, md, m.layout)
     assert kinds.count("mixed") == 0 and kinds.count("planet") == 0
     assert kinds.count("rotational") == 11 and kinds.count("translational") == 24
     f = md.frequencies_hz
@@ -147,7 +147,7 @@ def test_energy_balance_over_half_a_second():
     input work."""
     w = 1000 * RPM
     m = planetary.build(dict(drive_mode=1, load_mode=1), integrator="explicit")
-    st = State.initial(m, v0=np.array(m.meta["kinematics"]) * w / 25.0)
+    st = State.initial(m, v0=np.array(m.kinematics) * w / 25.0)
     st.u[m.ports["flange"]] = -30.0
     static_equilibrium(m, st)
     res = simulate(m, 0.5, 5e-3, state=st, tol=1e-6)
@@ -160,13 +160,6 @@ def test_energy_balance_over_half_a_second():
     assert w_in[-1] == pytest.approx(30.0 / 25.0 * w * 0.5, rel=1e-2)   # ~ lever rule x angle
     assert np.max(np.abs(lhs - rhs)) <= 1e-6 * w_in[-1]
     assert res.work_diss[-1] > 0.0
-
-
-@pytest.fixture(scope="module")
-def planetary_fmu(tmp_path_factory):
-    from reducer_fmu.fmu.build import build_fmu
-    from reducer_fmu.reducers import get
-    return build_fmu(get("planetary"), tmp_path_factory.mktemp("pfmu"))
 
 
 def test_fmpy_command_line_bench_run_of_the_planetary(planetary_fmu, tmp_path):

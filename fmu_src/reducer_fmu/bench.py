@@ -12,8 +12,7 @@ import numpy as np
 
 from .analysis.signals import metrics, peaks, spectrum
 
-RPM = 2.0 * math.pi / 60.0
-ARCMIN = math.pi / (180.0 * 60.0)
+from .units import ARCMIN, RPM
 BENCH_OUTPUTS = ("tau_out", "phi_in", "w_in", "te", "tau_motor", "phi_load", "w_load")
 
 
@@ -139,12 +138,23 @@ class BenchResult:
         return ""
 
 
+def spec_of(fmu_path):
+    """The registered reducer an FMU was built from (by its model identifier),
+    or None for an FMU of the contract that this package does not know."""
+    from fmpy import read_model_description
+    from .reducers import get
+    ident = read_model_description(str(fmu_path)).coSimulation.modelIdentifier
+    try:
+        return get(ident)
+    except KeyError:
+        return None
+
+
 def excitations(spec, params: dict, speed_rpm: float) -> list:
     """[(name, f_Hz)] of the model's excitation orders at an input speed."""
     model = spec.build({k: v for k, v in params.items() if k in {p.name for p in spec.all_params}})
     f_in = abs(speed_rpm) / 60.0
-    return [(name, order * f_in) for name, order in model.meta.get("excitation_orders", {}).items()
-            if order > 0]
+    return [(e.label, e.order * f_in) for e in model.excitations if e.order > 0]
 
 
 def testbench(fmu_path, *, speed_rpm: float, load_nm: float, duration: float, dt: float = 1e-4,
@@ -164,12 +174,7 @@ def testbench(fmu_path, *, speed_rpm: float, load_nm: float, duration: float, dt
     sv = {"start_loaded": 1}
     sv.update(start_values or {})
     sv.update({"drive_mode": 1, "load_mode": 1, "w_in_ref": speed_rpm * RPM, "tau_load": load_nm})
-    spec = None
-    try:
-        from .reducers import get
-        spec = get(Path(fmu_path).stem)
-    except KeyError:
-        pass
+    spec = spec_of(fmu_path)
     extra = tuple(spec.bench_outputs) if spec is not None else ()
     res = run_fmu(fmu_path, start_values=sv, stop_time=duration, dt=dt, outputs=BENCH_OUTPUTS + extra,
                   label=f"{Path(fmu_path).stem} {speed_rpm:g} rpm {load_nm:g} N·m", progress=progress)

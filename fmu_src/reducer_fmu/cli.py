@@ -1,4 +1,4 @@
-"""`reducer-fmu` command line: build, info, testbench (and demo once the leg lands)."""
+"""`reducer-fmu` command line: build, info, modes, testbench, demo."""
 from __future__ import annotations
 
 import argparse
@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from . import reducers
+from .units import ARCMIN
 
 DEFAULT_BUILD = Path("build")
 
@@ -24,12 +25,9 @@ def _fmu_path(name: str, build_dir: Path) -> Path:
 def cmd_build(args) -> int:
     from .fmu.build import build_fmu, validate
     bad = 0
-    names = args.models or [s.name for s in reducers.with_fmu()]
+    names = args.models or [s.name for s in reducers.all_specs()]
     for name in names:
         spec = reducers.get(name)
-        if not spec.has_fmu:
-            print(f"error: {spec.fmu_name} is a model only so far (no FMU yet; see docs)", file=sys.stderr)
-            return 2
         path = build_fmu(spec, args.dest)
         problems = validate(path)
         status = "ok" if not problems else f"{len(problems)} problem(s)"
@@ -41,19 +39,21 @@ def cmd_build(args) -> int:
 
 
 def info(name: str) -> dict:
-    from .engine.modes import modes, static_stiffness
+    from .engine.modes import modes
+    from .reducers.contract import coupling, lost_motion
     spec = reducers.get(name)
     cosim = spec.build({})
-    free_out = spec.build({"load_mode": 1})
     md = modes(cosim)
-    i_in, i_fl = free_out.ports["input"], free_out.ports["flange"]
-    k_eff = static_stiffness(free_out, i_fl, hold=[i_in])
-    orders = cosim.meta.get("excitation_orders", {})
+    c = coupling(cosim)
+    orders = cosim.excitation_orders
     return {
         "model": spec.fmu_name, "ratio": cosim.ratio, "n_dof": cosim.n_dof,
         "dofs": list(cosim.dof_names),
-        "effective_output_stiffness_Nm_per_rad": k_eff,
-        "effective_output_stiffness_Nm_per_arcmin": k_eff * math.pi / (180 * 60),
+        "effective_output_stiffness_Nm_per_rad": c.stiffness,
+        "effective_output_stiffness_Nm_per_arcmin": c.stiffness * ARCMIN,
+        "lost_motion_arcmin": lost_motion(spec) / ARCMIN,
+        "input_inertia_at_output_kg_m2": c.input_inertia,
+        "flange_inertia_kg_m2": c.flange_inertia,
         "natural_frequencies_Hz (flange held, input free)": [float(f) for f in md.frequencies_hz[:6]],
         "highest_frequency_Hz": cosim.omega_max / (2 * math.pi),
         "excitation_Hz_per_1000rpm_input": {k: v * 1000.0 / 60.0 for k, v in orders.items()},
@@ -69,7 +69,10 @@ def cmd_info(args) -> int:
     print(f"{d['model']}: signed ratio {d['ratio']:g}, {d['n_dof']} DOF ({dofs})")
     print(f"  effective torsional stiffness at the output (input held): "
           f"{d['effective_output_stiffness_Nm_per_rad']:.4g} N·m/rad "
-          f"= {d['effective_output_stiffness_Nm_per_arcmin']:.4g} N·m/arcmin")
+          f"= {d['effective_output_stiffness_Nm_per_arcmin']:.4g} N·m/arcmin; lost motion "
+          f"{d['lost_motion_arcmin']:.3g} arcmin")
+    print(f"  inertia at the output: input side {d['input_inertia_at_output_kg_m2']:.4g} kg·m², "
+          f"output member {d['flange_inertia_kg_m2']:.4g} kg·m²")
     fr = d["natural_frequencies_Hz (flange held, input free)"]
     print("  natural frequencies, flange held, input free [Hz]: " + ", ".join(f"{f:.1f}" for f in fr))
     print("  excitation frequencies per 1000 rpm input [Hz]:")
@@ -79,12 +82,11 @@ def cmd_info(args) -> int:
 
 
 def modes_table(name: str) -> dict:
-    from .engine.modes import classify_planetary, modes
+    from .engine.modes import modes
     spec = reducers.get(name)
     m = spec.build({})
     md = modes(m)
-    stages = m.meta.get("stages")
-    kinds = classify_planetary(m, md, stages) if stages else ["-"] * len(md.frequencies_hz)
+    kinds = spec.mode_families(m, md) if spec.mode_families else ["-"] * len(md.frequencies_hz)
     rows = []
     M = m.arrays.mfull if m.arrays.mfull.shape[0] else np.diag(m.arrays.mass)
     for k, (f, kind) in enumerate(zip(md.frequencies_hz, kinds)):
@@ -180,7 +182,7 @@ def cmd_demo(args) -> int:
     report_dir.mkdir(parents=True, exist_ok=True)
     summary = {"fmus": {}, "testbench": {}}
     bad = 0
-    for spec in reducers.with_fmu():
+    for spec in reducers.all_specs():
         path = args.build_dir / f"{spec.fmu_name}.fmu"
         if args.rebuild or not path.exists():
             path = build_fmu(spec, args.build_dir)
@@ -193,7 +195,7 @@ def cmd_demo(args) -> int:
         return 1
     from .analysis.plots import bench_plots
     from .bench import testbench
-    for spec in reducers.with_fmu():
+    for spec in reducers.all_specs():
         path = args.build_dir / f"{spec.fmu_name}.fmu"
         res = testbench(path, speed_rpm=spec.default_speed_rpm, load_nm=spec.default_load_nm,
                         duration=1.0)
@@ -209,9 +211,9 @@ def cmd_demo(args) -> int:
     except ImportError:
         default_study = None
     if default_study is not None:
-        summary["leg"] = default_study(args.build_dir, report_dir)
+        summary["leg"] = default_study(args.build_dir, report_dir, full=args.full)
     else:
-        summary["leg"] = "joint_demo study not available in this version"
+        summary["leg"] = "joint_demo (the MuJoCo leg) is not installed"
     out = report_dir / "summary.json"
     out.write_text(json.dumps(summary, indent=2, default=float))
     print(f"wrote {out}")
@@ -253,6 +255,8 @@ def main(argv=None) -> int:
                        "build/report/")
     d.add_argument("--build-dir", type=Path, default=DEFAULT_BUILD)
     d.add_argument("--rebuild", action="store_true", help="rebuild FMUs even if present")
+    d.add_argument("--full", action="store_true", help="every leg scenario and sweep on every "
+                   "reducer (default: all of them on the first reducer, the squat on the others)")
     d.set_defaults(func=cmd_demo)
     args = ap.parse_args(argv)
     try:

@@ -7,8 +7,7 @@ import numpy as np
 
 from .signals import phase_portrait, spectrum
 
-ARCMIN = 180.0 * 60.0 / np.pi
-RPM = 60.0 / (2.0 * np.pi)
+from ..units import ARCMIN, RPM
 
 
 def _plt():
@@ -32,11 +31,11 @@ def bench_plots(res, out_dir, *, title: str, excitations=()) -> list:
     excitations = [(" / ".join(v), f) for f, v in sorted(grouped.items())]
 
     fig, ax = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
-    ax[0].plot(t, res.w_load * RPM, lw=0.8)
+    ax[0].plot(t, res.w_load / RPM, lw=0.8)
     ax[0].set_ylabel("output speed [rpm]")
     ax[1].plot(t, res.tau_out, lw=0.8)
     ax[1].set_ylabel("tau_out [N·m]")
-    ax[2].plot(t, res.te * ARCMIN, lw=0.8)
+    ax[2].plot(t, res.te / ARCMIN, lw=0.8)
     ax[2].set_ylabel("TE [arcmin]")
     ax[2].set_xlabel("time [s]")
     for a in ax:
@@ -49,7 +48,7 @@ def bench_plots(res, out_dir, *, title: str, excitations=()) -> list:
     plt.close(fig)
 
     fig, ax = plt.subplots(2, 1, figsize=(9, 6))
-    for a, sig, lab in ((ax[0], res.w_load[k] * RPM, "output speed [rpm]"),
+    for a, sig, lab in ((ax[0], res.w_load[k] / RPM, "output speed [rpm]"),
                         (ax[1], res.tau_out[k], "tau_out [N·m]")):
         s = spectrum(sig, res.dt)
         a.semilogy(s.f, s.amp + 1e-300, lw=0.8)
@@ -70,7 +69,7 @@ def bench_plots(res, out_dir, *, title: str, excitations=()) -> list:
 
     x, v = phase_portrait(res.te[k], res.dt)
     fig, ax = plt.subplots(figsize=(6, 5))
-    ax.plot(x * ARCMIN, v * ARCMIN, lw=0.5)
+    ax.plot(x / ARCMIN, v / ARCMIN, lw=0.5)
     ax.set_xlabel("transmission error [arcmin]")
     ax.set_ylabel("d(TE)/dt [arcmin/s]")
     ax.set_title(f"{title} — phase portrait")

@@ -14,7 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import elements
 from .checks import check_range
+from .elements import KIND_ECCENTRIC, KIND_LINEAR, KIND_RADIAL, KIND_UNBALANCE
 from .model import Model, ModelArrays
 from .packing import pack
 
@@ -66,6 +68,35 @@ class Curve:
     def k_initial(self) -> float:
         return self.k[0]
 
+    def scaled(self, factor: float) -> "Curve":
+        """Every slope times ``factor`` at the same break *forces* (a stiffer or
+        softer part of the same rating): break deflections divided by it."""
+        return Curve(tuple(k * factor for k in self.k), tuple(s / factor for s in self.s))
+
+
+@dataclass(frozen=True)
+class Scales:
+    """Study scales a builder applies to every element it lays out (the
+    contract's ``stiffness_scale``, ``backlash_scale``, ``te_scale``):
+
+    - ``stiffness``: every element stiffness (meshes, shafts, bearings,
+      supports) times it, curve breaks at the same forces; damping
+      coefficients times its square root, so damping *ratios* stay;
+    - ``backlash``: every element backlash (1-D dead zones) times it; radial
+      bearing clearances are not backlash and stay;
+    - ``te``: every transmission-error harmonic amplitude times it (constant
+      offsets such as pin errors stay).
+    """
+
+    stiffness: float = 1.0
+    backlash: float = 1.0
+    te: float = 1.0
+
+    def __post_init__(self):
+        check_range("stiffness_scale", self.stiffness, 0.0, INF, lo_open=True)
+        check_range("backlash_scale", self.backlash, 0.0, INF)
+        check_range("te_scale", self.te, 0.0, INF)
+
 
 def _min_stiffness_factor(ripple) -> float:
     """Lowest value of 1 + sum(a cos(n psi + ph)): sampled over one period when
@@ -110,8 +141,9 @@ def rectangular_mesh_stiffness(contact_ratio: float, k_single: float, k_double: 
 class ModelBuilder:
     """Collects components; :meth:`compile` turns them into flat arrays."""
 
-    def __init__(self, name: str):
+    def __init__(self, name: str, scales: Scales | None = None):
         self.name = name
+        self.scales = scales or Scales()
         self._dofs = []      # (name, mass, prescribed)
         self._cmbs = []      # (terms [(dof, coef)], offset)
         self._els = []       # dicts
@@ -120,6 +152,10 @@ class ModelBuilder:
         self._fric = []      # (terms, cv, tc, ueps)
         self._frame = []     # (dof_x, dof_y, mass, ox, oy, cmb)
         self._mcoup = []     # (i, j, m_ij) off-diagonal mass entries
+
+    @property
+    def n_dof(self) -> int:
+        return len(self._dofs)
 
     # ---- bodies -----------------------------------------------------------
     def body(self, name: str, mass: float, prescribed: bool = False) -> int:
@@ -159,6 +195,11 @@ class ModelBuilder:
         check_range(f"{name}.backlash", backlash, 0.0, INF)
         check_range(f"{name}.damping", damping, 0.0, INF)
         check_range(f"{name}.efficiency", efficiency, 0.0, 1.0, lo_open=True)
+        sc = self.scales
+        curve = curve.scaled(sc.stiffness) if sc.stiffness != 1.0 else curve
+        damping *= math.sqrt(sc.stiffness)
+        backlash *= sc.backlash
+        te = [(ref, order, amp * sc.te, ph) for ref, order, amp, ph in te]
         check_range(f"{name}.loss_force_eps", loss_force_eps, 0.0, INF, lo_open=True)
         check_range(f"{name}.loss_speed_eps", loss_speed_eps, 0.0, INF, lo_open=True)
         terms = [(int(d), float(c), bool(dr)) for d, c, dr in terms]
@@ -184,7 +225,8 @@ class ModelBuilder:
                               damp=float(damping), e0=float(offset), eta=float(efficiency),
                               feps=float(loss_force_eps), veps=float(loss_speed_eps),
                               phase=-1 if phase is None else int(phase),
-                              scale=float(deflection_scale), ycmb=-1))
+                              scale=float(deflection_scale), ycmb=-1, kind=KIND_LINEAR,
+                              par=(0.0, 0.0, 0.0), ref=(-1, -1, -1)))
         return idx
 
     def radial_bearing(self, name: str, x_terms, y_terms, stiffness: float, *, damping: float = 0.0,
@@ -197,14 +239,63 @@ class ModelBuilder:
         check_range(f"{name}.stiffness", stiffness, 0.0, INF, lo_open=True)
         check_range(f"{name}.damping", damping, 0.0, INF)
         check_range(f"{name}.clearance", clearance, 0.0, INF)
+        stiffness *= self.scales.stiffness
+        damping *= math.sqrt(self.scales.stiffness)
         xt = [(int(d), float(c), False) for d, c in x_terms]
         ycmb = self.combination(y_terms, offset=float(offset[1]))
         if deflection_scale is None:
             deflection_scale = max(clearance, 1e-6)
         self._els.append(dict(name=name, terms=xt, curve=Curve.linear(stiffness), gap=float(clearance),
                               damp=float(damping), e0=float(offset[0]), eta=1.0, feps=1.0, veps=1e-3, phase=-1,
-                              scale=float(max(deflection_scale, clearance)), ycmb=ycmb))
+                              scale=float(max(deflection_scale, clearance)), ycmb=ycmb, kind=KIND_RADIAL,
+                              par=(0.0, 0.0, 0.0), ref=(-1, -1, -1)))
         return len(self._els) - 1
+
+    def eccentric(self, name: str, x_terms, y_terms, crank: int, radius: float, stiffness: float, *,
+                  phase: float = 0.0, damping: float = 0.0, clearance: float = 0.0,
+                  deflection_scale: float | None = None) -> int:
+        """A body riding on an eccentric of radius ``radius`` [m] of the crank
+        whose angle is DOF ``crank``, through an isotropic bearing (stiffness
+        [N/m], damping [N s/m], radial ``clearance`` [m]). The bearing's
+        deflection is the body's position relative to the crank centre (x from
+        ``x_terms``, y from ``y_terms``) minus the eccentric's centre
+        ``radius (cos, sin)(theta + phase)`` at the *actual* crank angle, so the
+        load direction and the inertia forces turn with the crank; the bearing
+        force's moment about the crank axis acts on the crank."""
+        check_range(f"{name}.radius", radius, 0.0, INF)
+        idx = self.radial_bearing(name, x_terms, y_terms, stiffness, damping=damping, clearance=clearance,
+                                  deflection_scale=deflection_scale)
+        el = self._els[idx]
+        el.update(kind=KIND_ECCENTRIC, par=(float(radius), float(phase), 0.0), ref=(int(crank), -1, -1))
+        return idx
+
+    def unbalance(self, name: str, shaft: int, mass: float, radius: float, *, phase: float = 0.0,
+                  centre=None) -> int:
+        """A point mass ``mass`` [kg] at ``radius`` [m] on the shaft whose angle
+        is DOF ``shaft`` (at angle theta + ``phase``). Its constant inertia
+        m r^2 is added to the shaft (and m to the centre translations
+        ``centre = (dof_x, dof_y)`` if the shaft centre moves); the element
+        applies the rest: the centrifugal m r w^2 along the actual angle and
+        the tangential m r dw/dt, on the shaft centre, or on the housing when
+        the centre is held (``centre=None``: the element's force output is then
+        the shaking force the housing feels)."""
+        check_range(f"{name}.mass", mass, 0.0, INF, lo_open=True)
+        check_range(f"{name}.radius", radius, 0.0, INF)
+        self.add_mass(shaft, mass * radius ** 2)
+        cx, cy = (-1, -1) if centre is None else (int(centre[0]), int(centre[1]))
+        if centre is not None:
+            self.add_mass(cx, mass)
+            self.add_mass(cy, mass)
+        self._els.append(dict(name=name, terms=[], curve=Curve((0.0, 0.0, 0.0), (INF, INF)), gap=0.0,
+                              damp=0.0, e0=0.0, eta=1.0, feps=1.0, veps=1e-3, phase=-1, scale=1.0,
+                              ycmb=-1, kind=KIND_UNBALANCE, par=(float(mass * radius), float(phase), 0.0),
+                              ref=(int(shaft), cx, cy)))
+        return len(self._els) - 1
+
+    def add_mass(self, dof: int, mass: float) -> None:
+        """Add ``mass`` [kg or kg m^2] to an existing DOF's diagonal mass."""
+        name, m, presc = self._dofs[dof]
+        self._dofs[dof] = (name, m + float(mass), presc)
 
     def friction(self, terms, viscous: float = 0.0, coulomb: float = 0.0,
                  speed_eps: float = 1e-3) -> int:
@@ -240,104 +331,10 @@ class ModelBuilder:
         self._mcoup.append((int(i), int(j), float(m_ij)))
 
     # ---- compile ----------------------------------------------------------
-    def stiffness_matrix(self, use_max: bool = False) -> np.ndarray:
-        """Linearised stiffness matrix at the initial (or largest) slope of
-        every element with the mean stiffness factor (ripple averages to 1)."""
+    def _arrays(self, mass, mfull, minv, prescribed) -> ModelArrays:
+        """The flat arrays of everything laid out (integrator matrices and
+        error scales as placeholders: :meth:`compile` fills them)."""
         n = len(self._dofs)
-        K = np.zeros((n, n))
-        for el in self._els:
-            k = max(el["curve"].k) if use_max else el["curve"].k[0]
-            if use_max:
-                k *= 1.0 + sum(abs(a) for e, _, a, _ in self._ripple if self._els[e] is el)
-            c = np.zeros(n)
-            for d, coef, _ in el["terms"]:
-                c[d] += coef
-            K += k * np.outer(c, c)
-            if el["ycmb"] >= 0:
-                cy = np.zeros(n)
-                for d, coef in self._cmbs[el["ycmb"]][0]:
-                    cy[d] += coef
-                K += k * np.outer(cy, cy)
-        return K
-
-    def damping_matrix(self) -> np.ndarray:
-        """Linear damping matrix: element dampers and linearised friction."""
-        n = len(self._dofs)
-        C = np.zeros((n, n))
-        for el in self._els:
-            if el["damp"] == 0.0:
-                continue
-            c = np.zeros(n)
-            for d, coef, _ in el["terms"]:
-                c[d] += coef
-            C += el["damp"] * np.outer(c, c)
-            if el["ycmb"] >= 0:
-                cy = np.zeros(n)
-                for d, coef in self._cmbs[el["ycmb"]][0]:
-                    cy[d] += coef
-                C += el["damp"] * np.outer(cy, cy)
-        for terms, cv, tc, ueps in self._fric:
-            c = np.zeros(n)
-            for d, coef in terms:
-                c[d] += coef
-            C += (cv + tc / ueps) * np.outer(c, c)
-        return C
-
-    def compile(self, ports: dict, ratio: float, meta: dict | None = None,
-                integrator: str = "auto") -> Model:
-        """``integrator``: "explicit" (DOPRI5, the default; "auto" is the same
-        for now), "radau" (Radau IIA order 5 with the elastic Jacobian: the
-        stiff models' method) or "implicit" (linearly implicit ROS2, order 2;
-        kept as the cheaper-per-step stiff option). docs/engine.md."""
-        allowed = ("auto", "explicit", "implicit", "radau")
-        if integrator not in allowed:
-            raise ValueError(f"integrator = {integrator!r}; allowed: {', '.join(map(repr, allowed))}")
-        n = len(self._dofs)
-        if n == 0:
-            raise ValueError("model has no DOFs")
-        mass = np.array([d[1] for d in self._dofs])
-        prescribed = np.array([1 if d[2] else 0 for d in self._dofs], dtype=np.int64)
-        free = prescribed == 0
-        M = np.diag(mass)
-        for i, j, mij in self._mcoup:
-            M[i, j] += mij
-            M[j, i] += mij
-        coupled = bool(self._mcoup)
-        if coupled:
-            if np.linalg.eigvalsh(M).min() <= 0.0:
-                raise ValueError("mass matrix with the couplings is not positive definite")
-            minv = np.zeros((n, n))
-            minv[np.ix_(free, free)] = np.linalg.inv(M[np.ix_(free, free)])
-            mfull = M
-        else:
-            minv = mfull = np.zeros((0, n))
-        K = self.stiffness_matrix(use_max=True)
-        omega_max = highest_frequency(K[np.ix_(free, free)], M[np.ix_(free, free)]) if free.any() else 0.0
-        implicit = integrator in ("implicit", "radau")
-        if implicit:
-            lin_K, lin_C = self.stiffness_matrix(), self.damping_matrix()
-        else:
-            lin_K = lin_C = np.zeros((0, n))
-
-        pos_scale = np.full(n, np.inf)
-        for el in self._els:
-            terms = [(d, c) for d, c, _ in el["terms"]]
-            if el["ycmb"] >= 0:
-                terms += self._cmbs[el["ycmb"]][0]
-            for d, coef in terms:
-                if coef != 0.0:
-                    pos_scale[d] = min(pos_scale[d], el["scale"] / abs(coef))
-        pos_scale[~np.isfinite(pos_scale)] = 1.0
-        if implicit:
-            # the implicit steps are far longer than the fastest period, so the
-            # velocity of each DOF is held to the vibration speed at its *own*
-            # frequency sqrt(K_ii/M_ii) (with omega_max, a light stiff member
-            # would loosen every other DOF's velocity error by orders of
-            # magnitude: housing accelerations 10x off; docs/planetary.md)
-            w_own = np.sqrt(np.clip(np.diag(K), 0.0, None) / np.diag(M))
-            vel_scale = pos_scale * np.clip(w_own, 1.0, max(omega_max, 1.0))
-        else:
-            vel_scale = pos_scale * max(omega_max, 1.0)
 
         def csr(rows, width):
             ptr = np.zeros(len(rows) + 1, dtype=np.int64)
@@ -369,7 +366,8 @@ class ModelBuilder:
             return np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
 
         A = ModelArrays(
-            mass=mass, mfull=mfull, minv=minv, lin_K=lin_K, lin_C=lin_C, prescribed=prescribed, pos_scale=pos_scale, vel_scale=vel_scale,
+            mass=mass, mfull=mfull, minv=minv, lin_K=np.zeros((0, n)), lin_C=np.zeros((0, n)),
+            prescribed=prescribed, pos_scale=np.ones(n), vel_scale=np.ones(n),
             cmb_ptr=cmb_ptr, cmb_dof=i64(cmb_dof), cmb_coef=f64(cmb_coef),
             cmb_off=f64([c[1] for c in self._cmbs]),
             el_ptr=el_ptr, el_dof=i64(el_dof), el_coef=f64(el_coef), el_drive=i64(el_drive),
@@ -392,12 +390,80 @@ class ModelBuilder:
             fm_x=i64([f[0] for f in self._frame]), fm_y=i64([f[1] for f in self._frame]),
             fm_mass=f64([f[2] for f in self._frame]), fm_ox=f64([f[3] for f in self._frame]),
             fm_oy=f64([f[4] for f in self._frame]), fm_cmb=i64([f[5] for f in self._frame]),
+            el_kind=i64([e["kind"] for e in self._els]),
+            el_par=f64([e["par"] for e in self._els], (ne, 3)),
+            el_ref=np.array([e["ref"] for e in self._els], dtype=np.int64).reshape(ne, 3),
         )
+        return A
+
+    def compile(self, ports: dict, ratio: float, *, kinematics=None, excitations=(),
+                params: dict | None = None, layout=None, integrator: str = "auto") -> Model:
+        """Flat arrays and the contract fields of :class:`Model` (``kinematics``:
+        rigid speed of every DOF per unit flange speed; ``excitations``:
+        :class:`~reducer_fmu.engine.model.Excitation` list). ``integrator``: "explicit" (DOPRI5, the default; "auto" is the same
+        for now), "radau" (Radau IIA order 5 with the elastic Jacobian: the
+        stiff models' method) or "implicit" (linearly implicit ROS2, order 2;
+        kept as the cheaper-per-step stiff option). docs/engine.md."""
+        allowed = ("auto", "explicit", "implicit", "radau")
+        if integrator not in allowed:
+            raise ValueError(f"integrator = {integrator!r}; allowed: {', '.join(map(repr, allowed))}")
+        n = len(self._dofs)
+        if n == 0:
+            raise ValueError("model has no DOFs")
+        mass = np.array([d[1] for d in self._dofs])
+        prescribed = np.array([1 if d[2] else 0 for d in self._dofs], dtype=np.int64)
+        free = prescribed == 0
+        M = np.diag(mass)
+        for i, j, mij in self._mcoup:
+            M[i, j] += mij
+            M[j, i] += mij
+        coupled = bool(self._mcoup)
+        if coupled:
+            if np.linalg.eigvalsh(M).min() <= 0.0:
+                raise ValueError("mass matrix with the couplings is not positive definite")
+            minv = np.zeros((n, n))
+            minv[np.ix_(free, free)] = np.linalg.inv(M[np.ix_(free, free)])
+            mfull = M
+        else:
+            minv = mfull = np.zeros((0, n))
+        A = self._arrays(mass, mfull, minv, prescribed)
+        K = elements.stiffness_matrix(A, use_max=True)
+        omega_max = highest_frequency(K[np.ix_(free, free)], M[np.ix_(free, free)]) if free.any() else 0.0
+        implicit = integrator in ("implicit", "radau")
+        if implicit:
+            lin_K, lin_C = elements.stiffness_matrix(A), elements.damping_matrix(A)
+        else:
+            lin_K = lin_C = np.zeros((0, n))
+
+        pos_scale = np.full(n, np.inf)
+        for e, el in enumerate(self._els):
+            for g in elements.gradients(A, e, np.zeros(n)):
+                for d in np.flatnonzero(g):
+                    pos_scale[d] = min(pos_scale[d], el["scale"] / abs(g[d]))
+        pos_scale[~np.isfinite(pos_scale)] = 1.0
+        if implicit:
+            # the implicit steps are far longer than the fastest period, so the
+            # velocity of each DOF is held to the vibration speed at its *own*
+            # frequency sqrt(K_ii/M_ii) (with omega_max, a light stiff member
+            # would loosen every other DOF's velocity error by orders of
+            # magnitude: housing accelerations 10x off; docs/planetary.md)
+            w_own = np.sqrt(np.clip(np.diag(K), 0.0, None) / np.diag(M))
+            vel_scale = pos_scale * np.clip(w_own, 1.0, max(omega_max, 1.0))
+        else:
+            vel_scale = pos_scale * max(omega_max, 1.0)
+
+        A = A._replace(lin_K=lin_K, lin_C=lin_C, pos_scale=pos_scale, vel_scale=vel_scale)
         for a in A:
             a.setflags(write=False)
+        kin = np.zeros(n) if kinematics is None else np.array(kinematics, dtype=float)
+        if kin.shape != (n,):
+            raise ValueError(f"kinematics has {kin.size} entries; the model has {n} DOFs")
+        kin.setflags(write=False)
         return Model(name=self.name, arrays=A, dof_names=tuple(d[0] for d in self._dofs),
                      element_names=tuple(e["name"] for e in self._els), ports=dict(ports),
-                     ratio=float(ratio), omega_max=omega_max, meta=dict(meta or {}), packed=pack(A),
+                     ratio=float(ratio), omega_max=omega_max,
+                     kinematics=kin, excitations=tuple(excitations), params=dict(params or {}),
+                     layout=layout, packed=pack(A),
                      method={"implicit": "ros2", "radau": "radau"}.get(integrator, "dopri5"))
 
 

@@ -13,15 +13,18 @@ transmission-error rate forces at those speeds are part of ``Q``). Prescribed
 coordinates are kept too. Solved by Newton's method with the elements'
 current stiffness as Jacobian; an element inside its backlash or clearance
 counts with its contact stiffness in the Jacobian (so the step closes the gap
-instead of seeing no stiffness).
+instead of seeing no stiffness). Inside a gap the forces do not change, so
+such a step moves only force/stiffness; while the residual stays the same the
+step length is doubled each iteration, so a wide gap closes in a few
+iterations (the laws are piecewise linear: once in contact the plain Newton
+step is exact again).
 """
 from __future__ import annotations
 
 import numpy as np
 
 from ._jit import njit
-from .integrator import _current_stiffness
-from .kernel import EL_KSCALE, EL_SIDE, EL_STIFFNESS, N_EL_OUT, internal_forces
+from .kernel import EL_KSCALE, EL_SIDE, EL_STIFFNESS, N_EL_OUT, elastic_stiffness, internal_forces
 from .model import Model, State
 from .packing import unpack
 
@@ -38,7 +41,7 @@ def _residual_and_jacobian(F, I, y, Q, el, K):
     for e in range(el.shape[0]):
         if el[e, EL_SIDE] == 0.0 and A.el_gap[e] > 0.0:
             el[e, EL_STIFFNESS] = A.el_k[e, 0] * el[e, EL_KSCALE]
-    _current_stiffness(A, el, K)
+    elastic_stiffness(A, y, el, K)
 
 
 def static_equilibrium(model: Model, state: State, *, max_iter: int = 200, rtol: float = 1e-10) -> int:
@@ -60,9 +63,16 @@ def static_equilibrium(model: Model, state: State, *, max_iter: int = 200, rtol:
     K = np.zeros((n, n))
     scale = A.pos_scale[free]
     y = state.y.copy()
+    grow = 1.0
+    R_prev = None
     for it in range(1, max_iter + 1):
         _residual_and_jacobian(F, I, y, Q, el, K)
         R = (Q + state.u)[free]
+        if R_prev is not None and np.array_equal(R, R_prev):
+            grow *= 2.0          # inside gaps: nothing pushes back yet
+        else:
+            grow = 1.0
+        R_prev = R
         Kff = K[np.ix_(free, free)]
         try:
             dq = np.linalg.solve(Kff, R)
@@ -72,8 +82,8 @@ def static_equilibrium(model: Model, state: State, *, max_iter: int = 200, rtol:
             raise NoEquilibrium(f"{model.name}: the free stiffness matrix is singular (a free "
                                 "rigid-body mode): no static equilibrium under load")
         # Q = -K dq to first order: the correction that balances R
-        y[free] += dq
-        if np.all(np.abs(dq) <= rtol * scale):
+        y[free] += grow * dq
+        if grow == 1.0 and np.all(np.abs(dq) <= rtol * scale):
             state.y[:] = y
             return it
     raise NoEquilibrium(f"{model.name}: Newton's method for the static equilibrium did not "

@@ -26,7 +26,7 @@ import math
 import numpy as np
 
 from ._jit import njit
-from .kernel import EL_REGION, EL_STIFFNESS, internal_forces, regions, rhs
+from .kernel import EL_REGION, elastic_stiffness, internal_forces, regions, rhs
 from .packing import unpack
 
 OK, NONFINITE, STEP_UNDERFLOW, TOO_MANY_STEPS = 0, 1, 2, 3
@@ -49,29 +49,6 @@ E1, E3, E4, E5, E6, E7 = (71.0 / 57600.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253
 
 
 ROS_G = 1.0 + 1.0 / math.sqrt(2.0)   # ROS2 (Verwer et al. 1999): L-stable, order 2 for any W
-
-
-@njit
-def _current_stiffness(A, el_out, K):
-    """Linear stiffness with every element's *current* local stiffness (contact
-    state, curve segment, ripple factor) from ``el_out``: the Jacobian of the
-    elastic forces up to the TE-gradient terms."""
-    n = A.mass.shape[0]
-    for i in range(n):
-        for j in range(n):
-            K[i, j] = 0.0
-    for e in range(A.el_eta.shape[0]):
-        k = el_out[e, EL_STIFFNESS]
-        if k == 0.0:
-            continue
-        for a in range(A.el_ptr[e], A.el_ptr[e + 1]):
-            for b in range(A.el_ptr[e], A.el_ptr[e + 1]):
-                K[A.el_dof[a], A.el_dof[b]] += k * A.el_coef[a] * A.el_coef[b]
-        c = A.el_ycmb[e]
-        if c >= 0:
-            for a in range(A.cmb_ptr[c], A.cmb_ptr[c + 1]):
-                for b in range(A.cmb_ptr[c], A.cmb_ptr[c + 1]):
-                    K[A.cmb_dof[a], A.cmb_dof[b]] += k * A.cmb_coef[a] * A.cmb_coef[b]
 
 
 @njit
@@ -284,7 +261,7 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
         if stiff:
             # Rosenbrock with the current elastic Jacobian: el_out holds the laws'
             # state at y (from the rhs call that produced k1)
-            _current_stiffness(A, el_out0, Kc)
+            elastic_stiffness(A, y, el_out0, Kc)
             _factor(A, h * ROS_G, L, Kc)
             _w_solve(A, L, Kc, h * ROS_G, k1, k2, wscr)                  # k2 <- W^-1 f(y)
             for i in range(m):

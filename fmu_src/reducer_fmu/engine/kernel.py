@@ -16,13 +16,15 @@ import math
 import numpy as np
 
 from ._jit import njit
+from .elements import KIND_ECCENTRIC, KIND_RADIAL, KIND_UNBALANCE
 from .packing import unpack
 from .laws import (contact_force, curve_energy, curve_force, curve_slope, dead_zone,
                    friction_force, loss_factor)
 
-# columns of the per-element probe array
-EL_DEFLECTION, EL_FORCE, EL_SIDE, EL_KSCALE, EL_RATE, EL_STIFFNESS, EL_REGION = range(7)
-N_EL_OUT = 7
+# columns of the per-element probe array; EL_FX/EL_FY: the 2-D kinds' force
+# vector (on the element's positive side: the bearing force on the body)
+EL_DEFLECTION, EL_FORCE, EL_SIDE, EL_KSCALE, EL_RATE, EL_STIFFNESS, EL_REGION, EL_FX, EL_FY = range(9)
+N_EL_OUT = 9
 
 
 @njit(inline="always")
@@ -57,10 +59,14 @@ def law_region(s, side, fc, fd, has_gap, s1, s2):
 
 @njit(inline="always")
 def _radial_bearing(A, e, y, n, Q, el_out):
-    """Isotropic 2-D bearing: deflection vector (dx, dy) from the element's terms
-    and its y combination. With radial clearance c > 0 the force acts along the
-    deflection only beyond c (ElastoBacklash damping on the radial rate); without
-    clearance it is a linear 2-D spring-damper. Returns (p_diss, 0)."""
+    """Isotropic 2-D bearing (RADIAL) and a body on a crank's eccentric
+    (ECCENTRIC): deflection vector (dx, dy) from the element's terms and its y
+    combination, for ECCENTRIC less the eccentric's centre e (cos, sin)(theta +
+    phase) at the actual crank angle theta. With radial clearance c > 0 the
+    force acts along the deflection only beyond c (ElastoBacklash damping on
+    the radial rate); without clearance it is a linear 2-D spring-damper. An
+    eccentric's force also turns the crank: Q_theta -= F . d(deflection)/d(theta).
+    Returns (p_diss, 0)."""
     dx = A.el_e0[e]
     dxd = 0.0
     for j in range(A.el_ptr[e], A.el_ptr[e + 1]):
@@ -68,6 +74,19 @@ def _radial_bearing(A, e, y, n, Q, el_out):
         dxd += A.el_coef[j] * y[n + A.el_dof[j]]
     c = A.el_ycmb[e]
     dy, dyd = _combination(A, c, y, n)
+    crank = -1
+    gxc = 0.0
+    gyc = 0.0
+    if A.el_kind[e] == KIND_ECCENTRIC:
+        crank = A.el_ref[e, 0]
+        ecc = A.el_par[e, 0]
+        ang = y[crank] + A.el_par[e, 1]
+        ca, sa = math.cos(ang), math.sin(ang)
+        gxc, gyc = ecc * sa, -ecc * ca          # d(dx, dy)/d(theta)
+        dx -= ecc * ca
+        dy -= ecc * sa
+        dxd += gxc * y[n + crank]
+        dyd += gyc * y[n + crank]
     r = math.sqrt(dx * dx + dy * dy)
     gap = A.el_gap[e]
     k = A.el_k[e, 0]
@@ -94,6 +113,10 @@ def _radial_bearing(A, e, y, n, Q, el_out):
         Q[A.el_dof[j]] -= fx * A.el_coef[j]
     for j in range(A.cmb_ptr[c], A.cmb_ptr[c + 1]):
         Q[A.cmb_dof[j]] -= fy * A.cmb_coef[j]
+    if crank >= 0:
+        Q[crank] -= fx * gxc + fy * gyc
+    el_out[e, EL_FX] = fx
+    el_out[e, EL_FY] = fy
     el_out[e, EL_DEFLECTION] = r
     el_out[e, EL_FORCE] = f
     el_out[e, EL_SIDE] = side
@@ -105,11 +128,62 @@ def _radial_bearing(A, e, y, n, Q, el_out):
 
 
 @njit(inline="always")
+def _unbalance(A, e, y, n, Q, el_out, acc, with_acc):
+    """Point mass m at radius r on a shaft (angle theta + phase): the forces
+    its motion puts on the shaft beyond the constant inertias the builder
+    added (m r^2 on the shaft, m on a moving centre), from Lagrange's
+    equations of the point: on the centre
+    F_x = m r (w^2 cos + dw/dt sin), F_y = m r (w^2 sin - dw/dt cos), and on
+    the shaft, while the centre accelerates, tau = m r (a_x sin - a_y cos).
+    Without ``with_acc`` only the centrifugal part (``internal_forces`` knows
+    no accelerations); ``rhs`` adds the acceleration terms in a second pass
+    from the first pass's accelerations ``acc`` (first order in m r / M).
+    Returns (0, 0)."""
+    th = A.el_ref[e, 0]
+    cx, cy = A.el_ref[e, 1], A.el_ref[e, 2]
+    mr = A.el_par[e, 0]
+    ang = y[th] + A.el_par[e, 1]
+    ca, sa = math.cos(ang), math.sin(ang)
+    w = y[n + th]
+    fx = mr * w * w * ca
+    fy = mr * w * w * sa
+    if with_acc:
+        al = acc[th]
+        fx += mr * al * sa
+        fy -= mr * al * ca
+    if cx >= 0:
+        Q[cx] += fx
+        Q[cy] += fy
+        if with_acc:
+            Q[th] += mr * (acc[cx] * sa - acc[cy] * ca)
+    el_out[e, EL_FX] = fx
+    el_out[e, EL_FY] = fy
+    el_out[e, EL_DEFLECTION] = 0.0
+    el_out[e, EL_FORCE] = math.sqrt(fx * fx + fy * fy)
+    el_out[e, EL_SIDE] = 1
+    el_out[e, EL_KSCALE] = 1.0
+    el_out[e, EL_RATE] = 0.0
+    el_out[e, EL_STIFFNESS] = 0.0
+    el_out[e, EL_REGION] = 0
+    return 0.0, 0.0
+
+
+@njit(inline="always")
 def force_element(A, e, y, n, Q, el_out):
     """Add element ``e``'s generalised forces at state ``y`` to ``Q`` and write
-    its row of ``el_out``. Returns (dissipated power, parametric power)."""
-    if A.el_ycmb[e] >= 0:
+    its row of ``el_out``, by its kind. Returns (dissipated power, parametric
+    power)."""
+    kind = A.el_kind[e]
+    if kind == KIND_RADIAL or kind == KIND_ECCENTRIC:
         return _radial_bearing(A, e, y, n, Q, el_out)
+    if kind == KIND_UNBALANCE:
+        return _unbalance(A, e, y, n, Q, el_out, y, False)
+    return _linear_element(A, e, y, n, Q, el_out)
+
+
+@njit(inline="always")
+def _linear_element(A, e, y, n, Q, el_out):
+    """The 1-D element (LINEAR): curve, backlash, ripple, TE, damping, losses."""
     # stiffness factor and its rate from the ripple harmonics (mesh phase)
     kscale = 1.0
     kdot = 0.0
@@ -170,6 +244,8 @@ def force_element(A, e, y, n, Q, el_out):
     el_out[e, EL_RATE] = dd
     el_out[e, EL_STIFFNESS] = 0.0 if (has_gap and side == 0) else curve_slope(s, k1, k2, k3, s1, s2)
     el_out[e, EL_REGION] = law_region(s, side, fc, fd, has_gap, s1, s2)
+    el_out[e, EL_FX] = f
+    el_out[e, EL_FY] = 0.0
     return p_diss, p_par
 
 
@@ -226,6 +302,27 @@ def rhs(A, y, u, dy, Q, el_out):
     dy[3 * n] = p_diss
     dy[3 * n + 1] = p_par
     dy[3 * n + 2] = p_frame
+    _accelerations(A, y, u, Q, dy)
+    # unbalances: their acceleration terms from the first pass's accelerations
+    again = False
+    for e in range(A.el_kind.shape[0]):
+        if A.el_kind[e] == KIND_UNBALANCE:
+            th, cx, cy = A.el_ref[e, 0], A.el_ref[e, 1], A.el_ref[e, 2]
+            mr, ang = A.el_par[e, 0], y[th] + A.el_par[e, 1]
+            if cx >= 0:   # take the centrifugal part out again: _unbalance adds it whole
+                w = y[n + th]
+                Q[cx] -= mr * w * w * math.cos(ang)
+                Q[cy] -= mr * w * w * math.sin(ang)
+            _unbalance(A, e, y, n, Q, el_out, dy[n:2 * n].copy(), True)
+            again = again or cx >= 0
+    if again:
+        _accelerations(A, y, u, Q, dy)
+
+
+@njit
+def _accelerations(A, y, u, Q, dy):
+    """dy's q, v and external-work rows from the forces ``Q``."""
+    n = A.mass.shape[0]
     if A.mfull.shape[0] > 0:
         _coupled_accelerations(A, y, u, Q, dy)
         return
@@ -284,6 +381,12 @@ def energy(A, y):
     else:
         for i in range(n):
             t_kin += 0.5 * A.mass[i] * y[n + i] ** 2
+    for e in range(n_el):
+        if A.el_kind[e] == KIND_UNBALANCE and A.el_ref[e, 1] >= 0:
+            th, cx, cy = A.el_ref[e, 0], A.el_ref[e, 1], A.el_ref[e, 2]
+            ang = y[th] + A.el_par[e, 1]
+            # cross term of 1/2 m |v_centre + r w t|^2 (the squares are in the masses)
+            t_kin += A.el_par[e, 0] * y[n + th] * (y[n + cy] * math.cos(ang) - y[n + cx] * math.sin(ang))
     v_pot = 0.0
     for e in range(n_el):
         s, _ = dead_zone(el_out[e, EL_DEFLECTION], A.el_gap[e])
@@ -292,6 +395,45 @@ def energy(A, y):
                               A.el_s[e, 0], A.el_s[e, 1])
     return t_kin + v_pot
 
+
+
+@njit
+def elastic_stiffness(A, y, el_out, K):
+    """The elastic Jacobian -dQ/dq at ``y`` with every element's *current*
+    local stiffness from ``el_out`` (contact state, curve segment, ripple
+    factor): sum k g g^T over each element's deflection gradients g (both
+    directions of the 2-D kinds, an eccentric's including its crank angle).
+    Left out: TE gradients, the geometric stiffness of turning eccentrics and
+    rotating frames; the implicit integrators only need it for Newton."""
+    n = A.mass.shape[0]
+    for i in range(n):
+        for j in range(n):
+            K[i, j] = 0.0
+    for e in range(A.el_eta.shape[0]):
+        k = el_out[e, EL_STIFFNESS]
+        kind = A.el_kind[e]
+        if k == 0.0 or kind == KIND_UNBALANCE:
+            continue
+        for a in range(A.el_ptr[e], A.el_ptr[e + 1]):
+            for b in range(A.el_ptr[e], A.el_ptr[e + 1]):
+                K[A.el_dof[a], A.el_dof[b]] += k * A.el_coef[a] * A.el_coef[b]
+        c = A.el_ycmb[e]
+        if kind == KIND_RADIAL or kind == KIND_ECCENTRIC:
+            for a in range(A.cmb_ptr[c], A.cmb_ptr[c + 1]):
+                for b in range(A.cmb_ptr[c], A.cmb_ptr[c + 1]):
+                    K[A.cmb_dof[a], A.cmb_dof[b]] += k * A.cmb_coef[a] * A.cmb_coef[b]
+        if kind == KIND_ECCENTRIC:
+            cr = A.el_ref[e, 0]
+            ang = y[cr] + A.el_par[e, 1]
+            gx = A.el_par[e, 0] * math.sin(ang)
+            gy = -A.el_par[e, 0] * math.cos(ang)
+            for a in range(A.el_ptr[e], A.el_ptr[e + 1]):
+                K[A.el_dof[a], cr] += k * A.el_coef[a] * gx
+                K[cr, A.el_dof[a]] += k * A.el_coef[a] * gx
+            for a in range(A.cmb_ptr[c], A.cmb_ptr[c + 1]):
+                K[A.cmb_dof[a], cr] += k * A.cmb_coef[a] * gy
+                K[cr, A.cmb_dof[a]] += k * A.cmb_coef[a] * gy
+            K[cr, cr] += k * (gx * gx + gy * gy)
 
 
 @njit

@@ -59,7 +59,9 @@ class ModelArrays(NamedTuple):
     cmb_dof: np.ndarray
     cmb_coef: np.ndarray
     cmb_off: np.ndarray       # [n_cmb] constant offset of each combination
-    # force elements (meshes, shafts, bearings): deflection = sum(c_j q_j) + e0 + TE
+    # force elements, one row each, of the kind ``el_kind`` (KIND_* in kernel.py):
+    # deflection = sum(c_j q_j) + e0 + TE along the element's terms (its x
+    # direction for the 2-D kinds, whose y direction is combination el_ycmb)
     el_ptr: np.ndarray
     el_dof: np.ndarray
     el_coef: np.ndarray
@@ -75,7 +77,7 @@ class ModelArrays(NamedTuple):
     el_phase: np.ndarray      # [n_el] combination giving the mesh phase, -1 = none
     el_rp_ptr: np.ndarray     # [n_el+1] each element's rows of the ripple table
     el_te_ptr: np.ndarray     # [n_el+1] each element's rows of the TE table
-    el_ycmb: np.ndarray       # [n_el] radial bearings: combination of the y deflection (-1: 1-D element)
+    el_ycmb: np.ndarray       # [n_el] 2-D kinds: combination of the y deflection (1-D kinds: unused, -1)
     # stiffness ripple harmonics: k *= 1 + sum amp*cos(order*phase + ph), rows by element
     rp_el: np.ndarray
     rp_order: np.ndarray
@@ -102,6 +104,18 @@ class ModelArrays(NamedTuple):
     fm_ox: np.ndarray         # nominal position of the pair in the frame (x)
     fm_oy: np.ndarray         # nominal position of the pair in the frame (y)
     fm_cmb: np.ndarray        # combination whose rate is the frame's angular speed
+    # element kinds and their own data (docs/engine.md, "Element kinds")
+    el_kind: np.ndarray       # [n_el] KIND_LINEAR, KIND_RADIAL, KIND_ECCENTRIC, KIND_UNBALANCE
+    el_par: np.ndarray        # [n_el, 3] kind parameters (eccentric: e, phase; unbalance: m r, phase)
+    el_ref: np.ndarray        # [n_el, 3] kind DOF references (eccentric: crank; unbalance: shaft angle, x, y)
+
+
+@dataclass(frozen=True)
+class Excitation:
+    """An excitation order of a reducer: ``order`` cycles per input revolution."""
+
+    label: str                # e.g. "stage-1 mesh"
+    order: float
 
 
 @dataclass(frozen=True)
@@ -109,7 +123,19 @@ class Model:
     """An immutable compiled reducer model.
 
     ``arrays`` is what the kernel integrates; the rest names things so that
-    tools (FMU, CLI, analysis) can find their ports without knowing the layout.
+    tools (FMU, CLI, analysis, co-simulation) find what they need without
+    knowing the layout. The reducer-contract fields (docs/fmu-contract.md):
+
+    - ``ports``: DOF index of ``"input"`` and ``"flange"`` (and any others the
+      builder names);
+    - ``ratio``: signed, w_in = ratio * w_flange under rigid kinematics;
+    - ``kinematics``: speed of every DOF per unit flange speed under rigid
+      kinematics (1 at the flange, ``ratio`` at the input); every element's
+      deflection rate vanishes on it;
+    - ``excitations``: the excitation orders with their labels;
+    - ``params``: the resolved parameter values (SI) the model was built from;
+    - ``layout``: the builder's own handles (e.g. a planetary's stage DOFs),
+      for the reducer's outputs and mode classification; opaque to the engine.
     """
 
     name: str
@@ -119,9 +145,17 @@ class Model:
     ports: dict                       # e.g. {"input": 0, "output": 1, "flange": 1}
     ratio: float                      # signed: w_in = ratio * w_out (rigid)
     omega_max: float                  # highest natural frequency [rad/s], prescribed DOFs held
-    meta: dict = field(default_factory=dict)
+    kinematics: np.ndarray = None     # [n] rigid speeds per unit flange speed
+    excitations: tuple = ()           # Excitation, ...
+    params: dict = field(default_factory=dict)
+    layout: object = None
     packed: tuple = ()                # (F, I) buffers of ``arrays`` for compiled calls (packing.py)
     method: str = "dopri5"            # integrator: "dopri5" | "ros2" | "radau" (builder.compile)
+
+    @property
+    def excitation_orders(self) -> dict:
+        """``{label: order per input revolution}``."""
+        return {e.label: e.order for e in self.excitations}
 
     @property
     def n_dof(self) -> int:

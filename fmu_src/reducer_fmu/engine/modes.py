@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from . import elements
 from .model import Model
 
 
@@ -25,21 +26,8 @@ class Modes:
 
 
 def stiffness_matrix(model: Model) -> np.ndarray:
-    A = model.arrays
-    n = model.n_dof
-    K = np.zeros((n, n))
-    for e in range(len(model.element_names)):
-        c = np.zeros(n)
-        for j in range(A.el_ptr[e], A.el_ptr[e + 1]):
-            c[A.el_dof[j]] += A.el_coef[j]
-        K += A.el_k[e, 0] * np.outer(c, c)
-        cy_idx = A.el_ycmb[e]
-        if cy_idx >= 0:  # radial bearing: the y direction too
-            cy = np.zeros(n)
-            for j in range(A.cmb_ptr[cy_idx], A.cmb_ptr[cy_idx + 1]):
-                cy[A.cmb_dof[j]] += A.cmb_coef[j]
-            K += A.el_k[e, 0] * np.outer(cy, cy)
-    return K
+    """Linearised stiffness at the assembly (elements.stiffness_matrix)."""
+    return elements.stiffness_matrix(model.arrays)
 
 
 def modes(model: Model, hold=None) -> Modes:

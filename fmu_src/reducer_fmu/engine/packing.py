@@ -75,6 +75,11 @@ def _i(I, k):
     return carray(_as_pointer(I.ctypes.data + 8 * I[3 * k]), I[3 * k + 1], np.int64)
 
 
+@njit
+def _i2(I, k, ncol):
+    return carray(_as_pointer(I.ctypes.data + 8 * I[3 * k]), (I[3 * k + 1] // ncol, ncol), np.int64)
+
+
 if numba_config.DISABLE_JIT:  # uncompiled runs: plain slices of the buffers
     def _f(F, I, k):  # noqa: F811
         return F[I[3 * k]:I[3 * k] + I[3 * k + 1]]
@@ -84,6 +89,9 @@ if numba_config.DISABLE_JIT:  # uncompiled runs: plain slices of the buffers
 
     def _i(I, k):  # noqa: F811
         return I[I[3 * k]:I[3 * k] + I[3 * k + 1]]
+
+    def _i2(I, k, ncol):  # noqa: F811
+        return _i(I, k).reshape((-1, ncol))
 
 
 @njit
@@ -139,4 +147,7 @@ def unpack(F, I):
         fm_ox=_f(F, I, 46),
         fm_oy=_f(F, I, 47),
         fm_cmb=_i(I, 48),
+        el_kind=_i(I, 49),
+        el_par=_f2(F, I, 50, 3),
+        el_ref=_i2(I, 51, 3),
     )

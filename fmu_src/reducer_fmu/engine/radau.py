@@ -26,9 +26,9 @@ import math
 import numpy as np
 
 from ._jit import njit
-from .integrator import (NONFINITE, OK, STEP_UNDERFLOW, TOO_MANY_STEPS, _current_stiffness, changed_elements,
+from .integrator import (NONFINITE, OK, STEP_UNDERFLOW, TOO_MANY_STEPS, changed_elements,
                          clip_step, colloc_weights, interpolate, locate_switch)
-from .kernel import EL_REGION, internal_forces, rhs
+from .kernel import EL_REGION, elastic_stiffness, internal_forces, rhs
 from .packing import unpack
 
 
@@ -233,7 +233,7 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out, Kc, S1, S2, p1
         h_fact = meta[1]   # step size the factorisations belong to
         faccon = meta[5]
     else:
-        _current_stiffness(A, el_out0, Kc)
+        elastic_stiffness(A, y, el_out0, Kc)
         kreg[:] = reg0
         h_fact = -1.0
         faccon = 1.0
@@ -398,7 +398,7 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out, Kc, S1, S2, p1
                 internal_forces(A, yh, Qs, els)
                 for e in range(ne):
                     reg0[e] = int(els[e, EL_REGION])
-                _current_stiffness(A, els, Kc)
+                elastic_stiffness(A, yh, els, Kc)
                 kreg[:] = reg0
                 h_fact = -1.0
                 faccon = 1.0
@@ -423,7 +423,7 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out, Kc, S1, S2, p1
         if n_changed > 0 or theta > THETA_JAC:
             # a contact/branch change or slow Newton convergence: new Jacobian
             # (a stale one only slows Newton; the solution is the collocation one)
-            _current_stiffness(A, el_out0, Kc)
+            elastic_stiffness(A, y, el_out0, Kc)
             kreg[:] = reg0
             h_fact = -1.0
             if n_changed > 0:

@@ -31,25 +31,31 @@ class SimulationDiverged(RuntimeError):
 
 
 def step(model: Model, state: State, h: float, *, tol: float = DEFAULT_TOL,
-         max_steps: int = 10_000_000) -> int:
+         max_steps: int = 10_000_000, h_max: float | None = None) -> int:
     """Advance ``state`` by ``h`` seconds with its current external forces
     ``state.u`` and prescribed velocities. Returns the integrator status
-    (0 = ok); on failure the state holds the last accepted point."""
+    (0 = ok); on failure the state holds the last accepted point.
+    ``h_max`` [s] caps the internal step (default: ``model.h_max``); DOPRI5
+    keeps its stability limit ``model.h_max`` whatever is asked."""
     if not (h > 0.0 and math.isfinite(h)):
         raise ValueError(f"step size h = {h!r} must be a finite number > 0")
     if not (0.0 < tol < 1.0):
         raise ValueError(f"tol = {tol!r} is outside the allowed range (0, 1)")
     F, I = model.packed
+    if h_max is None or (model.method == "dopri5" and h_max > model.h_max):
+        h_max = model.h_max
+    if not h_max > 0.0:
+        raise ValueError(f"h_max = {h_max!r} must be > 0")
     if model.method == "radau":
         ws = state.work.get("radau")
         if ws is None:
             ws = state.work["radau"] = radau.workspace(model)
         status, t_reached, h_next, acc, rej = radau.advance_packed(
-            F, I, state.y, state.u, state.t, state.t + h, tol, state.h, model.h_max, max_steps,
+            F, I, state.y, state.u, state.t, state.t + h, tol, state.h, h_max, max_steps,
             state.Q, state.el, *ws)
     else:
         status, t_reached, h_next, acc, rej = integrator.advance_packed(
-            F, I, state.y, state.u, state.t, state.t + h, tol, state.h, model.h_max, max_steps,
+            F, I, state.y, state.u, state.t, state.t + h, tol, state.h, h_max, max_steps,
             state.Q, state.el)
     state.t = t_reached if status else state.t + h
     state.h = h_next
@@ -253,3 +259,18 @@ def flange_torque(model: Model, state: State) -> float:
     (:func:`coupled_force`).
     """
     return coupled_force(model, state, model.ports["flange"])
+
+
+def transmission_error(model: Model, y) -> float:
+    """Transmission error at the output [rad]: ``q_flange - q_input / ratio``,
+    positive when the output leads. It is zero at the rigid assembly
+    (:func:`assembled_state`), so it is referred to that position."""
+    return float(y[model.ports["flange"]] - y[model.ports["input"]] / model.ratio)
+
+
+def assembled_state(model: Model, phi_out: float = 0.0, w_out: float = 0.0) -> State:
+    """The rigid assembly: every DOF at its kinematic position and speed
+    (``model.kinematics``) for the flange at ``phi_out`` [rad] turning at
+    ``w_out`` [rad/s]; meshes and bearings undeflected."""
+    k = np.asarray(model.kinematics, dtype=float)
+    return State.initial(model, q0=k * phi_out, v0=k * w_out)

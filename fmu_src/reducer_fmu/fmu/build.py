@@ -137,7 +137,7 @@ def complete_model_description(fmu_path: Path, spec) -> None:
     for idx, sv in enumerate(root.find("ModelVariables"), start=1):
         v = table[sv.get("name")]
         typ = sv[0]
-        if sv.get("causality") == "output":
+        if sv.get("causality") in ("output", "calculatedParameter"):
             outputs.append(idx)
         if v.integer:
             if math.isfinite(v.lo) and v.causality == "parameter":

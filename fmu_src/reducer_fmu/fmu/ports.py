@@ -18,7 +18,7 @@ INF = math.inf
 @dataclass(frozen=True)
 class Var:
     name: str
-    causality: str            # "parameter" | "input" | "output"
+    causality: str            # "parameter" | "calculatedParameter" | "input" | "output"
     unit: str
     description: str
     start: float = 0.0
@@ -38,11 +38,14 @@ INPUTS = (
         display="rpm"),
     Var("tau_load", "input", "N.m", "bench brake torque on the output, positive resists +phi_out "
         "(load_mode 1)"),
+    Var("tau_link", "input", "N.m", "torque on the link from everything but this reducer (gravity, "
+        "contacts, other joints), positive in +phi_out, held over the step (load_mode 2)"),
 )
 
 OUTPUTS = (
     Var("tau_out", "output", "N.m", "torque the reducer applies to the load at the output flange "
-        "(positive accelerates the load in +phi_out)"),
+        "(positive accelerates the load in +phi_out); in load_mode 2 its mean over the last "
+        "communication step (the impulse the link received, / H)"),
     Var("phi_in", "output", "rad", "input shaft angle", display="deg"),
     Var("w_in", "output", "rad/s", "input shaft speed", display="rpm"),
     Var("te", "output", "rad", "transmission error at the output, phi_out - phi_in/ratio from the "
@@ -57,11 +60,30 @@ OUTPUTS = (
         "friction, mesh losses)"),
 )
 
+CALCULATED = (
+    Var("output_stiffness", "calculatedParameter", "N.m/rad", "torsional stiffness at the output "
+        "flange with the input held (initial slopes, backlash closed, mean mesh stiffness), after "
+        "stiffness_scale", display="N.m/arcmin"),
+    Var("input_inertia", "calculatedParameter", "kg.m2", "inertia of the reducer's input side "
+        "(rotor, gears, everything but the output member) reflected to the output through the rigid "
+        "kinematics", display="kg.mm2"),
+    Var("flange_inertia", "calculatedParameter", "kg.m2", "inertia of the output member that turns "
+        "with the flange (belongs to the link in load_mode 0)", display="kg.mm2"),
+    Var("lost_motion", "calculatedParameter", "rad", "output-referred lost motion with the input "
+        "held: the flange's free swing between forward and reverse load, backlash alone (after "
+        "backlash_scale)", display="arcmin"),
+)
+
+
 def solver_params(spec) -> tuple:
     """The integrator settings every FMU exposes, with the reducer's default."""
     return (Param("tolerance", spec.default_tol, "1", "relative tolerance of the error-controlled "
                   "integrator on deflections (overridden by the importer's setupExperiment "
-                  "tolerance when given)", spec.default_tol_source, lo=1e-12, hi=1e-2),)
+                  "tolerance when given)", spec.default_tol_source, lo=1e-12, hi=1e-2),
+            Param("max_step", 0.0, "s", "longest internal step of the implicit integrators; 0: "
+                  "1e-4 s, short enough not to step over a contact that opens and closes again at "
+                  "bench speeds (DOPRI5 always keeps its stability limit, a quarter of the fastest "
+                  "period)", "chosen: 0 (the integrator's limit)", lo=0.0, hi=1.0),)
 
 
 def param_var(p: Param) -> Var:
@@ -74,4 +96,4 @@ def variables(spec) -> tuple:
     extra = tuple(Var(o.name, "output", o.unit, o.description, display=o.display, integer=o.integer)
                   for o in spec.outputs)
     params = tuple(param_var(p) for p in spec.all_params + solver_params(spec))
-    return INPUTS + OUTPUTS + extra + params
+    return INPUTS + OUTPUTS + extra + params + CALCULATED

@@ -27,12 +27,14 @@ status. Therefore nothing here raises into pythonfmu:
   integration makes ``fmi2DoStep`` return fmi2Discard with a log line and
   leaves the state at the start of the step.
 Outputs are never NaN.
+
+Everything reducer-specific comes from the model's contract fields (ports,
+kinematics) and the engine (assembly, TE); this module is FMI plumbing.
 """
 from __future__ import annotations
 
 import math
 
-import numpy as np
 from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
 from pythonfmu.variables import Integer, Real
@@ -42,8 +44,9 @@ from ..engine.checks import ParameterError
 from ..engine.model import State
 from ..engine.kernel import internal_forces_packed
 from ..engine.equilibrium import NoEquilibrium, static_equilibrium
-from ..engine.simulate import coupled_force, flange_torque, step
-from ..params import resolve
+from ..engine.simulate import (accelerations, assembled_state, coupled_force, flange_torque, step,
+                               transmission_error)
+from ..reducers.contract import coupling, lost_motion
 from .ports import INPUTS, solver_params, variables
 
 STEP_BUDGET = 5_000_000
@@ -63,6 +66,7 @@ class ReducerSlave(Fmi2Slave):
         self.description = spec.description
         self._vars = variables(spec)
         self._table = {p.name: p for p in spec.all_params + solver_params(spec)}
+        self._solver = {p.name for p in solver_params(spec)}
         self._par = {p.name: p.default for p in self._table.values()}
         self._in = {v.name: v.start for v in INPUTS}
         self._out = {v.name: 0.0 for v in self._vars if v.causality == "output"}
@@ -72,7 +76,8 @@ class ReducerSlave(Fmi2Slave):
         self._fmi_tol = None
         self.model = None
         self.state = None
-        self._te0 = 0.0
+        self._calc = {}           # calculated parameters, computed when first asked
+        self._w0 = 0.0            # load_mode 2: flange speed at the start of the last step
         from pythonfmu.default_experiment import DefaultExperiment
         self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=0.5, step_size=1e-4)
         for v in self._vars:
@@ -81,6 +86,10 @@ class ReducerSlave(Fmi2Slave):
     # ---- registration -----------------------------------------------------
     def _fmi_variable(self, v):
         cls = Integer if v.integer else Real
+        if v.causality == "calculatedParameter":
+            return cls(v.name, causality=Fmi2Causality.calculatedParameter,
+                       variability=Fmi2Variability.fixed, description=v.description,
+                       getter=lambda n=v.name: self._calculated(n))
         if v.causality == "parameter":
             return cls(v.name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
                        description=v.description, getter=lambda n=v.name: self._par[n],
@@ -92,6 +101,23 @@ class ReducerSlave(Fmi2Slave):
         var = Fmi2Variability.discrete if v.integer else Fmi2Variability.continuous
         return cls(v.name, causality=Fmi2Causality.output, variability=var,
                    description=v.description, getter=lambda n=v.name: self._output(n))
+
+    def _model_values(self) -> dict:
+        """The parameters the model is built from (all but the solver's)."""
+        return {k: v for k, v in self._par.items() if k not in self._solver}
+
+    def _calculated(self, name):
+        if self.model is None:
+            return 0.0
+        if name not in self._calc:
+            if name == "lost_motion":    # two static solves: only when asked
+                values = self._model_values()
+                self._calc[name] = lost_motion(type(self).spec, values)
+            else:
+                c = coupling(self.model)
+                self._calc.update(output_stiffness=c.stiffness, input_inertia=c.input_inertia,
+                                  flange_inertia=c.flange_inertia)
+        return self._calc[name]
 
     def _output(self, name):
         if self.state is None:
@@ -127,8 +153,9 @@ class ReducerSlave(Fmi2Slave):
 
     def exit_initialization_mode(self):
         try:
-            values = {k: v for k, v in self._par.items() if k != "tolerance"}
+            values = self._model_values()
             self.model = type(self).spec.build(values)
+            self._calc = {}
         except (ParameterError, KeyError, ValueError) as e:
             return self._reject(getattr(e, "name", "parameters"), f"cannot build the model: {e}")
         self.tol = self._fmi_tol if self._fmi_tol is not None else self._par["tolerance"]
@@ -144,24 +171,19 @@ class ReducerSlave(Fmi2Slave):
         self._refresh_derived()
 
     def _assemble(self) -> State:
-        """Rigid-kinematics start: every DOF at its kinematic position and speed
-        for the given output angle and speed (or the speed source); with
-        ``start_loaded`` then moved to the static equilibrium under the inputs
-        (the TE output stays referred to the rigid assembly)."""
+        """Rigid assembly for the given output angle and speed (or the speed
+        source's); with ``start_loaded`` then moved to the static equilibrium
+        under the inputs (TE stays referred to the rigid assembly)."""
         m = self.model
-        kin = m.meta.get("kinematics")
-        if kin is None:
-            kin = [m.ratio if i == m.ports["input"] else 1.0 for i in range(m.n_dof)]
-        kin = np.asarray(kin, dtype=float)
-        w_out = self._in["w_out"] if self._par["load_mode"] == 0 else 0.0
-        if self._par["drive_mode"] == 1:
-            w_out = self._in["w_in_ref"] / m.ratio if self._par["load_mode"] == 1 else w_out
-        phi_out = self._in["phi_out"] if self._par["load_mode"] == 0 else 0.0
-        st = State.initial(m, q0=kin * phi_out, v0=kin * w_out)
+        follows_link = self._par["load_mode"] != 1
+        w_out = self._in["w_out"] if follows_link else 0.0
+        if self._par["drive_mode"] == 1 and not follows_link:
+            w_out = self._in["w_in_ref"] / m.ratio
+        phi_out = self._in["phi_out"] if follows_link else 0.0
+        st = assembled_state(m, phi_out, w_out)
         st.t = getattr(self, "_t_start", 0.0)
         self._apply_inputs(st)
-        self._te0 = 0.0
-        self._te0 = self._te(st)
+        self._w0 = float(st.y[m.n_dof + m.ports["flange"]])
         if self._par["start_loaded"] == 1:
             static_equilibrium(m, st)
         return st
@@ -175,15 +197,35 @@ class ReducerSlave(Fmi2Slave):
             st.u[i_in] = self._in["tau_in"]
         else:
             st.y[n + i_in] = self._in["w_in_ref"]
-        if self._par["load_mode"] == 0:
+        mode = self._par["load_mode"]
+        if mode == 0:      # the flange follows the link
             st.y[i_fl] = self._in["phi_out"]
             st.y[n + i_fl] = self._in["w_out"]
-        else:
+        elif mode == 2:
+            # the step starts where the link is: the whole reducer moved
+            # rigidly onto it, so no mesh or bearing deflection jumps (moving
+            # the flange alone would kick every stiff mode at every step)
+            dq = self._in["phi_out"] - st.y[i_fl]
+            dw = self._in["w_out"] - st.y[n + i_fl]
+            k = m.kinematics
+            st.y[:n] += k * dq
+            st.y[n:2 * n] += k * dw
+        if mode == 1:
             st.u[i_fl] -= self._in["tau_load"]
+        elif mode == 2:
+            st.u[i_fl] += self._in["tau_link"]
 
-    def _te(self, st: State) -> float:
-        m = self.model
-        return st.y[m.ports["flange"]] - st.y[m.ports["input"]] / m.ratio - self._te0
+    def _link_torque(self) -> float:
+        """load_mode 2: torque the reducer applied to the link (inertia J_load):
+        over the last step the mean, J_load (w_end - w_start) / H - tau_link;
+        before any step the instantaneous J_load a - tau_link."""
+        m, st = self.model, self.state
+        i_fl = m.ports["flange"]
+        if self._rate_h > 0.0:
+            acc = (st.y[m.n_dof + i_fl] - self._w0) / self._rate_h
+        else:
+            acc = accelerations(m, st)[i_fl]
+        return float(self._par["J_load"] * acc - self._in["tau_link"])
 
     def _bind_outputs(self):
         """One small function per output, reading the current state when the
@@ -203,16 +245,21 @@ class ReducerSlave(Fmi2Slave):
                 return -(coupled_force(m, st, i_in) + float(st.u[i_in]))
             return sv._in["tau_in"]
 
+        link_mode = self._par["load_mode"] == 2
+
+        def tau_out():
+            return sv._link_torque() if link_mode else flange_torque(m, sv.state)
+
         g = {
-            "tau_out": lambda: flange_torque(m, sv.state),
+            "tau_out": tau_out,
             "phi_in": lambda: float(sv.state.y[i_in]),
             "w_in": lambda: float(sv.state.y[n + i_in]),
             "phi_load": lambda: float(sv.state.y[i_fl]),
             "w_load": lambda: float(sv.state.y[n + i_fl]),
-            "te": lambda: float(sv._te(sv.state)),
+            "te": lambda: transmission_error(m, sv.state.y),
             "tau_motor": tau_motor,
             "P_in": lambda: tau_motor() * float(sv.state.y[n + i_in]),
-            "P_out": lambda: flange_torque(m, sv.state) * float(sv.state.y[n + i_fl]),
+            "P_out": lambda: tau_out() * float(sv.state.y[n + i_fl]),
             "E_loss": lambda: float(sv.state.y[3 * n]),
         }
         self._rate_start = {}     # rate outputs: value of rate_of at the step start
@@ -258,8 +305,10 @@ class ReducerSlave(Fmi2Slave):
             self._rate_start[o.name] = o.rate_of(self.model, st)
         self._rate_h = 0.0
         self._apply_inputs(st)
+        self._w0 = float(st.y[self.model.n_dof + self.model.ports["flange"]])
         st.t = current_time
-        status = step(self.model, st, step_size, tol=self.tol, max_steps=STEP_BUDGET)
+        status = step(self.model, st, step_size, tol=self.tol, max_steps=STEP_BUDGET,
+                      h_max=self._par["max_step"] or None)
         if status != integrator.OK:
             t_fail = st.t
             st.y[:], st.t, st.h = saved
@@ -275,7 +324,8 @@ class ReducerSlave(Fmi2Slave):
     def _get_fmu_state(self):
         return {"par": dict(self._par), "in": dict(self._in), "initialized": self._initialized,
                 "errors": dict(self._errors),
-                "fmi_tol": self._fmi_tol, "te0": self._te0,
+                "fmi_tol": self._fmi_tol, "w0": self._w0, "rate_h": getattr(self, "_rate_h", 0.0),
+                "rate_start": dict(getattr(self, "_rate_start", {})),
                 "state": self.state.to_dict() if self.state is not None else None}
 
     def _set_fmu_state(self, s):
@@ -283,14 +333,17 @@ class ReducerSlave(Fmi2Slave):
         self._par = dict(s["par"])
         self._in = dict(s["in"])
         self._fmi_tol = s["fmi_tol"]
-        self._te0 = s["te0"]
+        self._w0 = s["w0"]
         self._errors = dict(s["errors"])
         self._initialized = s["initialized"]
         if self._initialized:
             if rebuild:
-                values = {k: v for k, v in self._par.items() if k != "tolerance"}
+                values = self._model_values()
                 self.model = type(self).spec.build(values)
+                self._calc = {}
             self.tol = self._fmi_tol if self._fmi_tol is not None else self._par["tolerance"]
             self.state = State.from_dict(s["state"], self.model)
             self._bind_outputs()
+            self._rate_h = s["rate_h"]
+            self._rate_start = dict(s["rate_start"])
             self._refresh_derived()

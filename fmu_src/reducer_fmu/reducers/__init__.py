@@ -1,13 +1,29 @@
-"""Reducer builders. Each module defines ``SPEC`` (a :class:`ReducerSpec`)."""
-from .base import BENCH_PARAMS, ReducerSpec
-from . import compact, planetary
+"""Reducer builders. Every module of this package that defines ``SPEC`` (a
+:class:`ReducerSpec`) is registered: adding a reducer is adding a module."""
+import importlib
+import pkgutil
 
-REGISTRY = {s.name: s for s in (compact.SPEC, planetary.SPEC)}
+from .base import CONTRACT_PARAMS, ReducerSpec
 
 
-def with_fmu():
-    """The reducers that are built as FMUs."""
-    return [s for s in REGISTRY.values() if s.has_fmu]
+def _discover() -> dict:
+    found = {}
+    for info in sorted(pkgutil.iter_modules(__path__), key=lambda i: i.name):
+        mod = importlib.import_module(f"{__name__}.{info.name}")
+        spec = getattr(mod, "SPEC", None)
+        if isinstance(spec, ReducerSpec):
+            if spec.name in found:
+                raise RuntimeError(f"two reducers are called {spec.name!r}")
+            found[spec.name] = spec
+    return found
+
+
+REGISTRY = _discover()
+
+
+def all_specs() -> list:
+    """Every registered reducer (each one is built as an FMU)."""
+    return list(REGISTRY.values())
 
 
 def get(name: str) -> ReducerSpec:
@@ -18,4 +34,4 @@ def get(name: str) -> ReducerSpec:
     raise KeyError(f"unknown reducer {name!r}; available: {', '.join(REGISTRY)}")
 
 
-__all__ = ["BENCH_PARAMS", "ReducerSpec", "REGISTRY", "get", "with_fmu"]
+__all__ = ["CONTRACT_PARAMS", "ReducerSpec", "REGISTRY", "all_specs", "get"]

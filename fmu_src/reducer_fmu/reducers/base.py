@@ -1,35 +1,61 @@
-"""What every reducer provides, and the bench/port parameters all FMUs share.
+"""What every reducer provides, and the parameters all FMUs share.
 
 A reducer is data: a parameter table and a small builder that lays out bodies
-and elements with :class:`~reducer_fmu.engine.builder.ModelBuilder`. Port
-DOFs are named in ``Model.ports``:
+and elements with :class:`~reducer_fmu.engine.builder.ModelBuilder` and
+declares its contract on the compiled :class:`~reducer_fmu.engine.model.Model`
+(ports, rigid kinematics, excitation orders, parameters). Port DOFs are named
+in ``Model.ports``:
 
 - ``input``: the input shaft (motor rotor + input gear), angle phi_in;
 - ``flange``: the output flange, angle phi_out (prescribed by the load model in
-  load_mode 0, an internal brake inertia in load_mode 1).
+  load_mode 0; carrying the inertia J_load in load_modes 1 and 2).
+
+The contract as a whole is written down in docs/fmu-contract.md.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from typing import Callable
 
+from ..engine.builder import Scales
 from ..params import Param
 
-BENCH_PARAMS = (
+CONTRACT_PARAMS = (
     Param("drive_mode", 0, "", "0: input shaft driven by tau_in (co-simulation); "
           "1: input shaft follows speed w_in_ref (test-bench speed source)", "FMU contract",
           lo=0, hi=1, integer=True),
-    Param("load_mode", 0, "", "0: output flange follows phi_out/w_out (co-simulation); "
-          "1: output carries inertia J_load braked by tau_load (test bench)", "FMU contract",
-          lo=0, hi=1, integer=True),
+    Param("load_mode", 0, "", "0: output flange follows phi_out/w_out (co-simulation, motion "
+          "coupling); 1: output carries inertia J_load braked by tau_load (test bench); 2: "
+          "co-simulation with the link's inertia J_load inside the FMU: each step starts at "
+          "phi_out/w_out, the link moves under the reducer torque and tau_link, tau_out is the "
+          "step's mean (interface coupling, docs/fmu-contract.md)", "FMU contract",
+          lo=0, hi=2, integer=True),
     Param("start_loaded", 0, "", "0: start at the rigid assembly position (the load steps on at "
           "t = 0); 1: start from the static equilibrium under the inputs at the start "
           "(meshes and bearings already deflected: no load-step transient)", "FMU option",
           lo=0, hi=1, integer=True),
-    Param("J_load", 0.05, "kg.m2", "bench load inertia at the output flange (load_mode 1)",
+    Param("J_load", 0.05, "kg.m2", "load inertia at the output flange: the bench's (load_mode 1) "
+          "or the link's as the joint sees it (load_mode 2)",
           "chosen: of the order of a humanoid shank+foot about the knee (0.05 kg*m^2)",
           lo=0.0, lo_open=True),
+    Param("stiffness_scale", 1.0, "1", "study scale on every mesh, shaft and bearing stiffness "
+          "(curve breaks at the same torques; damping coefficients x sqrt(scale), so damping "
+          "ratios stay)", "FMU contract: 1 = the preset", lo=0.0, hi=1e3, lo_open=True),
+    Param("backlash_scale", 1.0, "1", "study scale on every backlash (mesh and shaft dead zones; "
+          "bearing clearances stay)", "FMU contract: 1 = the preset", lo=0.0, hi=1e3),
+    Param("te_scale", 1.0, "1", "study scale on every transmission-error harmonic amplitude",
+          "FMU contract: 1 = the preset", lo=0.0, hi=1e3),
 )
+
+
+def scales(p: dict) -> Scales:
+    """The builder scales from resolved contract parameters."""
+    return Scales(p["stiffness_scale"], p["backlash_scale"], p["te_scale"])
+
+
+def flange_free(p: dict) -> bool:
+    """Whether the flange is a free body carrying J_load (load_modes 1, 2)."""
+    return p["load_mode"] != 0
 
 
 @dataclass(frozen=True)
@@ -51,19 +77,28 @@ class Output:
 
 @dataclass(frozen=True)
 class ReducerSpec:
+    """A reducer: its parameter table, its builder and what its FMU offers.
+
+    ``build(values) -> Model`` resolves ``values`` against ``all_params`` and
+    returns a model whose contract fields (ports, ratio, kinematics,
+    excitations, params) are filled. ``mode_families(model, modes)`` names
+    the family of each mode (e.g. Lin & Parker's for planetaries); None when
+    the reducer has no classification.
+    """
+
     name: str                 # CLI name, e.g. "compact"
     fmu_name: str             # model identifier, e.g. "CompactReducer"
     description: str
-    params: tuple             # Param table (without BENCH_PARAMS)
+    params: tuple             # Param table (without CONTRACT_PARAMS)
     build: Callable           # build(values: dict) -> Model
     outputs: tuple = field(default_factory=tuple)
     default_speed_rpm: float = 1000.0
     default_load_nm: float = 30.0
-    has_fmu: bool = True      # False: model only (Python API, info, modes), not built as an FMU
     bench_outputs: tuple = ()  # extra outputs the test bench records and analyses (accelerometers)
     default_tol: float = 1e-6  # the FMU's default integrator tolerance
     default_tol_source: str = "chosen: deflection errors ~1e-6 of the elastic scale"
+    mode_families: Callable | None = None
 
     @property
     def all_params(self) -> tuple:
-        return tuple(self.params) + BENCH_PARAMS
+        return tuple(self.params) + CONTRACT_PARAMS

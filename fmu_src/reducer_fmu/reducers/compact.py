@@ -20,10 +20,9 @@ from ..engine.builder import Curve, ModelBuilder
 from ..engine.checks import ParameterError
 from ..engine.kernel import EL_DEFLECTION, EL_SIDE, EL_STIFFNESS
 from ..params import Param, resolve
-from .base import BENCH_PARAMS, Output, ReducerSpec
-
-ARCMIN = math.pi / (180.0 * 60.0)
-ARCSEC = ARCMIN / 60.0
+from ..engine.model import Excitation
+from ..units import ARCSEC
+from .base import CONTRACT_PARAMS, Output, ReducerSpec, flange_free, scales
 
 # Mesh stage-1 order of the paper-B planetary: f_m = (n_s - n_c) z_s / 60 with
 # i_1 = 1 + z_r/z_s = 1 + 72/18 = 5, so per input revolution z_s (1 - 1/i_1) = 14.4.
@@ -104,14 +103,14 @@ def curve_from(p: dict) -> Curve:
 
 def build(values: dict | None = None):
     """Compile a CompactReducer model from parameter overrides (SI units)."""
-    p = resolve(PARAMS + BENCH_PARAMS, values)
+    p = resolve(PARAMS + CONTRACT_PARAMS, values)
     N = p["ratio"]
     if abs(N) < 1.0:
         raise ParameterError("ratio", N, "[-1000, -1] or [1, 1000]")
-    curve = curve_from(p)
-    lm1 = p["load_mode"] == 1
+    lm1 = flange_free(p)
     rigid = p["k_out_shaft"] == 0.0
-    b = ModelBuilder("CompactReducer")
+    b = ModelBuilder("CompactReducer", scales(p))
+    curve = curve_from(p)      # as rated: the builder applies the study scales
     i_in = b.body("input", p["J_in"], prescribed=p["drive_mode"] == 1)
     j_out = p["J_out"] + (p["J_load"] if (rigid and lm1) else 0.0)
     i_out = b.body("output", j_out, prescribed=rigid and not lm1)
@@ -132,18 +131,20 @@ def build(values: dict | None = None):
         b.element("out_shaft", [(i_out, 1.0, True), (i_fl, -1.0, False)], Curve.linear(p["k_out_shaft"]),
                   damping=2.0 * p["zeta"] * math.sqrt(p["k_out_shaft"] * j_red),
                   deflection_scale=curve.s[0] if curve.s[0] < math.inf else 1e-3)
+    kin = [0.0] * b.n_dof
+    kin[i_in] = N
+    kin[i_out] = kin[i_fl] = 1.0
     if p["tau_coulomb"] > 0.0 or p["c_viscous"] > 0.0:
         b.friction([(i_in, 1.0)], viscous=p["c_viscous"], coulomb=p["tau_coulomb"], speed_eps=p["w_eps"])
     per_input_rev = {0: 1.0, 1: 1.0 / abs(N)}
-    orders = {"input rotation": 1.0, "output rotation": 1.0 / abs(N)}
+    orders = [Excitation("input rotation", 1.0), Excitation("output rotation", 1.0 / abs(N))]
     if ripple:
-        orders["mesh (stiffness ripple)"] = p["ripple_order"]
+        orders.append(Excitation("mesh (stiffness ripple)", p["ripple_order"]))
     for k in (1, 2):
         if p[f"te{k}_amp"] > 0.0:
-            orders[f"TE harmonic {k}"] = p[f"te{k}_order"] * per_input_rev[p[f"te{k}_ref"]]
+            orders.append(Excitation(f"TE harmonic {k}", p[f"te{k}_order"] * per_input_rev[p[f"te{k}_ref"]]))
     return b.compile(ports={"input": i_in, "output": i_out, "flange": i_fl}, ratio=N,
-                     meta={"params": p, "curve": curve, "mesh_damping": d_mesh,
-                           "excitation_orders": orders})
+                     kinematics=kin, excitations=orders, params=p)
 
 
 def _mesh(column):

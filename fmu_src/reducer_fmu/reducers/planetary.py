@@ -22,13 +22,13 @@ from ..engine.builder import Curve, ModelBuilder
 from ..engine.checks import ParameterError
 from ..engine.kernel import EL_FORCE
 from ..params import Param, resolve
-from .base import BENCH_PARAMS, Output, ReducerSpec
+from ..engine.model import Excitation
+from ..engine.modes import classify_planetary
+from ..units import DEG, G, KGMM2
+from .base import CONTRACT_PARAMS, Output, ReducerSpec, flange_free, scales
 from .gear_geometry import GearPair, planetary_ratio
 from .planetary_stage import StageSpec, add_stage
 
-DEG = math.pi / 180
-G = 1e-3          # g -> kg
-KGMM2 = 1e-6      # kg mm^2 -> kg m^2
 T1 = "paper B Table 1 (reducers.md B)"
 
 PARAMS = (
@@ -70,8 +70,11 @@ PARAMS = (
     Param("I_p2", 5.4764 * KGMM2, "kg.m2", "stage-2 planet inertia", T1, lo=0.0, lo_open=True,
           display="kg.mm2"),
     Param("I_r2", 143.92 * KGMM2, "kg.m2", "stage-2 ring inertia", T1, lo=0.0, lo_open=True, display="kg.mm2"),
-    Param("J_in_extra", 0.0, "kg.m2", "motor rotor inertia on the stage-1 sun", "chosen: 0, the bench "
-          "speed source holds the input", lo=0.0),
+    Param("J_in_extra", 0.0251 / 22.5 ** 2, "kg.m2", "motor rotor inertia on the stage-1 sun (in "
+          "drive_mode 1 the speed source holds the input whatever its inertia)",
+          "Menagerie Unitree G1 knee: armature 0.0251 kg*m^2 / N^2 with N = 22.5 (anchors.md), the "
+          "compact reducer's J_in: the same motor on every reducer of the leg", lo=0.0,
+          display="kg.mm2"),
     # ---- stiffness, damping, errors -------------------------------------------
     Param("c_gamma", 20e9, "N/m2", "mesh stiffness per unit face width (transverse, x cos(beta))",
           "ISO 6336-1 c_gamma 17-21 N/(mm um) for steel (anchors.md); chosen mid-range", lo=1e8, hi=1e12,
@@ -148,14 +151,14 @@ def build(values: dict | None = None, *, integrator: str = "radau"):
     against the tiny I_c1 put the fastest mode at 3.6e6 rad/s, far above the
     dynamics of interest), "implicit" (ROS2, order 2) or "explicit" (DOPRI5,
     resolves every mode: ~100x slower here; for reference solutions)."""
-    p = resolve(PARAMS + BENCH_PARAMS, values)
+    p = resolve(PARAMS + CONTRACT_PARAMS, values)
     i1 = planetary_ratio(p["z_s1"], p["z_r1"])
     i2 = planetary_ratio(p["z_s2"], p["z_r2"])
     ratio = i1 * i2
     if abs(p["ratio"] - ratio) > 1e-9 * ratio:
         raise ParameterError("ratio", p["ratio"], f"{{{ratio:g}}} (calculated from the tooth counts)")
-    lm1 = p["load_mode"] == 1
-    b = ModelBuilder("PlanetaryReducer")
+    lm1 = flange_free(p)
+    b = ModelBuilder("PlanetaryReducer", scales(p))
     s1, sp1, _ = _stage(p, 1, False)
     s2, sp2, _ = _stage(p, 2, not lm1)
     if lm1:
@@ -167,11 +170,9 @@ def build(values: dict | None = None, *, integrator: str = "radau"):
     I_carried = s2.I_s + s2.I_c / i2 ** 2
     b.element("coupling", [(d1.carrier[2], 1.0, True), (d2.sun[2], -1.0, False)], Curve.linear(p["k_coupling"]),
               damping=2 * p["zeta_coupling"] * math.sqrt(p["k_coupling"] * I_carried))
-    model = b.compile(ports={"input": d1.sun[2], "flange": d2.carrier[2]}, ratio=ratio, integrator=integrator,
-                      meta={"params": p, "stages": (d1, d2), "stage_specs": (s1, s2),
-                            "kinematics": _kinematics(b, s1, s2, d1, d2, ratio),
-                            "excitation_orders": _orders(p, i1, i2)})
-    return model
+    return b.compile(ports={"input": d1.sun[2], "flange": d2.carrier[2]}, ratio=ratio,
+                     integrator=integrator, kinematics=_kinematics(b, s1, s2, d1, d2, ratio),
+                     excitations=_orders(p, i1, i2), params=p, layout=(d1, d2))
 
 
 def _kinematics(b, s1, s2, d1, d2, ratio):
@@ -191,13 +192,14 @@ def _orders(p, i1, i2):
     zs1, zs2 = p["z_s1"], p["z_s2"]
     m1 = zs1 * (1 - 1 / i1)                    # (n_s - n_c) z_s / n_s
     m2 = zs2 * (1 - 1 / i2) / i1
-    return {"sun rotation": 1.0, "stage-1 mesh": m1, "stage-2 mesh": m2,
-            "stage-1 carrier rotation": 1 / i1, "output rotation": 1 / (i1 * i2)}
+    return [Excitation("sun rotation", 1.0), Excitation("stage-1 mesh", m1),
+            Excitation("stage-2 mesh", m2), Excitation("stage-1 carrier rotation", 1 / i1),
+            Excitation("output rotation", 1 / (i1 * i2))]
 
 
 def _mesh_force(stage, kind, n):
     def f(model, state):
-        d = model.meta["stages"][stage - 1]
+        d = model.layout[stage - 1]
         e = (d.meshes_sp if kind == "sp" else d.meshes_rp)[n - 1]
         return state.el[e, EL_FORCE]
     return f
@@ -205,7 +207,7 @@ def _mesh_force(stage, kind, n):
 
 def _share(stage, n):
     def f(model, state):
-        d = model.meta["stages"][stage - 1]
+        d = model.layout[stage - 1]
         F = [state.el[e, EL_FORCE] for e in d.meshes_sp]
         tot = sum(F)
         return 3.0 * F[n - 1] / tot if tot != 0.0 else 1.0
@@ -216,10 +218,10 @@ def _ring_in_frame(model, state, stage):
     """Stage ``stage``'s DOF layout, the accelerometer radius, and the ring
     centre (x, y), its frame-relative velocity, the carrier speed w and the
     carrier frame's orientation (cos, sin) at ``state``."""
-    d = model.meta["stages"][stage - 1]
+    d = model.layout[stage - 1]
     n, y = model.n_dof, state.y
     th, w = y[d.carrier[2]], y[n + d.carrier[2]]
-    return (d, model.meta["params"]["r_accel"], y[d.ring[0]], y[d.ring[1]], y[n + d.ring[0]],
+    return (d, model.params["r_accel"], y[d.ring[0]], y[d.ring[1]], y[n + d.ring[0]],
             y[n + d.ring[1]], w, math.cos(th), math.sin(th))
 
 
@@ -285,4 +287,5 @@ SPEC = ReducerSpec(
                        "both housing accelerations p-p and RMS within 0.5 %; in the rattling "
                        "regime (5 N m) use 1e-6 (docs/planetary.md)",
     bench_outputs=("housing1.ax", "housing1.ay", "housing2.ax", "housing2.ay"),
+    mode_families=lambda model, md: classify_planetary(model, md, model.layout),
 )

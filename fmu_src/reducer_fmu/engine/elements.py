@@ -1,0 +1,102 @@
+"""Element kinds: the tag table and the linearisation every kind provides.
+
+Every force element has a kind (``ModelArrays.el_kind``); what each kind
+reads from the arrays and where its law lives:
+
+========== ================================================= =====================
+kind       deflection                                        law (kernel.py)
+========== ================================================= =====================
+LINEAR     d = c . q + e0 + TE, 1-D (meshes, shafts, the      ``_linear_element``
+           torsional and axial parts of bearings)
+RADIAL     (d_x, d_y) = (c_x . q, c_y . q) + e0, isotropic    ``_radial_bearing``
+           2-D bearing with optional radial clearance
+ECCENTRIC  (d_x, d_y) = (c_x . q, c_y . q) - e (cos, sin)     ``_eccentric``
+           (theta + phase), theta = q[el_ref[e, 0]]: a body
+           on an eccentric of a crank, through its bearing
+UNBALANCE  none; mass m at radius r on a shaft (angle          ``_unbalance``
+           el_ref[e, 0], centre translations el_ref[e, 1:3]
+           or -1 if the centre is held): m r w^2 along the
+           actual angle plus the tangential m r dw/dt
+========== ================================================= =====================
+
+docs/engine.md has the checklist of every place a new kind touches.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+KIND_LINEAR, KIND_RADIAL, KIND_ECCENTRIC, KIND_UNBALANCE = 0, 1, 2, 3
+KIND_NAMES = {KIND_LINEAR: "linear", KIND_RADIAL: "radial", KIND_ECCENTRIC: "eccentric",
+              KIND_UNBALANCE: "unbalance"}
+
+
+def _terms(A, e, n):
+    g = np.zeros(n)
+    for j in range(A.el_ptr[e], A.el_ptr[e + 1]):
+        g[A.el_dof[j]] += A.el_coef[j]
+    return g
+
+
+def _combination(A, c, n):
+    g = np.zeros(n)
+    for j in range(A.cmb_ptr[c], A.cmb_ptr[c + 1]):
+        g[A.cmb_dof[j]] += A.cmb_coef[j]
+    return g
+
+
+def gradients(A, e: int, q) -> list:
+    """Gradients of element ``e``'s deflection components with respect to the
+    coordinates at ``q`` (TE and ripple left out): one vector for LINEAR, two
+    (x, y) for RADIAL and ECCENTRIC, none for UNBALANCE (it has no spring)."""
+    n = A.mass.shape[0]
+    kind = A.el_kind[e]
+    if kind == KIND_UNBALANCE:
+        return []
+    gx = _terms(A, e, n)
+    if kind == KIND_LINEAR:
+        return [gx]
+    gy = _combination(A, A.el_ycmb[e], n)
+    if kind == KIND_ECCENTRIC:
+        c = A.el_ref[e, 0]
+        ang = q[c] + A.el_par[e, 1]
+        gx[c] += A.el_par[e, 0] * math.sin(ang)
+        gy[c] -= A.el_par[e, 0] * math.cos(ang)
+    return [gx, gy]
+
+
+def stiffness_matrix(A, q=None, use_max: bool = False) -> np.ndarray:
+    """Linearised stiffness sum k g g^T over every element at ``q`` (default:
+    the assembly, q = 0), each at the initial slope of its curve with the
+    ripple at its mean, backlash closed; ``use_max``: the largest slope and the
+    ripple at its peak (for the highest natural frequency)."""
+    n = A.mass.shape[0]
+    q = np.zeros(n) if q is None else q
+    K = np.zeros((n, n))
+    for e in range(A.el_kind.shape[0]):
+        k = A.el_k[e].max() if use_max else A.el_k[e, 0]
+        if use_max:
+            k *= 1.0 + np.abs(A.rp_amp[A.el_rp_ptr[e]:A.el_rp_ptr[e + 1]]).sum()
+        for g in gradients(A, e, q):
+            K += k * np.outer(g, g)
+    return K
+
+
+def damping_matrix(A, q=None) -> np.ndarray:
+    """Linear damping: element dampers along their gradients and the friction
+    elements linearised at standstill (viscous + Coulomb / speed_eps)."""
+    n = A.mass.shape[0]
+    q = np.zeros(n) if q is None else q
+    C = np.zeros((n, n))
+    for e in range(A.el_kind.shape[0]):
+        if A.el_damp[e] == 0.0:
+            continue
+        for g in gradients(A, e, q):
+            C += A.el_damp[e] * np.outer(g, g)
+    for r in range(A.fr_cv.shape[0]):
+        g = np.zeros(n)
+        for j in range(A.fr_ptr[r], A.fr_ptr[r + 1]):
+            g[A.fr_dof[j]] += A.fr_coef[j]
+        C += (A.fr_cv[r] + A.fr_tc[r] / A.fr_ueps[r]) * np.outer(g, g)
+    return C

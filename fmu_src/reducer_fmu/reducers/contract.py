@@ -1,0 +1,87 @@
+"""What a co-simulation needs to know about a reducer, computed from the
+model itself (docs/fmu-contract.md): the output-referred torsional stiffness
+and lost motion, the inertias on either side of the output, the lowest mode
+with the flange held, and the coupling-step figure built from them."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..engine.equilibrium import static_equilibrium
+from ..engine.model import Model, State
+from ..engine.modes import modes, static_stiffness
+
+
+@dataclass(frozen=True)
+class Coupling:
+    """Output-side figures of a reducer model (SI).
+
+    stiffness: torsional stiffness at the flange with the input held [N*m/rad]
+        (every element at its initial slope, backlash closed, ripple at its mean);
+    input_inertia: inertia of everything but the flange DOF, reflected to the
+        output through the rigid kinematics, k^T M k without the flange [kg*m^2];
+    flange_inertia: inertia of the flange DOF itself (the output member) [kg*m^2];
+    omega_held: lowest natural frequency with the flange held, input free [rad/s].
+    """
+
+    stiffness: float
+    input_inertia: float
+    flange_inertia: float
+    omega_held: float
+
+    @property
+    def reflected_inertia(self) -> float:
+        """Whole reducer as one rigid inertia at the output [kg*m^2]."""
+        return self.input_inertia + self.flange_inertia
+
+    def omega(self, J_link: float) -> float:
+        """Frequency [rad/s] of the reducer spring between the input side and
+        a link of inertia ``J_link`` (the flange member moving with the link):
+        sqrt(k (1/J_input + 1/(J_link + J_flange)))."""
+        return math.sqrt(self.stiffness * (1.0 / self.input_inertia
+                                           + 1.0 / (J_link + self.flange_inertia)))
+
+
+def coupling(model: Model) -> Coupling:
+    i_in, i_fl = model.ports["input"], model.ports["flange"]
+    A = model.arrays
+    M = A.mfull if A.mfull.shape[0] > 0 else np.diag(A.mass)
+    k = np.asarray(model.kinematics, dtype=float)
+    if k[i_fl] != 1.0:
+        raise ValueError(f"{model.name}: kinematics must be 1 at the flange, got {k[i_fl]!r}")
+    J_total = float(k @ M @ k)
+    J_fl = float(M[i_fl, i_fl])
+    md = modes(model, hold=[i_fl])
+    f = md.frequencies_hz[md.frequencies_hz > 0.0]
+    return Coupling(stiffness=static_stiffness(model, i_fl, hold=[i_in]),
+                    input_inertia=J_total - J_fl, flange_inertia=J_fl,
+                    omega_held=float(2 * math.pi * f[0]) if f.size else 0.0)
+
+
+def lost_motion(spec, values: dict | None = None) -> float:
+    """Output-referred lost motion [rad]: with the input held, the flange
+    angle between a forward and a reverse torque (the torque that twists the
+    linearised reducer by 1 mrad), less the elastic part of the same swing
+    without backlash, so it is the backlash alone whatever the stiffness
+    curve. TE is off; the ripple stays at the assembly phase.
+    """
+    base = dict(values or {})
+    base.update(drive_mode=1, load_mode=1, start_loaded=0, te_scale=0.0)
+    swing = []
+    for bl in (None, 0.0):
+        v = dict(base)
+        if bl is not None:
+            v["backlash_scale"] = bl
+        m = spec.build(v)
+        k = coupling(m).stiffness
+        T = 1e-3 * k
+        phi = []
+        for sign in (1.0, -1.0):
+            st = State.initial(m)
+            st.u[m.ports["flange"]] = sign * T
+            static_equilibrium(m, st)
+            phi.append(st.y[m.ports["flange"]])
+        swing.append(phi[0] - phi[1])
+    return max(0.0, swing[0] - swing[1])
