@@ -2,9 +2,11 @@
 
     python benchmarks/bench_cosim.py [--json] [--scenario squat]
 
-For each reducer FMU in build/: real-time factor (simulated / wall time) of
-the co-simulation, and its wall time over the same scenario on MuJoCo only
-with the ideal transmission (gear + armature). Targets: CompactReducer >= 10x
+For every registered reducer's FMU in build/: real-time factor (simulated /
+wall time) of the co-simulation (interface coupling at the scenario's H, as
+`reducer-fmu demo` runs it), and its wall time over the same scenario on
+MuJoCo only with the ideal transmission (gear = ratio, armature = the
+reducer's reflected inertia from its contract). Targets: CompactReducer >= 10x
 faster than real time, PlanetaryReducer >= 1x; overhead over MuJoCo-only
 <= 10x for CompactReducer. Each case is run three times; the fastest counts.
 """
@@ -15,7 +17,9 @@ import json
 import sys
 from pathlib import Path
 
+from joint_demo.fmu_io import ReducerFMU
 from joint_demo.master import run
+from joint_demo.study import study_fmus
 
 TARGETS = {"CompactReducer": {"rtf": 10.0, "overhead": 10.0}, "PlanetaryReducer": {"rtf": 1.0}}
 
@@ -31,30 +35,32 @@ def main():
     ap.add_argument("--scenario", default="squat")
     ap.add_argument("--build-dir", type=Path, default=Path("build"))
     args = ap.parse_args()
-    fmus = sorted(args.build_dir.glob("*.fmu"))
+    fmus = study_fmus(args.build_dir)
     if not fmus:
-        sys.exit(f"error: no FMUs in {args.build_dir}; run `reducer-fmu build` first")
-    run(args.scenario, duration=0.2)                       # warm-up outside the timing
-    ideal = best(lambda: run(args.scenario))
-    report = {"scenario": args.scenario, "mujoco_only": {"wall_s": ideal.wall_s,
-                                                         "real_time_factor": ideal.real_time_factor},
-              "fmus": {}}
+        sys.exit(f"error: no reducer FMUs in {args.build_dir}; run `reducer-fmu build` first")
+    report = {"scenario": args.scenario, "fmus": {}}
     for fmu in fmus:
+        probe = ReducerFMU(fmu, params={"load_mode": 1})
+        c = probe.contract()
+        probe.close()
+        kw = {"ratio": c["ratio"], "armature": c["input_inertia"] + c["flange_inertia"]}
+        run(args.scenario, duration=0.2, **kw)             # warm-up outside the timing
+        ideal = best(lambda: run(args.scenario, **kw))
         run(args.scenario, fmu=fmu, duration=0.2)
         r = best(lambda: run(args.scenario, fmu=fmu))
         report["fmus"][fmu.stem] = {"wall_s": r.wall_s, "real_time_factor": r.real_time_factor,
+                                    "mujoco_only_wall_s": ideal.wall_s,
                                     "overhead_vs_mujoco_only": r.wall_s / ideal.wall_s, "H_s": r.H,
-                                    "targets": TARGETS.get(fmu.stem, {})}
+                                    "coupling": r.advisor["coupling"], "targets": TARGETS.get(fmu.stem, {})}
     if args.json:
         print(json.dumps(report, indent=2))
         return
-    print(f"{args.scenario}: MuJoCo only (ideal gear + armature) {ideal.wall_s:.3f} s wall, "
-          f"{ideal.real_time_factor:.1f}x real time")
     for name, r in report["fmus"].items():
         tg = r["targets"]
-        print(f"  {name}: {r['wall_s']:.3f} s wall at H = {r['H_s']:g} s, {r['real_time_factor']:.1f}x "
-              f"faster than real time (target >= {tg.get('rtf', '-')}), "
-              f"{r['overhead_vs_mujoco_only']:.1f}x the MuJoCo-only wall time "
+        print(f"{args.scenario}, {name}: {r['wall_s']:.3f} s wall at H = {r['H_s']:g} s "
+              f"({r['coupling']} coupling), {r['real_time_factor']:.2f}x faster than real time "
+              f"(target >= {tg.get('rtf', '-')}); MuJoCo alone with the ideal transmission "
+              f"{r['mujoco_only_wall_s']:.3f} s, so {r['overhead_vs_mujoco_only']:.1f}x its wall time "
               f"(target <= {tg.get('overhead', '-')})")
 
 

@@ -240,7 +240,8 @@ def main():
     print("FMU start-up ...", file=sys.stderr)
     bench_startup(report, args.fmu)
     if args.json:
-        print(json.dumps(report, indent=2))
+        # numpy scalars (np.bool_ from comparisons, np.float64) as plain JSON values
+        print(json.dumps(report, indent=2, default=lambda o: o.item() if hasattr(o, "item") else str(o)))
         return
     print(report["case"])
     e = report["engine"]

@@ -105,7 +105,7 @@ def bench_solve_ivp(report, window):
     m, st0 = start()
     report["baseline_max_rel_difference"] = check_baseline(m, st0)
     engine_run(m, st0, TOL, 2 * DT)   # compile outside the timing
-    mx, sx = start("explicit")
+    mx, sx = start("dopri5")
     _, q_ref, _ = engine_run(mx, sx, 1e-9, window)
     te_ref = te(m, q_ref)
     t_eng, q_eng, n_eng = engine_run(m, st0, TOL, window)
@@ -132,7 +132,7 @@ def bench_solve_ivp(report, window):
 
 def bench_one_second(report):
     rows = []
-    for integ, tol in (("radau", TOL), ("radau", 1e-4), ("implicit", 1e-5)):
+    for integ, tol in (("radau", TOL), ("radau", 1e-4), ("ros2", 1e-5)):
         m, st0 = start(integ)
         engine_run(m, st0, tol, 2 * DT)
         wall, q, n_steps = engine_run(m, st0, tol, 1.0)

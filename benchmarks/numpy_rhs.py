@@ -2,7 +2,9 @@
 plain numpy right-hand side (vectorised over elements, as one would write it
 for scipy.integrate.solve_ivp), reading the same compiled ModelArrays:
 1-D force elements (curve, backlash, ripple, TE, losses), friction, isotropic
-radial bearings, rotating-frame forces and a constant coupled mass matrix."""
+radial bearings, rotating-frame forces and a constant coupled mass matrix.
+The element kinds it covers are LINEAR and RADIAL (the benchmarked reducers'
+kinds); a model with another kind is refused rather than run wrong."""
 import sys
 
 import numpy as np
@@ -18,7 +20,12 @@ def make_rhs(model, u):
     drive = A.el_drive.astype(bool)
     has_gap = A.el_gap > 0
     free = A.prescribed == 0
-    radial = A.el_ycmb >= 0
+    from reducer_fmu.engine.elements import KIND_LINEAR, KIND_NAMES, KIND_RADIAL
+    other = set(np.unique(A.el_kind)) - {KIND_LINEAR, KIND_RADIAL}
+    if other:
+        raise NotImplementedError("numpy baseline: element kinds "
+                                  f"{sorted(KIND_NAMES[k] for k in other)} are not written out here")
+    radial = A.el_kind == KIND_RADIAL
     one_d = ~radial
     rad_idx = np.flatnonzero(radial)
     coupled = A.mfull.shape[0] > 0

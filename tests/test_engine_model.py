@@ -225,7 +225,7 @@ def test_mass_coupling_conserves_energy_and_momentum():
     np.testing.assert_allclose(L, L0, rtol=1e-9)
 
 
-@pytest.mark.parametrize("stiff", ["implicit", "radau"])
+@pytest.mark.parametrize("stiff", ["ros2", "radau"])
 def test_implicit_integrators_on_a_stiff_system(stiff):
     """A slow mode under a very stiff one (10 rad/s against 1e6 rad/s): ROS2
     and Radau IIA follow DOPRI5's trajectory within the tolerance's promise
@@ -240,18 +240,18 @@ def test_implicit_integrators_on_a_stiff_system(stiff):
         return b.compile(ports={"input": i, "flange": j}, ratio=1.0, integrator=integ)
 
     runs = {}
-    for integ in ("explicit", stiff):
+    for integ in ("dopri5", stiff):
         m = model(integ)
         st = State.initial(m)
         st.y[0] = 1e-3
         runs[integ] = simulate(m, 0.1, 1e-3, state=st, tol=1e-6)
-    assert ("ROS2" if stiff == "implicit" else "Radau") in model(stiff).integrator
-    ex, im = runs["explicit"], runs[stiff]
+    assert ("ROS2" if stiff == "ros2" else "Radau") in model(stiff).integrator
+    ex, im = runs["dopri5"], runs[stiff]
     assert im.n_steps < ex.n_steps / 10
     np.testing.assert_allclose(im.q[:, 0], ex.q[:, 0], atol=1e-3 * 1e-3 * 0.1)   # 1e-4 of the amplitude
 
 
-@pytest.mark.parametrize("stiff", ["implicit", "radau"])
+@pytest.mark.parametrize("stiff", ["ros2", "radau"])
 def test_implicit_integrator_with_a_speed_driven_dof(stiff):
     """A stiff follower dragged by a prescribed shaft at constant speed: the
     W-solve must carry the prescribed DOF's motion through the stiffness
@@ -269,13 +269,13 @@ def test_implicit_integrator_with_a_speed_driven_dof(stiff):
         return b.compile(ports={"input": a, "flange": f}, ratio=1.0, integrator=integ)
 
     res = {}
-    for integ in ("explicit", stiff):
+    for integ in ("dopri5", stiff):
         m = model(integ)
         st = State.initial(m)
         st.y[m.n_dof + 0] = st.y[m.n_dof + 1] = 10.0
         res[integ] = simulate(m, 0.05, 1e-3, state=st, tol=1e-6,
                               motion={0: lambda t: (None, 10.0)})
-    ex, im = res["explicit"], res[stiff]
+    ex, im = res["dopri5"], res[stiff]
     assert im.n_steps < ex.n_steps / 10
     lag_ex = ex.q[:, 0] - ex.q[:, 1]
     lag_im = im.q[:, 0] - im.q[:, 1]
@@ -303,7 +303,7 @@ def test_radau_through_backlash_impacts_matches_dopri5_and_conserves_energy():
         st.y[m.n_dof] = 1.0          # a flies into b
         return simulate(m, 0.2, 1e-3, state=st, tol=tol)
 
-    ref = run("explicit", 1e-10)
+    ref = run("dopri5", 1e-10)
     assert np.sum(np.abs(np.diff(ref.side[:, 1])) > 0) >= 6      # several impacts
     errs, drifts = [], []
     for tol in (1e-5, 1e-7):

@@ -36,15 +36,18 @@ def test_dead_zone():
     assert dead_zone(-1.25, 1.0) == (-0.25, -1)
 
 
-@pytest.mark.parametrize("fc,fd", [(1.0, 0.3), (1.0, 3.0), (1.0, -0.5), (1.0, -2.0), (0.0, 5.0)])
-def test_elastobacklash_never_pulls_and_limits_damping(fc, fd):
-    f = contact_force(fc, fd, 1, True)
-    assert f >= 0.0                          # no pulling force on the + flank
-    assert f <= 2 * fc + 1e-15               # damping part limited to the spring part
-    fm = contact_force(-fc, -fd, -1, True)   # mirror on the - flank
-    assert fm == -f
+@pytest.mark.parametrize("fc,fd", [(1.0, 0.3), (1.0, 3.0), (1.0, -0.5), (1.0, -2.0), (0.0, 5.0),
+                                   (2.5, -2.5), (0.7, 0.7)])
+def test_elastobacklash_contact_force_is_modelicas_formula(fc, fd):
+    """Modelica.Mechanics.Rotational.Components.ElastoBacklash on the + flank:
+    f = 0 if f_c + f_d <= 0, else f_c + min(f_c, f_d); mirrored (max) on the
+    - flank; zero in the gap; a plain spring-damper without backlash."""
+    expected = 0.0 if fc + fd <= 0.0 else fc + min(fc, fd)
+    assert contact_force(fc, fd, 1, True) == expected
+    expected_m = 0.0 if -fc - fd >= 0.0 else -fc + max(-fc, -fd)
+    assert contact_force(-fc, -fd, -1, True) == expected_m == -expected
     assert contact_force(fc, fd, 0, True) == 0.0
-    assert contact_force(fc, fd, 1, False) == fc + fd   # no gap: plain spring-damper
+    assert contact_force(fc, fd, 1, False) == fc + fd
 
 
 def test_no_force_jump_at_contact():

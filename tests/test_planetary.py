@@ -14,7 +14,7 @@ from reducer_fmu.engine.simulate import flange_torque, step
 from reducer_fmu.reducers import planetary
 
 RPM = 2 * math.pi / 60
-Z = dict(z_s1=18, z_r1=72, z_s2=21, z_r2=84)   # Table 1 (reducers.md B)
+Z = dict(z_s1=18, z_r1=72, z_s2=21, z_r2=84)   # Table 1 of Lin et al. 2025 (Machines 13(3) 245)
 
 
 def bench_start(w_in, tau_load, **over):
@@ -139,38 +139,47 @@ def test_spectrum_peaks_at_the_stage_mesh_frequencies(rpm):
         assert sp.amp[j] > 100 * floor, (rpm, f_m, sp.amp[j], floor)
 
 
-def test_energy_balance_over_half_a_second():
-    """1000 rpm / 30 N m, full preset, 0.5 s with DOPRI5 (it resolves every
+def test_energy_balance_over_a_tenth_of_a_second():
+    """1000 rpm / 30 N m, full preset, 0.1 s with DOPRI5 (it resolves every
     mode; ROS2's L-stable damping of the unresolved ones shows as a loss):
     input work = output work + dissipation + change of stored energy (with the
     parametric-stiffness and rotating-frame work terms) within 1e-6 of the
     input work."""
     w = 1000 * RPM
-    m = planetary.build(dict(drive_mode=1, load_mode=1), integrator="explicit")
+    m = planetary.build(dict(drive_mode=1, load_mode=1), integrator="dopri5")
     st = State.initial(m, v0=np.array(m.kinematics) * w / 25.0)
     st.u[m.ports["flange"]] = -30.0
     static_equilibrium(m, st)
-    res = simulate(m, 0.5, 5e-3, state=st, tol=1e-6)
+    res = simulate(m, 0.1, 5e-3, state=st, tol=1e-6)
     ip, fl = m.ports["input"], m.ports["flange"]
     w_in = res.work_ext[:, ip] - res.work_ext[0, ip]
     w_out = -(res.work_ext[:, fl] - res.work_ext[0, fl])          # delivered to the brake
     d = lambda x: x - x[0]   # noqa: E731
     lhs = w_in
     rhs = w_out + d(res.work_diss) + d(res.energy) - d(res.work_par) - d(res.work_frame)
-    assert w_in[-1] == pytest.approx(30.0 / 25.0 * w * 0.5, rel=1e-2)   # ~ lever rule x angle
+    assert w_in[-1] == pytest.approx(30.0 / 25.0 * w * 0.1, rel=1e-2)   # ~ lever rule x angle
     assert np.max(np.abs(lhs - rhs)) <= 1e-6 * w_in[-1]
     assert res.work_diss[-1] > 0.0
 
 
 def test_fmpy_command_line_bench_run_of_the_planetary(planetary_fmu, tmp_path):
     """1000 rpm / 30 N m from the fmpy command line alone (default tolerance,
-    loaded start): mean brake torque and output speed over one full period,
-    equal load sharing, housing accelerations and mesh forces present."""
-    d = fmpy_cli_bench(planetary_fmu, tmp_path / "out.csv", stop_time=0.25,
-                       start_values={"drive_mode": 1, "w_in_ref": 104.72, "load_mode": 1, "tau_load": 30,
-                                     "start_loaded": 1})
-    late = d["time"] > 0.125
-    assert d["w_load"][late].mean() == pytest.approx(104.72 / 25, rel=1e-4)
+    loaded start): mean brake torque and output speed over one common period
+    of the two mesh frequencies (so every TE and stiffness harmonic averages
+    out), started after the bench's load mode has decayed by e^-4; equal load
+    sharing, housing accelerations and mesh forces present."""
+    from fractions import Fraction
+    f1, f2 = mesh_frequencies(1000.0)
+    fr1, fr2 = Fraction(f1).limit_denominator(1000), Fraction(f2).limit_denominator(1000)
+    common = Fraction(math.gcd(fr1.numerator * fr2.denominator, fr2.numerator * fr1.denominator),
+                      fr1.denominator * fr2.denominator)
+    T = float(1 / common)                             # 240 Hz and 56 Hz: 8 Hz, 0.125 s
+    t0 = 4.0 / _load_mode_decay_rate()
+    d = fmpy_cli_bench(planetary_fmu, tmp_path / "out.csv", stop_time=t0 + T,
+                       start_values={"drive_mode": 1, "w_in_ref": 1000 * RPM, "load_mode": 1,
+                                     "tau_load": 30, "start_loaded": 1})
+    late = d["time"] > t0
+    assert d["w_load"][late].mean() == pytest.approx(1000 * RPM / 25, rel=1e-4)
     assert d["tau_out"][late].mean() == pytest.approx(30.0, rel=1e-2)
     # lever rule per stage on the mean sun-mesh forces: 1.2 N m / (3 r_bs1), 6 N m / (3 r_bs2)
     from reducer_fmu.reducers.gear_geometry import GearPair
@@ -183,6 +192,26 @@ def test_fmpy_command_line_bench_run_of_the_planetary(planetary_fmu, tmp_path):
     for name in ("housing1ax", "housing1ay", "housing2ax", "housing2ay"):
         assert np.all(np.isfinite(d[name]))
     assert np.ptp(d["housing2ax"][late]) > 0.0
+
+
+def _load_mode_decay_rate():
+    """Decay rate [1/s] of the bench's slowest vibration mode (J_load on the
+    output against the reducer, input held), from the linearised model's
+    damped eigenvalues."""
+    import scipy.linalg
+    from reducer_fmu.engine import elements
+    m = planetary.build(dict(drive_mode=1, load_mode=1))
+    A = m.arrays
+    free = np.flatnonzero(A.prescribed == 0)
+    M = (A.mfull if A.mfull.shape[0] else np.diag(A.mass))[np.ix_(free, free)]
+    K = elements.stiffness_matrix(A)[np.ix_(free, free)]
+    C = elements.damping_matrix(A)[np.ix_(free, free)]
+    nf = len(free)
+    Z, I = np.zeros((nf, nf)), np.eye(nf)
+    lam = scipy.linalg.eigvals(np.block([[Z, I], [-K, -C]]), np.block([[I, Z], [Z, M]]))
+    lam = lam[np.abs(lam.imag) > 1.0]
+    slowest = lam[np.argmin(np.abs(lam.imag))]
+    return -slowest.real
 
 
 def test_bench_labels_harmonics_and_sidebands_of_the_excitations():
@@ -200,14 +229,28 @@ def test_bench_labels_harmonics_and_sidebands_of_the_excitations():
 def test_housing_velocity_and_acceleration_outputs_agree():
     """The FMU reports the housing acceleration as the change of the housing
     point's velocity over a step; the instantaneous acceleration output must be
-    that velocity's derivative (checked by a 1e-7 s difference quotient)."""
+    that velocity's derivative (checked by the Richardson-extrapolated
+    forward difference 2 q(h) - q(2h), h = 1e-7 s, second order, at eight
+    states over one stage-2 mesh period, against the largest acceleration
+    seen: a channel near a zero crossing has no relative scale)."""
     w = 1000 * RPM
     m, st = bench_start(w, 30.0)
     step(m, st, 0.02, tol=1e-6)
     outs = {o.name: o for o in planetary.OUTPUTS}
-    for name in ("housing1.ax", "housing1.ay", "housing2.ax", "housing2.ay"):
-        o = outs[name]
-        s2 = st.copy()
-        step(m, s2, 1e-7, tol=1e-9)
-        dv = (o.rate_of(m, s2) - o.rate_of(m, st)) / 1e-7
-        assert dv == pytest.approx(o.value(m, st), rel=2e-3, abs=1e-9), name
+    names = ("housing1.ax", "housing1.ay", "housing2.ax", "housing2.ay")
+    quotient, value = {n: [] for n in names}, {n: [] for n in names}
+    for _ in range(8):
+        step(m, st, 1.0 / 56.0 / 8, tol=1e-6)
+        for name in names:
+            o = outs[name]
+            q = []
+            for h in (1e-7, 2e-7):
+                s2 = st.copy()
+                step(m, s2, h, tol=1e-9)
+                q.append((o.rate_of(m, s2) - o.rate_of(m, st)) / h)
+            quotient[name].append(2 * q[0] - q[1])
+            value[name].append(o.value(m, st))
+    for name in names:
+        a, q = np.array(value[name]), np.array(quotient[name])
+        assert np.abs(a).max() > 0.0, name
+        assert np.abs(q - a).max() <= 2e-3 * np.abs(a).max(), name

@@ -14,7 +14,7 @@ A24 = math.radians(24.6)
 
 
 def lin_parker(n_planets=4, **over):
-    """Lin & Parker (1999) benchmark set (anchors.md): m_c, m_r, m_s, m_p =
+    """Lin & Parker (1999) benchmark set: m_c, m_r, m_s, m_p =
     5.43, 2.35, 0.4, 0.66 kg; I/r^2 = 6.29, 3.0, 0.39, 0.61 kg; alpha 24.6 deg;
     k_sp = k_rp = 5e8 N/m; bearings 1e8 N/m; ring torsional support 1e9 N/m in
     u = r theta units (Lin & Parker's Table 1; sun and carrier rotation free).

@@ -12,12 +12,12 @@ SCRIPT = """
 import json, sys
 sys.path.insert(0, {tests!r})
 from helpers import bench_compact, speed_brake
-from reducer_fmu.engine import integrator
+from reducer_fmu.engine import stepping
 m = bench_compact()
 res = speed_brake(m, 100.0, 30.0, 0.01, dt=1e-4)
 print(json.dumps({{"q": res.q.tolist(), "v": res.v.tolist(), "force": res.force.tolist(),
                   "work": res.work_diss.tolist(), "steps": int(res.n_steps),
-                  "compiled": hasattr(integrator.advance, "py_func")}}))
+                  "compiled": hasattr(stepping.advance, "py_func")}}))
 """
 
 

@@ -188,7 +188,7 @@ def testbench(fmu_path, *, speed_rpm: float, load_nm: float, duration: float, dt
                        {name: np.asarray(res[name], dtype=float) for name in extra})
 
 
-# paper B's test matrix (reducers.md B): input speeds and loads, plus the rated 135 N m
+# the test matrix of Lin et al. 2025, Machines 13(3) 245: input speeds and loads, plus the rated 135 N m
 PAPER_SPEEDS_RPM = (500.0, 1000.0, 1500.0, 2000.0)
 PAPER_LOADS_NM = (0.0, 30.0, 50.0, 80.0, 100.0, 135.0)
 

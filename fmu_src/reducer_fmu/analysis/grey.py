@@ -1,6 +1,6 @@
 """Grey relational grade between a reference (measured) and a compared
 (simulated) series, as used in the planetary paper to validate its model
-(reducers.md section B):
+(Lin et al. 2025, Machines 13(3) 245):
 
     rho_i = (D_min + xi D_max) / (D_i + xi D_max),   r = mean(rho_i),
 

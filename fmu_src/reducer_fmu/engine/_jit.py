@@ -7,7 +7,7 @@ the plain Python functions and the same code runs uncompiled.
 Why the cache lives in a folder named after the engine's source hash: numba
 validates a cached function only against its *own* file's timestamp, not
 against the compiled functions it inlines from other files. After an edit to
-``laws.py`` a cached ``integrator.advance`` would silently keep the old law.
+``laws.py`` a cached ``stepping.advance`` would silently keep the old law.
 Keying the folder (``$REDUCER_FMU_CACHE`` or ``~/.cache/reducer_fmu``, then
 ``numba-<hash of every engine source>``) makes any source change start a fresh
 cache. An explicit ``NUMBA_CACHE_DIR`` from the user is respected as it is.

@@ -21,6 +21,7 @@ from .model import Model, ModelArrays
 from .packing import pack
 
 INF = float("inf")
+INTEGRATORS = ("dopri5", "radau", "ros2")
 
 
 @dataclass(frozen=True)
@@ -397,14 +398,13 @@ class ModelBuilder:
         return A
 
     def compile(self, ports: dict, ratio: float, *, kinematics=None, excitations=(),
-                params: dict | None = None, layout=None, integrator: str = "auto") -> Model:
+                params: dict | None = None, layout=None, integrator: str = "dopri5") -> Model:
         """Flat arrays and the contract fields of :class:`Model` (``kinematics``:
         rigid speed of every DOF per unit flange speed; ``excitations``:
-        :class:`~reducer_fmu.engine.model.Excitation` list). ``integrator``: "explicit" (DOPRI5, the default; "auto" is the same
-        for now), "radau" (Radau IIA order 5 with the elastic Jacobian: the
-        stiff models' method) or "implicit" (linearly implicit ROS2, order 2;
-        kept as the cheaper-per-step stiff option). docs/engine.md."""
-        allowed = ("auto", "explicit", "implicit", "radau")
+        :class:`~reducer_fmu.engine.model.Excitation` list). ``integrator``: "dopri5" (explicit, the default), "radau" (Radau IIA order 5
+        with the elastic Jacobian: the stiff models' method) or "ros2" (linearly
+        implicit, order 2; the cheaper-per-step stiff option). docs/engine.md."""
+        allowed = INTEGRATORS
         if integrator not in allowed:
             raise ValueError(f"integrator = {integrator!r}; allowed: {', '.join(map(repr, allowed))}")
         n = len(self._dofs)
@@ -429,7 +429,7 @@ class ModelBuilder:
         A = self._arrays(mass, mfull, minv, prescribed)
         K = elements.stiffness_matrix(A, use_max=True)
         omega_max = highest_frequency(K[np.ix_(free, free)], M[np.ix_(free, free)]) if free.any() else 0.0
-        implicit = integrator in ("implicit", "radau")
+        implicit = integrator != "dopri5"
         if implicit:
             lin_K, lin_C = elements.stiffness_matrix(A), elements.damping_matrix(A)
         else:
@@ -464,7 +464,7 @@ class ModelBuilder:
                      ratio=float(ratio), omega_max=omega_max,
                      kinematics=kin, excitations=tuple(excitations), params=dict(params or {}),
                      layout=layout, packed=pack(A),
-                     method={"implicit": "ros2", "radau": "radau"}.get(integrator, "dopri5"))
+                     method=integrator)
 
 
 def highest_frequency(K: np.ndarray, M: np.ndarray) -> float:

@@ -6,27 +6,29 @@ engine's first-order form y = (q, v, W) with v' = M_ff^-1 (Q + u)_f:
 * the collocation system is solved by simplified Newton iterations in the
   eigenbasis of A^-1 (one real and one complex linear system per iteration);
 * the Jacobian is the engine's elastic one at the step start, as for ROS2
-  (integrator.py): every element's current stiffness K and the linear damping
+  (ros2.py): every element's current stiffness K and the linear damping
   C, so ``(lambda I - J) z = r`` reduces to the n x n system
   ``(lambda^2 M + lambda C + K) z_q = M r_v + (lambda M + C) r_q`` (free DOFs,
   prescribed DOFs' coupling on the right), with ``z_v = lambda z_q - r_q``;
 * error estimate: RADAU5's embedded order-3 solution filtered by
   (u1/h I - J)^-1, which is L-stable (its stiff residue is damped, not
-  reported), with the deflection/velocity scales of integrator.py;
+  reported), with the deflection/velocity scales of stepping.py;
 * law-branch switches (contact, damper branch, curve segment) are located on
   the collocation polynomial and the step is redone up to the switch, as in
-  integrator.py.
+  stepping.py.
 
-Same signature and return values as :func:`integrator.advance`.
+Same return values as :func:`stepping.advance`; the arrays carried from one
+call to the next are a :class:`RadauWork`.
 """
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
 from ._jit import njit
-from .integrator import (NONFINITE, OK, STEP_UNDERFLOW, TOO_MANY_STEPS, changed_elements,
+from .stepping import (NONFINITE, OK, STEP_UNDERFLOW, TOO_MANY_STEPS, changed_elements,
                          clip_step, colloc_weights, interpolate, locate_switch)
 from .kernel import EL_REGION, elastic_stiffness, internal_forces, rhs
 from .packing import unpack
@@ -157,12 +159,31 @@ def _rms(e, sc, nc):
     return max(math.sqrt(acc / nc), 1e-10)
 
 
-@njit
-def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out, Kc, S1, S2, p1, p2, Zp, kreg, meta):
-    """``Kc``..``meta``: the workspace of :func:`workspace`, carried from one
-    call to the next (Jacobian, factorisations, last stages): valid while the
+class RadauWork(NamedTuple):
+    """What :func:`advance` carries from one call to the next; valid while the
     state continues from the previous call's end (t0 equal to its end time and
-    the laws on the branches the Jacobian was taken for); else rebuilt."""
+    the laws on the branches the Jacobian was taken for), else rebuilt."""
+
+    Kc: np.ndarray       # [n, n] elastic Jacobian
+    S1: np.ndarray       # [nf, nf] real factorisation (u1/h M + C + h/u1 K, LU in place)
+    S2: np.ndarray       # [nf, nf] complex factorisation
+    p1: np.ndarray       # pivots of S1
+    p2: np.ndarray       # pivots of S2
+    Zp: np.ndarray       # [3, m] the last accepted step's stage increments
+    kreg: np.ndarray     # [n_el] law branches the Jacobian was taken on
+    carry: np.ndarray    # [8] scalars, indexed by the CARRY_* constants
+    y_end: np.ndarray    # [m] the state the last call ended with
+    u_end: np.ndarray    # [n] the inputs it ran with
+
+
+CARRY_VALID, CARRY_H_FACT, CARRY_SMOOTH, CARRY_H_PREV, CARRY_T, CARRY_FACCON = range(6)
+
+
+@njit
+def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out, ws):
+    """Integrate ``y`` from ``t0`` to ``t1`` (as :func:`stepping.advance`) with
+    the carried workspace ``ws`` (:class:`RadauWork`)."""
+    Kc, S1, S2, p1, p2, Zp, kreg, meta, y_end, u_end = ws
     n = A.mass.shape[0]
     m = y.shape[0]
     nc = 2 * n
@@ -184,10 +205,25 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out, Kc, S1, S2, p1
         work[0], work[1], work[2], work[3], work[4], work[5], work[6], work[7], work[8], work[9],
         work[10], work[11], work[12], work[13], work[14], work[15])
     Z1, Z2, Z3 = Zp[0], Zp[1], Zp[2]   # P1..P3: scratch for the extrapolated start
-    continues = meta[0] == 1.0 and t0 == meta[4]
-    meta[0] = 0.0         # valid again only after a successful call
-    have_prev = continues and meta[2] == 1.0   # Z1..Z3: the last accepted step's stages (smooth)
-    h_prev = meta[3]
+    # a master's communication points k*H and the sum of its steps differ in
+    # the last bits: the state continues if t0 is the last end to rounding
+    continues = meta[CARRY_VALID] == 1.0 and abs(t0 - meta[CARRY_T]) <= 1e-12 * max(1.0, abs(t0))
+    meta[CARRY_VALID] = 0.0         # valid again only after a successful call
+    # Z1..Z3: the last accepted step's stages, a good Newton start if the
+    # solution continues smoothly: same state, same inputs (a co-simulation
+    # master changes the inputs, or moves the state, at every call: the
+    # extrapolated start is then off and the tangent start is better)
+    same = True
+    for i in range(m):
+        if y[i] != y_end[i]:
+            same = False
+            break
+    for i in range(n):
+        if u[i] != u_end[i]:
+            same = False
+            break
+    have_prev = continues and same and meta[CARRY_SMOOTH] == 1.0
+    h_prev = meta[CARRY_H_PREV]
     rc = np.zeros(m, dtype=np.complex128)
     dc = np.zeros(m, dtype=np.complex128)
     sc = np.empty(m)
@@ -230,8 +266,8 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out, Kc, S1, S2, p1
         if reg0[e] != kreg[e]:
             same_branches = False
     if continues and same_branches:
-        h_fact = meta[1]   # step size the factorisations belong to
-        faccon = meta[5]
+        h_fact = meta[CARRY_H_FACT]   # step size the factorisations belong to
+        faccon = meta[CARRY_FACCON]
     else:
         elastic_stiffness(A, y, el_out0, Kc)
         kreg[:] = reg0
@@ -451,12 +487,14 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out, Kc, S1, S2, p1
         h_next = h
     if not fresh:
         internal_forces(A, y, Q, el_out)
-    meta[0] = 1.0
-    meta[1] = h_fact
-    meta[2] = 1.0 if have_prev else 0.0
-    meta[3] = h_prev
-    meta[4] = t
-    meta[5] = faccon
+    y_end[:] = y
+    u_end[:] = u
+    meta[CARRY_VALID] = 1.0
+    meta[CARRY_H_FACT] = h_fact
+    meta[CARRY_SMOOTH] = 1.0 if have_prev else 0.0
+    meta[CARRY_H_PREV] = h_prev
+    meta[CARRY_T] = t
+    meta[CARRY_FACCON] = faccon
     return OK, t, h_next, acc, rej
 
 
@@ -465,18 +503,17 @@ def workspace(model):
     A = model.arrays
     n, m, ne = model.n_dof, model.n_state, len(model.element_names)
     nf = int(np.sum(A.prescribed == 0))
-    return (np.zeros((n, n)), np.zeros((nf, nf)), np.zeros((nf, nf), dtype=np.complex128),
-            np.zeros(nf, dtype=np.int64), np.zeros(nf, dtype=np.int64), np.zeros((3, m)),
-            np.full(ne, -1, dtype=np.int64), np.zeros(8))
+    return RadauWork(np.zeros((n, n)), np.zeros((nf, nf)), np.zeros((nf, nf), dtype=np.complex128),
+                     np.zeros(nf, dtype=np.int64), np.zeros(nf, dtype=np.int64), np.zeros((3, m)),
+                     np.full(ne, -1, dtype=np.int64), np.zeros(8), np.full(m, np.nan), np.zeros(n))
 
 
 @njit
-def advance_packed(F, I, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out, Kc, S1, S2, p1, p2, Zp, kreg,
-                   meta):
+def advance_packed(F, I, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out, ws):
     """:func:`advance` on a model given as packed buffers (see packing.py);
-    as :func:`integrator.advance_packed`, Q/el_out describe the kept state."""
+    as :func:`stepping.advance_packed`, Q/el_out describe the kept state."""
     A = unpack(F, I)
-    res = advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out, Kc, S1, S2, p1, p2, Zp, kreg, meta)
+    res = advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out, ws)
     if res[0] != OK:
         internal_forces(A, y, Q, el_out)
     return res

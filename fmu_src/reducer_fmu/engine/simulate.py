@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import integrator, radau
+from . import radau, stepping
 from .kernel import (EL_DEFLECTION, EL_FORCE, EL_SIDE, EL_STIFFNESS, N_EL_OUT, energy_packed,
                      internal_forces_packed)
 from .model import Model, State
@@ -27,7 +27,7 @@ class SimulationDiverged(RuntimeError):
     def __init__(self, t: float, status: int, model: str):
         self.t = t
         self.status = status
-        super().__init__(f"{model}: {integrator.STATUS_TEXT[status]} at t = {t:.9g} s")
+        super().__init__(f"{model}: {stepping.STATUS_TEXT[status]} at t = {t:.9g} s")
 
 
 def step(model: Model, state: State, h: float, *, tol: float = DEFAULT_TOL,
@@ -52,9 +52,9 @@ def step(model: Model, state: State, h: float, *, tol: float = DEFAULT_TOL,
             ws = state.work["radau"] = radau.workspace(model)
         status, t_reached, h_next, acc, rej = radau.advance_packed(
             F, I, state.y, state.u, state.t, state.t + h, tol, state.h, h_max, max_steps,
-            state.Q, state.el, *ws)
-    else:
-        status, t_reached, h_next, acc, rej = integrator.advance_packed(
+            state.Q, state.el, ws)
+    else:   # DOPRI5 and ROS2: the embedded-pair loop, by how the model was compiled
+        status, t_reached, h_next, acc, rej = stepping.advance_packed(
             F, I, state.y, state.u, state.t, state.t + h, tol, state.h, h_max, max_steps,
             state.Q, state.el)
     state.t = t_reached if status else state.t + h

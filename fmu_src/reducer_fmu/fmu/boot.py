@@ -10,12 +10,19 @@ across extractions and processes. If the cache folder cannot be written, the
 FMU runs from its extraction folder and compiles on every start.
 
 If the host process has already imported ``reducer_fmu`` (for example the
-project's own tests or co-simulation master), that copy is used as it is.
+project's own tests or co-simulation master), that copy is used as it is;
+if the environment has ``reducer_fmu`` installed with the very sources the
+FMU carries (same hash), that installation is used, so the FMU and the
+project share one warm numba cache (``fmpy simulate`` in the project's
+environment compiles nothing the project has compiled).
 """
+import hashlib
+import importlib.machinery
 import os
 import shutil
 import sys
 import tempfile
+from pathlib import Path
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -25,11 +32,45 @@ def cache_root() -> str:
         os.path.expanduser("~"), ".cache", "reducer_fmu")
 
 
+def sources_hash(package_dir) -> str:
+    """The hash ``reducer_fmu.fmu.build.engine_hash`` writes into the FMU."""
+    package_dir = Path(package_dir)
+    h = hashlib.sha256()
+    for p in sorted(p for p in package_dir.rglob("*.py") if "__pycache__" not in p.parts):
+        h.update(str(p.relative_to(package_dir)).encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def _installed_with(tag: str):
+    """The folder holding an installed ``reducer_fmu`` with these sources, or
+    None. The FMU's own resources folder (where the bundled copy is) is not
+    searched: importers put it on sys.path first."""
+    paths = [p for p in sys.path if os.path.abspath(p or ".") != HERE]
+    try:
+        spec = importlib.machinery.PathFinder.find_spec("reducer_fmu", paths)
+    except (ImportError, ValueError):
+        return None
+    if spec is None or not spec.origin:
+        return None
+    pkg = os.path.dirname(spec.origin)
+    try:
+        return os.path.dirname(pkg) if sources_hash(pkg) == tag else None
+    except OSError:
+        return None
+
+
 def activate() -> str:
     if "reducer_fmu" in sys.modules:
         return os.path.dirname(os.path.dirname(sys.modules["reducer_fmu"].__file__))
     with open(os.path.join(HERE, "engine_hash.txt")) as f:
         tag = f.read().strip()
+    installed = _installed_with(tag)
+    if installed is not None:
+        # ahead of the FMU's own resources folder, where importers put the
+        # bundled copy (a fresh path per extraction: a cold numba cache)
+        sys.path.insert(0, installed)
+        return installed
     root = cache_root()
     dst = os.path.join(root, "engine-" + tag)
     path = HERE

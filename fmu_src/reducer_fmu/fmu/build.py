@@ -11,7 +11,6 @@ by name inside one interpreter.
 """
 from __future__ import annotations
 
-import hashlib
 import math
 import shutil
 import subprocess
@@ -66,11 +65,10 @@ def engine_sources():
 
 
 def engine_hash() -> str:
-    h = hashlib.sha256()
-    for p in engine_sources():
-        h.update(str(p.relative_to(PACKAGE_DIR)).encode())
-        h.update(p.read_bytes())
-    return h.hexdigest()[:16]
+    """Hash of the package sources an FMU carries (``fmu/boot.py`` checks an
+    installed package against it)."""
+    from .boot import sources_hash
+    return sources_hash(PACKAGE_DIR)
 
 
 def build_fmu(spec, dest_dir) -> Path:

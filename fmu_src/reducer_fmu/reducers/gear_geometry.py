@@ -14,7 +14,7 @@ Formulas (standard involute gearing, no profile shift unless given):
   with a the (standard) centre distance (r2 + r1) or (r2 - r1)
 - overlap ratio eps_b = b sin(beta) / (pi m_n)                 (ISO 21771 eq. 173)
 - planetary stage (sun input, ring fixed, carrier output): ratio 1 + z_r/z_s;
-  mesh frequency f_m = (n_s - n_c) z_s / 60 [Hz, n in rpm] (reducers.md B).
+  mesh frequency f_m = (n_s - n_c) z_s / 60 [Hz, n in rpm] (Lin et al. 2025, Machines 13(3) 245).
 """
 from __future__ import annotations
 

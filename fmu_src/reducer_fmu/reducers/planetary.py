@@ -1,5 +1,5 @@
 """PlanetaryReducer: the two-stage helical planetary reducer of paper B
-(type 90AF25-750T3WL, reducers.md section B), 36 DOF.
+(type 90AF25-750T3WL; Lin et al. 2025, Machines 13(3) 245), 36 DOF.
 
 Layout: per stage sun (input), three planets at 120 deg, ring held by support
 springs to the housing, carrier (output); stage-1 carrier drives the stage-2
@@ -29,7 +29,7 @@ from .base import CONTRACT_PARAMS, Output, ReducerSpec, flange_free, scales
 from .gear_geometry import GearPair, planetary_ratio
 from .planetary_stage import StageSpec, add_stage
 
-T1 = "paper B Table 1 (reducers.md B)"
+T1 = "Lin et al. 2025, Machines 13(3) 245, Table 1"
 
 PARAMS = (
     # ---- geometry (both stages) ------------------------------------------------
@@ -72,12 +72,12 @@ PARAMS = (
     Param("I_r2", 143.92 * KGMM2, "kg.m2", "stage-2 ring inertia", T1, lo=0.0, lo_open=True, display="kg.mm2"),
     Param("J_in_extra", 0.0251 / 22.5 ** 2, "kg.m2", "motor rotor inertia on the stage-1 sun (in "
           "drive_mode 1 the speed source holds the input whatever its inertia)",
-          "Menagerie Unitree G1 knee: armature 0.0251 kg*m^2 / N^2 with N = 22.5 (anchors.md), the "
+          "MuJoCo Menagerie unitree_g1 knee: armature 0.0251 kg*m^2 / N^2 with N = 22.5, the "
           "compact reducer's J_in: the same motor on every reducer of the leg", lo=0.0,
           display="kg.mm2"),
     # ---- stiffness, damping, errors -------------------------------------------
     Param("c_gamma", 20e9, "N/m2", "mesh stiffness per unit face width (transverse, x cos(beta))",
-          "ISO 6336-1 c_gamma 17-21 N/(mm um) for steel (anchors.md); chosen mid-range", lo=1e8, hi=1e12,
+          "ISO 6336-1 c_gamma 17-21 N/(mm um) for steel; chosen mid-range", lo=1e8, hi=1e12,
           display="N/(mm.um)"),
     Param("k_bearing", 5.5e9, "N/m", "carrier-planet bearing radial stiffness", "paper B prints "
           "5.5e9 'N/mm'; read as N/m (N/mm would be 5.5e12, far stiffer than any needle bearing)",
@@ -98,14 +98,14 @@ PARAMS = (
           "shrink-fit joint (0.01-0.05); referred to the carried inertia so that the bench's load "
           "mode is damped by it (against the stage-2 sun alone it gave that mode zeta = 0.001)",
           lo=0.0, hi=1.0),
-    Param("zeta_mesh", 0.05, "1", "mesh damping ratio", "Kahraman & Singh typical 0.05 (anchors.md)",
+    Param("zeta_mesh", 0.05, "1", "mesh damping ratio", "typical 0.05 (Kahraman & Singh 1990)",
           lo=0.0, hi=1.0),
     Param("zeta_bearing", 0.02, "1", "bearing and support damping ratio", "chosen: light rolling-bearing "
           "damping", lo=0.0, hi=1.0),
     Param("backlash", 20e-6, "m", "backlash along the line of action, every mesh", "chosen: ISO 1328 "
           "order of j_bn for m_n 0.8 mm (20-50 um)", lo=0.0, hi=1e-3),
     Param("te_amp", 1.0e-6, "m", "transmission error amplitude per mesh (first mesh harmonic)", "chosen: "
-          "~1 um, grade-5 gears (reducers.md A: machining grade 5)", lo=0.0, hi=1e-4),
+          "~1 um, ISO 1328 grade-5 gears (the grade the double-differential reducer's paper machines to)", lo=0.0, hi=1e-4),
     Param("gamma_sr", 0.0, "rad", "phase between ring and sun mesh TE (section B's gamma_sr)",
           "chosen: 0", lo=-2 * math.pi, hi=2 * math.pi),
     Param("stage_phase", 0.0, "rad", "TE phase of stage 2 against stage 1 (section B's Gamma)",
@@ -120,7 +120,7 @@ PARAMS = (
           "ring/housing section)", "chosen: half the 90 mm frame size of the 90AF25 series",
           lo=0.0, hi=1.0),
     Param("ratio", 25.0, "1", "signed ratio (calculated from the tooth counts; a value that disagrees "
-          "is an error)", "= (1 + z_r1/z_s1)(1 + z_r2/z_s2) = 25 (reducers.md B)", lo=-1e4, hi=1e4),
+          "is an error)", "= (1 + z_r1/z_s1)(1 + z_r2/z_s2) = 25 (Lin et al. 2025, Machines 13(3) 245)", lo=-1e4, hi=1e4),
 )
 
 
@@ -149,7 +149,7 @@ def build(values: dict | None = None, *, integrator: str = "radau"):
 
     ``integrator``: "radau" (Radau IIA, the default: Table 1's stiff bearings
     against the tiny I_c1 put the fastest mode at 3.6e6 rad/s, far above the
-    dynamics of interest), "implicit" (ROS2, order 2) or "explicit" (DOPRI5,
+    dynamics of interest), "ros2" (order 2) or "dopri5" (explicit,
     resolves every mode: ~100x slower here; for reference solutions)."""
     p = resolve(PARAMS + CONTRACT_PARAMS, values)
     i1 = planetary_ratio(p["z_s1"], p["z_r1"])

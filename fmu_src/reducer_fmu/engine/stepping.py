@@ -1,4 +1,7 @@
-"""Error-controlled Dormand-Prince 5(4) integrator, compiled with the RHS.
+"""Shared stepping code of the integrators: status codes, step clipping,
+law-branch switches (event location on the step's interpolant), dense
+output, and the step loop of the embedded pairs (DOPRI5 and ROS2; Radau IIA
+has its own loop in radau.py around the same helpers).
 
 Error control: after each trial step of size h the embedded 4th-order
 solution gives an error estimate per component; the step is accepted when
@@ -25,8 +28,9 @@ import math
 
 import numpy as np
 
+from . import dopri5, ros2
 from ._jit import njit
-from .kernel import EL_REGION, elastic_stiffness, internal_forces, regions, rhs
+from .kernel import EL_REGION, internal_forces, regions, rhs
 from .packing import unpack
 
 OK, NONFINITE, STEP_UNDERFLOW, TOO_MANY_STEPS = 0, 1, 2, 3
@@ -36,90 +40,6 @@ STATUS_TEXT = {
     STEP_UNDERFLOW: "step size fell below 1e-14 s (simulation diverged or is too stiff)",
     TOO_MANY_STEPS: "step budget exhausted before the end of the interval",
 }
-
-# Dormand-Prince coefficients
-A21 = 1.0 / 5.0
-A31, A32 = 3.0 / 40.0, 9.0 / 40.0
-A41, A42, A43 = 44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0
-A51, A52, A53, A54 = 19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0
-A61, A62, A63, A64, A65 = 9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0
-B1, B3, B4, B5, B6 = 35.0 / 384.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0
-E1, E3, E4, E5, E6, E7 = (71.0 / 57600.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253.0 / 339200.0,
-                          22.0 / 525.0, -1.0 / 40.0)
-
-
-ROS_G = 1.0 + 1.0 / math.sqrt(2.0)   # ROS2 (Verwer et al. 1999): L-stable, order 2 for any W
-
-
-@njit
-def _factor(A, gh, L, K):
-    """Cholesky factor of S = M + gh C + gh^2 K over the free DOFs (in place in L)."""
-    n = A.mass.shape[0]
-    coupled = A.mfull.shape[0] > 0
-    for i in range(n):
-        for j in range(n):
-            L[i, j] = 0.0
-    for i in range(n):
-        if A.prescribed[i]:
-            L[i, i] = 1.0
-            continue
-        for j in range(i + 1):
-            if A.prescribed[j]:
-                continue
-            mij = A.mfull[i, j] if coupled else (A.mass[i] if i == j else 0.0)
-            sij = mij + gh * A.lin_C[i, j] + gh * gh * K[i, j]
-            for k in range(j):
-                sij -= L[i, k] * L[j, k]
-            if i == j:
-                L[i, i] = math.sqrt(sij)
-            else:
-                L[i, j] = sij / L[j, j]
-
-
-@njit
-def _w_solve(A, L, K, gh, f, out, r):
-    """out = W^-1 f for W = I - gh J with J the model's linear Jacobian
-    [[0, I], [-M^-1 K, -M^-1 C]]: over the free DOFs kv solves
-    S kv = M f_v - gh (K_ff f_q,f + K_fp f_q,p), then kq = f_q + gh kv.
-    Prescribed DOFs (kv = 0, kq = f_q) and the work accumulators pass through.
-    ``r`` [n] is scratch."""
-    n = A.mass.shape[0]
-    m = f.shape[0]
-    coupled = A.mfull.shape[0] > 0
-    for i in range(m):
-        out[i] = f[i]
-    for i in range(n):
-        if A.prescribed[i]:
-            continue
-        acc = 0.0
-        for j in range(n):
-            # prescribed coordinates move too (f_q = their speed): their
-            # stiffness coupling K_fp belongs on the right-hand side
-            acc -= gh * K[i, j] * f[j]
-            if not A.prescribed[j]:
-                mij = A.mfull[i, j] if coupled else (A.mass[i] if i == j else 0.0)
-                acc += mij * f[n + j]
-        r[i] = acc
-    # forward and back substitution with L (unit rows for prescribed DOFs)
-    for i in range(n):
-        if A.prescribed[i]:
-            r[i] = 0.0
-            continue
-        acc = r[i]
-        for k in range(i):
-            acc -= L[i, k] * r[k]
-        r[i] = acc / L[i, i]
-    for i in range(n - 1, -1, -1):
-        if A.prescribed[i]:
-            continue
-        acc = r[i]
-        for k in range(i + 1, n):
-            acc -= L[k, i] * r[k]
-        r[i] = acc / L[i, i]
-    for i in range(n):
-        if not A.prescribed[i]:
-            out[n + i] = r[i]
-            out[i] = f[i] + gh * r[i]
 
 
 @njit
@@ -223,7 +143,7 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
     m = y.shape[0]
     nc = 2 * n  # error-controlled components
     ne = A.el_eta.shape[0]
-    stiff = A.lin_K.shape[0] > 0      # linearly implicit ROS2 instead of DOPRI5
+    stiff = A.lin_K.shape[0] > 0      # the model was compiled for ROS2 instead of DOPRI5
     expo = 0.5 if stiff else 0.2      # error estimate of order 1 (ROS2) or 4 (DOPRI5)
     L = np.zeros((n, n))
     Kc = np.zeros((n, n))
@@ -259,54 +179,13 @@ def advance(A, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
         if code == 2:
             return STEP_UNDERFLOW, t, h, acc, rej
         if stiff:
-            # Rosenbrock with the current elastic Jacobian: el_out holds the laws'
-            # state at y (from the rhs call that produced k1)
-            elastic_stiffness(A, y, el_out0, Kc)
-            _factor(A, h * ROS_G, L, Kc)
-            _w_solve(A, L, Kc, h * ROS_G, k1, k2, wscr)                  # k2 <- W^-1 f(y)
-            for i in range(m):
-                yt[i] = y[i] + h * k2[i]
-            rhs(A, yt, u, k3, Q, el_out)
-            for i in range(m):
-                k3[i] -= 2.0 * k2[i]
-            _w_solve(A, L, Kc, h * ROS_G, k3, k4, wscr)                  # k4 <- W^-1 (f(y + h k2) - 2 k2)
-            for i in range(m):
-                yn[i] = y[i] + 1.5 * h * k2[i] + 0.5 * h * k4[i]
-                k6[i] = 0.5 * h * (k2[i] + k4[i])                  # embedded first-order error
-            # not filtered with W^-1 (RADAU5 style): on the planetary the filter
-            # hid the numerical damping of the 1-10 kHz mesh modes (TE p-p 13 % low
-            # at tol 1e-4 against 1 % unfiltered; docs/planetary.md)
-            rhs(A, yn, u, k7, Q, el_out)
-            for i in range(2 * n, m):
-                # work accumulators (pure quadratures): trapezoid on the accepted
-                # end point, O(h^3) per step, instead of the predictor point
-                yn[i] = y[i] + 0.5 * h * (k1[i] + k7[i])
+            ros2.trial(A, y, u, h, k1, k2, k3, k4, k6, k7, yt, yn, Q, el_out, el_out0, L, Kc, wscr)
         else:
-            for i in range(m):
-                yt[i] = y[i] + h * A21 * k1[i]
-            rhs(A, yt, u, k2, Q, el_out)
-            for i in range(m):
-                yt[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i])
-            rhs(A, yt, u, k3, Q, el_out)
-            for i in range(m):
-                yt[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i])
-            rhs(A, yt, u, k4, Q, el_out)
-            for i in range(m):
-                yt[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i])
-            rhs(A, yt, u, k5, Q, el_out)
-            for i in range(m):
-                yt[i] = y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i])
-            rhs(A, yt, u, k6, Q, el_out)
-            for i in range(m):
-                yn[i] = y[i] + h * (B1 * k1[i] + B3 * k3[i] + B4 * k4[i] + B5 * k5[i] + B6 * k6[i])
-            rhs(A, yn, u, k7, Q, el_out)
+            dopri5.trial(A, y, u, h, k1, k2, k3, k4, k5, k6, k7, yt, yn, Q, el_out, nc)
         err = 0.0
         finite = True
         for i in range(nc):
-            if stiff:
-                ei = k6[i]
-            else:
-                ei = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i])
+            ei = k6[i]           # both trials leave the embedded error estimate here
             if i < n:
                 sc = tol * A.pos_scale[i]
             else:
