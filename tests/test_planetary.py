@@ -231,8 +231,10 @@ def test_housing_velocity_and_acceleration_outputs_agree():
     point's velocity over a step; the instantaneous acceleration output must be
     that velocity's derivative (checked by the Richardson-extrapolated
     forward difference 2 q(h) - q(2h), h = 1e-7 s, second order, at eight
-    states over one stage-2 mesh period, against the largest acceleration
-    seen: a channel near a zero crossing has no relative scale)."""
+    states over one stage-2 mesh period, against the largest housing
+    acceleration of the four channels, the accelerometers' full scale: a
+    channel that is nearly still, such as stage 1's vertical one here at
+    ~1e-7 m/s2, has no relative scale of its own)."""
     w = 1000 * RPM
     m, st = bench_start(w, 30.0)
     step(m, st, 0.02, tol=1e-6)
@@ -250,7 +252,9 @@ def test_housing_velocity_and_acceleration_outputs_agree():
                 q.append((o.rate_of(m, s2) - o.rate_of(m, st)) / h)
             quotient[name].append(2 * q[0] - q[1])
             value[name].append(o.value(m, st))
+    full_scale = max(np.abs(value[n]).max() for n in names)
+    assert full_scale > 1e-3
     for name in names:
         a, q = np.array(value[name]), np.array(quotient[name])
         assert np.abs(a).max() > 0.0, name
-        assert np.abs(q - a).max() <= 2e-3 * np.abs(a).max(), name
+        assert np.abs(q - a).max() <= 2e-3 * full_scale, name
