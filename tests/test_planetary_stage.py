@@ -142,3 +142,33 @@ def test_lin_parker_modal_structure():
         expected = {"rotational": 1, "translational": 2, "planet": 1}[kind]
         assert multiplicity(k) == expected, (k, kind, f[k])
     assert f[0] == 0.0 and kinds[0] == "rotational"     # free rotation of sun + carrier
+
+
+@pytest.mark.parametrize("direction", [-1.0, 1.0])
+def test_pin_error_load_shift_has_the_hand_calculated_magnitude(direction):
+    """Stiff-support limit (sun and carrier centres, ring, planet bearings 1e6 x stiffer
+    than the meshes; carrier held): a planet's rotation balances its two mesh
+    forces, F_sp = F_rp, so each mesh of planet n deflects by
+    (r_bs theta_s - delta_n) / 2 with delta_n = 2 e cos(a) the two meshes'
+    pin-error offsets (planet 1 only). With the torque balance
+    T = r_bs sum F_n: F_1 = T / (3 r_bs) - (2/3) k e cos(a) and
+    F_2 = F_3 = T / (3 r_bs) + (1/3) k e cos(a)."""
+    from reducer_fmu.engine.equilibrium import static_equilibrium
+    e, k, T = 0.5e-6 * direction, 5e8, 200.0
+    stiff = 1e6 * k
+    spec = lin_parker(n_planets=3, pin_errors=((0.0, e), (0.0, 0.0), (0.0, 0.0)),
+                      k_bearing=stiff, k_sun=stiff, k_carrier=stiff, k_ring=stiff,
+                      k_ring_tors=stiff * 0.1 ** 2,
+                      carrier_prescribed=True)
+    m, d = build(spec)
+    st = State.initial(m)
+    st.u[d.sun[2]] = T
+    static_equilibrium(m, st)
+    F = probe(m, st).force
+    f0 = T / (3 * spec.r_bs)
+    shift = k * e * math.cos(spec.alpha_t)
+    assert F[d.meshes_sp[0]] == pytest.approx(f0 - 2 / 3 * shift, rel=1e-4)
+    for n in (1, 2):
+        assert F[d.meshes_sp[n]] == pytest.approx(f0 + 1 / 3 * shift, rel=1e-4)
+    np.testing.assert_allclose(F[d.meshes_rp], F[d.meshes_sp], rtol=1e-6)   # F_sp = F_rp per planet
+    assert abs(shift) / f0 > 0.1                 # the shift is a real share of the load
