@@ -146,13 +146,13 @@ def test_lin_parker_modal_structure():
 
 @pytest.mark.parametrize("direction", [-1.0, 1.0])
 def test_pin_error_load_shift_has_the_hand_calculated_magnitude(direction):
-    """Stiff-support limit (sun and carrier centres, ring, planet bearings 1e6 x stiffer
-    than the meshes; carrier held): a planet's rotation balances its two mesh
-    forces, F_sp = F_rp, so each mesh of planet n deflects by
-    (r_bs theta_s - delta_n) / 2 with delta_n = 2 e cos(a) the two meshes'
-    pin-error offsets (planet 1 only). With the torque balance
-    T = r_bs sum F_n: F_1 = T / (3 r_bs) - (2/3) k e cos(a) and
-    F_2 = F_3 = T / (3 r_bs) + (1/3) k e cos(a)."""
+    """Stiff-support limit (sun and carrier centres, ring, planet bearings
+    1e6 x stiffer than the meshes; carrier held). The pin shift e moves both
+    meshes of planet 1 by -e cos(a); the planet's free rotation balances its
+    two mesh forces (F_sp = F_rp, equal k), so each mesh of planet n deflects
+    by r_bs theta_s / 2 - delta_n with delta_1 = e cos(a), delta_2,3 = 0.
+    With the torque balance T = r_bs sum F_n: F_1 = T / (3 r_bs) - (2/3) k e
+    cos(a) and F_2 = F_3 = T / (3 r_bs) + (1/3) k e cos(a)."""
     from reducer_fmu.engine.equilibrium import static_equilibrium
     e, k, T = 0.5e-6 * direction, 5e8, 200.0
     stiff = 1e6 * k
