@@ -156,6 +156,9 @@ def _plots(title, traces, entry, out_dir, contract=None, sweeps: bool = True, st
                            fontsize=6, color="r", textcoords="offset points", xytext=(3, -9))
         if param == "stiffness_scale":
             a.set_xscale("log")
+            a.minorticks_off()
+            a.set_xticks(x)
+            a.set_xticklabels([f"{v:.3g}" for v in x])
         a.set_xlabel(xlabel)
         a.grid(alpha=0.3)
     ax[0].legend(fontsize=7)
