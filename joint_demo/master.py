@@ -180,6 +180,11 @@ class _Drive:
         self.tau_link = 0.0           # interface coupling: estimate of the rest of the link's torque
         self.out = inst.outputs() if inst is not None else None
 
+    def measure_tau_link(self, leg, d, w_start: float, H: float, tau_out: float) -> None:
+        """Interface coupling: the rest of the link's torque over the step just
+        taken, J_link (w_end - w_start) / H - tau_out, for the next step."""
+        self.tau_link = self.J_link * (d.qvel[leg.dadr[self.joint]] - w_start) / H - tau_out
+
 
 def _posed(leg: Leg, sc: dict, q0, qd0, slide0):
     m = leg.model
@@ -348,9 +353,8 @@ def _loop(sc, leg, d, drives, n, H, n_sub, ratio, iterative, iter_tol, max_iter,
             iters[k + 1] = _iterate(leg, d, fmu_drives, t, H, n_sub, tau_m, q_link, qd_link, tau,
                                     mj_state, iter_tol, max_iter)
         for drv in fmu_drives:
-            if drv.inst.link_mode:   # the rest of the link's torque over this step, for the next
-                j = drv.joint
-                drv.tau_link = drv.J_link * (d.qvel[leg.dadr[j]] - qd_link[j]) / H - tau[j]
+            if drv.inst.link_mode:
+                drv.measure_tau_link(leg, d, qd_link[drv.joint], H, tau[drv.joint])
         rec(k + 1, t + H, q_ref, drives, tau, tau_m["knee"])
         if not np.isfinite(d.qpos).all():
             raise RuntimeError(f"MuJoCo state diverged at t = {t:.4g} s (H = {H:g} s)")
@@ -396,7 +400,7 @@ def _iterate(leg, d, fmu_drives, t, H, n_sub, tau_m, q_link, qd_link, tau, mj_st
         for drv in fmu_drives:
             j = drv.joint
             if drv.inst.link_mode:
-                drv.tau_link = drv.J_link * (d.qvel[leg.dadr[j]] - qd_link[j]) / H - tau[j]
+                drv.measure_tau_link(leg, d, qd_link[j], H, tau[j])
             else:
                 w_est[j] = (d.qpos[leg.qadr[j]] - q_link[j]) / H
         for drv, st in zip(fmu_drives, saved):
