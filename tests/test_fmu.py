@@ -14,6 +14,7 @@ from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, 
 from helpers import fmpy_cli_bench
 from reducer_fmu import reducers, step
 from reducer_fmu.engine.simulate import assembled_state, flange_torque, transmission_error
+from reducer_fmu.units import RPM
 
 SPECS = reducers.all_specs()
 NAMES = [s.name for s in SPECS]
@@ -191,7 +192,8 @@ def test_interface_coupling_with_a_perfect_link_model_is_the_bench(built):
     instantaneous flange torque (the impulse over the step / H)."""
     spec, path, unzipped = built
     ratio = spec.build({}).ratio
-    common = dict(drive_mode=1, start_loaded=1, J_load=0.05)
+    # TE off: its mesh-frequency torque would not average out over the last 5 ms
+    common = dict(drive_mode=1, start_loaded=1, J_load=0.05, te_scale=0.0)
     w_in, load = 50.0, 20.0
     runs = {}
     for mode in (1, 2):
@@ -381,13 +383,15 @@ def test_fmu_state_restore_repeats_a_step_bit_for_bit(inst):
 
 
 def test_fmpy_command_line_bench_run(built, tmp_path):
-    """1000 rpm / 30 N m from the fmpy command line alone, from the static
-    equilibrium: mean output speed and brake torque over the last 0.1 s."""
+    """The reducer's bench case (1000 rpm / 30 N m; the DDR's 200 rpm / 200 N m)
+    from the fmpy command line alone, from the static equilibrium: mean output
+    speed and brake torque over the last 0.1 s."""
     spec, path, _ = built
     ratio = spec.build({}).ratio
+    w, load = spec.default_speed_rpm * RPM, spec.default_load_nm
     data = fmpy_cli_bench(path, tmp_path / "out.csv", stop_time=0.3,
-                          start_values={"drive_mode": 1, "w_in_ref": 104.72, "load_mode": 1,
-                                        "tau_load": 30, "start_loaded": 1})
+                          start_values={"drive_mode": 1, "w_in_ref": w, "load_mode": 1,
+                                        "tau_load": load, "start_loaded": 1})
     late = data["time"] > 0.2
-    assert data["w_load"][late].mean() == pytest.approx(104.72 / ratio, rel=1e-3)
-    assert data["tau_out"][late].mean() == pytest.approx(30.0, rel=2e-2)
+    assert data["w_load"][late].mean() == pytest.approx(w / ratio, rel=1e-3)
+    assert data["tau_out"][late].mean() == pytest.approx(load, rel=2e-2)

@@ -217,7 +217,7 @@ def _load_mode_decay_rate():
 def test_bench_labels_harmonics_and_sidebands_of_the_excitations():
     from reducer_fmu.bench import BenchResult
     z = np.zeros(3)
-    r = BenchResult("x", 1000.0, 30.0, 1e-4, z, z, z, z, z, z, z > 0, 25.0,
+    r = BenchResult("x", 1000.0, 30.0, 1e-4, z, z, z, z, z, z, z, z > 0, 25.0,
                     [("sun rotation", 1000 / 60), ("stage-1 mesh", 240.0), ("stage-2 mesh", 56.0)])
     assert r.label(240.5, 2.0) == "stage-1 mesh"
     assert r.label(480.0, 2.0) == "2x stage-1 mesh"

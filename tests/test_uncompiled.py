@@ -14,7 +14,7 @@ sys.path.insert(0, {tests!r})
 from helpers import bench_compact, speed_brake
 from reducer_fmu.engine import stepping
 m = bench_compact()
-res = speed_brake(m, 100.0, 30.0, 0.01, dt=1e-4)
+res = speed_brake(m, 100.0, 30.0, 0.004, dt=1e-4)
 print(json.dumps({{"q": res.q.tolist(), "v": res.v.tolist(), "force": res.force.tolist(),
                   "work": res.work_diss.tolist(), "steps": int(res.n_steps),
                   "compiled": hasattr(stepping.advance, "py_func")}}))

@@ -68,6 +68,7 @@ class BenchResult:
     tau_out: np.ndarray
     tau_motor: np.ndarray
     te: np.ndarray
+    phi_load: np.ndarray
     steady: np.ndarray            # mask of the samples after the transient
     ratio: float
     excitations: list = field(default_factory=list)
@@ -94,8 +95,22 @@ class BenchResult:
             "tau_out_peaks": [{"f_Hz": f, "amp_Nm": a, "source": self.label(f, st.df)}
                               for f, a in peaks(st, 5)],
             "frequency_resolution_Hz": st.df,
+            "dominant_output_velocity": self.dominant_output_velocity(),
             **self._extra_summary(),
         }
+
+    def dominant_output_velocity(self) -> dict:
+        """The output angular velocity as an encoder bench measures it: the
+        sampled output angle differentiated (central differences), de-meaned,
+        FFT (rectangular window, as a plain FFT of the record); the dominant
+        component is the largest peak above 0 Hz. Amplitude in rad/s and rpm."""
+        k = self.steady
+        w = np.gradient(self.phi_load[k], self.dt)
+        sp = spectrum(w, self.dt, window="rect")
+        i = 1 + int(np.argmax(sp.amp[1:]))
+        f, a = float(sp.f[i]), float(sp.amp[i])
+        return {"f_Hz": f, "amp_rad_s": a, "amp_rpm": a / RPM, "source": self.label(f, sp.df),
+                "resolution_Hz": sp.df}
 
     def _extra_summary(self) -> dict:
         """p-p, RMS and labelled spectrum peaks of every extra output, e.g.
@@ -117,10 +132,11 @@ class BenchResult:
         (up to 10x), else a modulation sideband a*f_i +- b*f_j (a, b <= 3) of two."""
         def h(k, name):
             return name if k == 1 else f"{k}x {name}"
-        for name, fe in self.excitations:
-            for k in range(1, 11):
-                if abs(f - k * fe) <= df:
-                    return h(k, name)
+        near = [(abs(f - k * fe), k, name) for name, fe in self.excitations for k in range(1, 11)
+                if abs(f - k * fe) <= df]
+        if near:                      # the closest harmonic (several can share a coarse bin)
+            _, k, name = min(near, key=lambda c: (c[0], c[1]))
+            return h(k, name)
         best = None   # the simplest combination (smallest a + b) wins
         for i, (n1, f1) in enumerate(self.excitations):
             for n2, f2 in self.excitations[i + 1:]:
@@ -184,7 +200,7 @@ def testbench(fmu_path, *, speed_rpm: float, load_nm: float, duration: float, dt
     t = res["time"]
     exc = excitations(spec, params, speed_rpm) if spec is not None else []
     return BenchResult(str(fmu_path), speed_rpm, load_nm, dt, t, res["w_in"], res["w_load"],
-                       res["tau_out"], res["tau_motor"], res["te"], t >= transient, ratio, exc,
+                       res["tau_out"], res["tau_motor"], res["te"], res["phi_load"], t >= transient, ratio, exc,
                        {name: np.asarray(res[name], dtype=float) for name in extra})
 
 

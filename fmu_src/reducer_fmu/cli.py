@@ -1,4 +1,4 @@
-"""`reducer-fmu` command line: build, info, modes, testbench, demo."""
+"""`reducer-fmu` command line: build, info, modes, testbench, ddr-ratios, demo."""
 from __future__ import annotations
 
 import argparse
@@ -141,6 +141,12 @@ def cmd_testbench(args) -> int:
             print(f"{path.stem} test matrix ({args.duration:g} s per run)")
             _print_matrix(rows)
         return 0
+    from .bench import spec_of
+    spec = spec_of(path)
+    if args.speed_rpm is None:
+        args.speed_rpm = spec.default_speed_rpm if spec else 1000.0
+    if args.load_nm is None:
+        args.load_nm = spec.default_load_nm if spec else 30.0
     res = testbench(path, speed_rpm=args.speed_rpm, load_nm=args.load_nm, duration=args.duration,
                     dt=args.dt, transient=args.transient)
     s = res.summary()
@@ -161,6 +167,10 @@ def cmd_testbench(args) -> int:
           f"RMS {s['te_rms_arcmin']:.4f} arcmin")
     print(f"  tau_out ripple      p-p {s['tau_out_ripple_pp_Nm']:.4f}, RMS "
           f"{s['tau_out_ripple_rms_Nm']:.4f} N·m")
+    d = s["dominant_output_velocity"]
+    print(f"  output velocity     dominant component {d['f_Hz']:.2f} Hz, {d['amp_rad_s']:.4g} rad/s "
+          f"({d['amp_rpm']:.4g} rpm) {d['source']} (d(phi_load)/dt de-meaned, FFT; "
+          f"resolution {d['resolution_Hz']:.2f} Hz)")
     for key, unit, lab in (("output_speed_peaks", "amp_rpm", "rpm"), ("tau_out_peaks", "amp_Nm", "N·m")):
         print(f"  largest peaks of {key.replace('_peaks', '').replace('_', ' ')}:")
         for p in s[key]:
@@ -171,6 +181,34 @@ def cmd_testbench(args) -> int:
                           for p in e["peaks"][:4]))
     for f in s.get("plots", []):
         print(f"  wrote {f}")
+    return 0
+
+
+def cmd_ddr_ratios(args) -> int:
+    from .reducers.ddr_kinematics import search
+    found = search(args.target, min_teeth=args.min_teeth, max_teeth=args.max_teeth,
+                   tolerance=args.tolerance, limit=args.limit)
+    rows = [dict(ratio_error=e, **ts.describe()) for e, ts in found]
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    if not rows:
+        print(f"no compatible tooth set within {args.tolerance:g} of {args.target:g} "
+              f"({args.min_teeth}..{args.max_teeth} teeth)")
+        return 1
+    print(f"compatible tooth sets for i = {args.target:g} ({args.min_teeth}..{args.max_teeth} teeth; "
+          "z3 = z2, z7 = z6; z5 z2 = z6 z1)")
+    print(f"{'z1':>3} {'z2':>3} {'z4':>3} {'z5':>3} {'z6':>3} {'z8':>3}  {'ratio':>10} {'error':>9}  "
+          f"{'mesh power':>10} {'eta est.':>8} {'v_pitch':>9} hunting")
+    for r in rows:
+        z = r["teeth"]
+        print(f"{z['z1']:3d} {z['z2']:3d} {z['z4']:3d} {z['z5']:3d} {z['z6']:3d} {z['z8']:3d}  "
+              f"{r['ratio']:10.5f} {r['ratio_error']:9.2e}  {sum(r['mesh_power'].values()):10.2f} "
+              f"{r['efficiency_estimate']:8.4f} {r['pitch_speed_per_1000rpm']:7.3f} m/s "
+              f"{'yes' if r['hunting'] else 'no'}")
+    print("mesh power: power the meshes carry in the carrier frame per input power; eta est.: "
+          "1 - 0.01 x mesh power (1 % loss per mesh); v_pitch: fastest pitch-line speed in the "
+          "carrier frame at 1000 rpm input (m_n 1.5 mm, 35 deg spiral: the DDR preset)")
     return 0
 
 
@@ -237,8 +275,10 @@ def main(argv=None) -> int:
     mo.set_defaults(func=cmd_modes)
     t = sub.add_parser("testbench", help="run a built FMU through fmpy on a speed/brake bench")
     t.add_argument("model", help="reducer name or path to an .fmu")
-    t.add_argument("--speed-rpm", type=float, default=1000.0)
-    t.add_argument("--load-nm", type=float, default=30.0)
+    t.add_argument("--speed-rpm", type=float, default=None,
+                   help="input speed (default: the reducer's bench, e.g. 1000 rpm; the DDR's 200 rpm)")
+    t.add_argument("--load-nm", type=float, default=None,
+                   help="brake torque (default: the reducer's bench, e.g. 30 N·m; the DDR's 200 N·m)")
     t.add_argument("--duration", type=float, default=1.0, help="simulated time [s]")
     t.add_argument("--dt", type=float, default=1e-4, help="communication step [s]")
     t.add_argument("--transient", type=float, default=None,
@@ -251,6 +291,15 @@ def main(argv=None) -> int:
     t.add_argument("--plot", type=Path, default=None, help="folder for PNG plots")
     t.add_argument("--build-dir", type=Path, default=DEFAULT_BUILD)
     t.set_defaults(func=cmd_testbench)
+    r = sub.add_parser("ddr-ratios", help="compatible Double Differential Reducer tooth sets for a "
+                       "target ratio, with the figures a designer chooses by")
+    r.add_argument("--target", type=float, required=True, help="signed ratio w_in / w_out (|i| > 1)")
+    r.add_argument("--min-teeth", type=int, default=12)
+    r.add_argument("--max-teeth", type=int, default=70)
+    r.add_argument("--tolerance", type=float, default=1e-3, help="largest relative ratio error")
+    r.add_argument("--limit", type=int, default=20, help="how many sets to list")
+    r.add_argument("--json", action="store_true")
+    r.set_defaults(func=cmd_ddr_ratios)
     d = sub.add_parser("demo", help="build + validate the FMUs, run the default studies, write "
                        "build/report/")
     d.add_argument("--build-dir", type=Path, default=DEFAULT_BUILD)

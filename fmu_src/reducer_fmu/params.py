@@ -24,6 +24,8 @@ DISPLAY_UNITS = {
     "kg.mm2": ("kg.m2", 1e6),
     "N.m/arcmin": ("N.m/rad", math.pi / (60.0 * 180.0)),
     "N/(mm.um)": ("N/m2", 1e-9),
+    "mm": ("m", 1e3),
+    "um": ("m", 1e6),
 }
 
 
@@ -44,6 +46,8 @@ class Param:
     @property
     def allowed(self) -> str:
         if self.integer:
+            if self.hi - self.lo > 8:
+                return f"whole numbers in [{int(self.lo)}, {int(self.hi)}]"
             return "{" + ", ".join(str(v) for v in range(int(self.lo), int(self.hi) + 1)) + "}"
         return describe_range(self.lo, self.hi, self.lo_open, self.hi_open)
 

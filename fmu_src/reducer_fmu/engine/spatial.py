@@ -17,7 +17,8 @@ import numpy as np
 
 from .builder import Curve, ModelBuilder
 
-AXES = {"x": np.array([1.0, 0.0, 0.0]), "y": np.array([0.0, 1.0, 0.0]), "z": np.array([0.0, 0.0, 1.0])}
+AXES = {"x": np.array([1.0, 0.0, 0.0]), "y": np.array([0.0, 1.0, 0.0]), "z": np.array([0.0, 0.0, 1.0]),
+        "-x": np.array([-1.0, 0.0, 0.0]), "-y": np.array([0.0, -1.0, 0.0]), "-z": np.array([0.0, 0.0, -1.0])}
 
 
 @dataclass(frozen=True)
@@ -27,7 +28,7 @@ class Body3D:
     y: int
     z: int
     th: int
-    axis: str                 # "x", "y" or "z": the rotation axis
+    axis: str                 # "x", "y", "z" or "-x", "-y", "-z": the rotation axis
 
     @property
     def translations(self) -> tuple:
@@ -43,7 +44,7 @@ def body3d(b: ModelBuilder, name: str, mass: float, inertia: float, axis: str = 
     """A gear body: three translations (mass [kg]) and the rotation about
     ``axis`` (inertia [kg m^2], optionally prescribed)."""
     if axis not in AXES:
-        raise ValueError(f"axis = {axis!r}; allowed: 'x', 'y', 'z'")
+        raise ValueError(f"axis = {axis!r}; allowed: {', '.join(map(repr, AXES))}")
     ix = b.body(f"{name}.x", mass)
     iy = b.body(f"{name}.y", mass)
     iz = b.body(f"{name}.z", mass)
@@ -56,8 +57,9 @@ def bearing3d(b: ModelBuilder, name: str, body: Body3D, k_radial: float, k_axial
     """A body's bearing to the housing: an isotropic RADIAL bearing on the two
     translations across its axis (optional radial clearance) and a LINEAR
     axial spring along it. Returns the element indices (radial, axial)."""
-    across = [i for i, a in zip(body.translations, "xyz") if a != body.axis]
-    along = body.translations["xyz".index(body.axis)]
+    line = body.axis[-1]
+    across = [i for i, a in zip(body.translations, "xyz") if a != line]
+    along = body.translations["xyz".index(line)]
     r = b.radial_bearing(f"{name}.radial", [(across[0], 1.0)], [(across[1], 1.0)], k_radial,
                          damping=damping_radial, clearance=clearance)
     a = b.element(f"{name}.axial", [(along, 1.0, True)], Curve.linear(k_axial), damping=damping_axial,
@@ -75,19 +77,50 @@ def mesh_coefficients(body: Body3D, normal, point) -> list:
 
 
 def mesh3d(b: ModelBuilder, name: str, drive: Body3D, driven: Body3D, normal, point_drive, point_driven,
-           curve: Curve, **element_kw) -> int:
+           curve: Curve, *, frame: int | None = None, **element_kw) -> int:
     """A gear mesh with its line of action along the unit vector ``normal``
     (direction cosines, the direction in which the driving gear pushes the
     driven one) through the contact point, given relative to each body's
     centre. Deflection (compression positive)
-    ``n . (u_drive + th_drive a_drive x r_drive) - n . (u_driven + th_driven a_driven x r_driven)``;
-    ``element_kw`` as :meth:`ModelBuilder.element` (backlash, damping, TE, ripple)."""
+    ``n . (u_drive + th_drive a_drive x r_drive) - n . (u_driven + th_driven a_driven x r_driven)``.
+    With ``frame`` (the DOF of a frame turning about z, e.g. a carrier) the
+    coordinates are that frame's: bodies turning about z enter with their
+    rotation relative to it (th - th_frame), bodies on other axes (planets
+    carried by the frame) with their spin in it. ``element_kw`` as
+    :meth:`ModelBuilder.element` (backlash, damping, TE, ripple)."""
     n = np.asarray(normal, dtype=float)
     if abs(np.linalg.norm(n) - 1.0) > 1e-9:
         raise ValueError(f"{name}: normal {tuple(n)} is not a unit vector (|n| = {np.linalg.norm(n):.6g})")
-    terms = [(d, c, True) for d, c in mesh_coefficients(drive, n, point_drive)]
-    terms += [(d, -c, False) for d, c in mesh_coefficients(driven, n, point_driven)]
+    terms = []
+    for body, sign, point in ((drive, 1.0, point_drive), (driven, -1.0, point_driven)):
+        for d, c in mesh_coefficients(body, n, point):
+            terms.append((d, sign * c, sign > 0))
+        if frame is not None and body.axis[-1] == "z":     # rotation relative to the frame
+            terms.append((frame, -terms[-1][1] * body.axis_vector[2], sign > 0))
     return b.element(name, terms, curve, **element_kw)
+
+
+def bevel_normal(axis, point, alpha_n: float, beta: float, hand: int = 1) -> np.ndarray:
+    """Unit normal along which a spiral-bevel gear turning positively about
+    ``axis`` (unit vector through the cone apex at the origin) pushes its mate
+    at the pitch point ``point`` (relative to the apex) [m]. In the gear's
+    local frame (tangential t, cone generator g, cone normal m outward of its
+    axis) the normal is (cos a cos b, h cos a sin b, sin a): the tangential
+    share carries the torque, the rest gives the axial and radial thrusts of
+    the textbook (AGMA 2005) formulas; ``hand`` +1/-1 picks the spiral's sense."""
+    a = np.asarray(axis, dtype=float)
+    p = np.asarray(point, dtype=float)
+    t = np.cross(a, p)
+    if np.linalg.norm(t) == 0.0:
+        raise ValueError(f"pitch point {tuple(p)} lies on the gear's axis {tuple(a)}")
+    t /= np.linalg.norm(t)
+    g = p / np.linalg.norm(p)
+    rho = p - (p @ a) * a
+    m = np.cross(g, t)
+    m = m if m @ rho > 0 else -m
+    c, s = math.cos(alpha_n), math.sin(alpha_n)
+    normal = c * math.cos(beta) * t + hand * c * math.sin(beta) * g + s * m
+    return normal / np.linalg.norm(normal)
 
 
 def bevel_contact(z_drive: int, z_driven: int, m_mean: float, alpha_n: float, beta: float,
@@ -98,27 +131,11 @@ def bevel_contact(z_drive: int, z_driven: int, m_mean: float, alpha_n: float, be
     ``alpha_n``, mean spiral angle ``beta`` [rad] (``hand`` +1/-1 picks the
     spiral's sense). Pitch cone angles from tan(delta_drive) = z_drive /
     z_driven. Returns ``(normal, r_drive, r_driven, delta_drive)``: the unit
-    normal along which the drive gear pushes, and the contact point relative
-    to each gear's centre (both centres at the apex).
-
-    The normal's components in the drive gear's local (tangential t, cone
-    generator g, cone normal m) frame are (cos a cos b, cos a sin b, sin a):
-    the tangential share cos(alpha_n) cos(beta) carries the torque, the rest
-    gives the axial and radial thrusts of the textbook (AGMA 2005) formulas."""
+    normal along which the drive gear pushes (:func:`bevel_normal`), and the
+    contact point relative to each gear's centre (both centres at the apex)."""
     delta = math.atan2(z_drive, z_driven)
     R1 = m_mean * z_drive / (2.0 * math.cos(beta))      # mean pitch radius (normal module)
     R2 = m_mean * z_driven / (2.0 * math.cos(beta))
-    # contact point on the pitch line, in the plane x-z seen from the drive gear:
-    # radius R1 from the z axis along +x... and radius R2 from the x axis along +z
-    L = math.hypot(R1, R2)                              # mean cone distance
-    p = np.array([R1, 0.0, R2])                         # |p| = L, on both pitch cones
-    rho = np.array([1.0, 0.0, 0.0])                     # drive gear: radial outward at p
-    ax = np.array([0.0, 0.0, 1.0])                      # drive gear's axis
-    t = np.cross(ax, rho)                               # direction of the pitch point's motion (+y)
-    g = p / L                                           # cone generator (apex -> p)
-    m = np.cross(g, t)                                  # pitch cone normal, outward of the drive gear
-    m = m if m @ rho > 0 else -m
-    c, s = math.cos(alpha_n), math.sin(alpha_n)
-    normal = c * math.cos(beta) * t + hand * c * math.sin(beta) * g + s * m   # + s m: separating
-    normal /= np.linalg.norm(normal)
-    return normal, p, p, delta
+    # the pitch point: radius R1 from the drive's axis z, R2 from the driven's axis x
+    p = np.array([R1, 0.0, R2])
+    return bevel_normal(AXES["z"], p, alpha_n, beta, hand), p, p, delta
