@@ -173,12 +173,20 @@ def excitations(spec, params: dict, speed_rpm: float) -> list:
     return [(e.label, e.order * f_in) for e in model.excitations if e.order > 0]
 
 
-def testbench(fmu_path, *, speed_rpm: float, load_nm: float, duration: float, dt: float = 1e-4,
+def testbench(fmu_path, *, speed_rpm: float | None = None, load_nm: float | None = None,
+              duration: float, dt: float = 1e-4,
               transient: float | None = None, start_values: dict | None = None,
               progress: bool = True) -> BenchResult:
     """Run the FMU on the bench: input at ``speed_rpm``, brake ``load_nm`` on
-    the output; the first ``transient`` seconds (default 40 % of the run) are
+    the output (default: the reducer's own bench, ``ReducerSpec.default_speed_rpm``
+    and ``default_load_nm``; 1000 rpm, 30 N m for an FMU this package does not
+    know); the first ``transient`` seconds (default 40 % of the run) are
     discarded from the metrics."""
+    spec = spec_of(fmu_path)
+    if speed_rpm is None:
+        speed_rpm = spec.default_speed_rpm if spec is not None else 1000.0
+    if load_nm is None:
+        load_nm = spec.default_load_nm if spec is not None else 30.0
     for name, v, lo in (("duration", duration, 0.0), ("dt", dt, 0.0)):
         if not (math.isfinite(v) and v > lo):
             raise ValueError(f"{name} = {v!r} must be a finite number > {lo:g}")
@@ -190,7 +198,6 @@ def testbench(fmu_path, *, speed_rpm: float, load_nm: float, duration: float, dt
     sv = {"start_loaded": 1}
     sv.update(start_values or {})
     sv.update({"drive_mode": 1, "load_mode": 1, "w_in_ref": speed_rpm * RPM, "tau_load": load_nm})
-    spec = spec_of(fmu_path)
     extra = tuple(spec.bench_outputs) if spec is not None else ()
     res = run_fmu(fmu_path, start_values=sv, stop_time=duration, dt=dt, outputs=BENCH_OUTPUTS + extra,
                   label=f"{Path(fmu_path).stem} {speed_rpm:g} rpm {load_nm:g} N·m", progress=progress)

@@ -141,19 +141,13 @@ def cmd_testbench(args) -> int:
             print(f"{path.stem} test matrix ({args.duration:g} s per run)")
             _print_matrix(rows)
         return 0
-    from .bench import spec_of
-    spec = spec_of(path)
-    if args.speed_rpm is None:
-        args.speed_rpm = spec.default_speed_rpm if spec else 1000.0
-    if args.load_nm is None:
-        args.load_nm = spec.default_load_nm if spec else 30.0
     res = testbench(path, speed_rpm=args.speed_rpm, load_nm=args.load_nm, duration=args.duration,
                     dt=args.dt, transient=args.transient)
     s = res.summary()
     if args.plot:
         from .analysis.plots import bench_plots
-        s["plots"] = bench_plots(res, args.plot, title=f"{path.stem} {args.speed_rpm:g} rpm, "
-                                 f"{args.load_nm:g} N·m", excitations=res.excitations)
+        s["plots"] = bench_plots(res, args.plot, title=f"{path.stem} {res.speed_rpm:g} rpm, "
+                                 f"{res.load_nm:g} N·m", excitations=res.excitations)
     if args.json:
         print(json.dumps(s, indent=2))
         return 0
@@ -185,10 +179,12 @@ def cmd_testbench(args) -> int:
 
 
 def cmd_ddr_ratios(args) -> int:
-    from .reducers.ddr_kinematics import search
+    from .reducers.ddr_kinematics import ETA_MESH, search
+    preset = {p.name: p.default for p in reducers.get("ddr").params}
+    m_n, beta = preset["m_n"], preset["beta"]
     found = search(args.target, min_teeth=args.min_teeth, max_teeth=args.max_teeth,
                    tolerance=args.tolerance, limit=args.limit)
-    rows = [dict(ratio_error=e, **ts.describe()) for e, ts in found]
+    rows = [dict(ratio_error=e, **ts.describe(m_n, beta)) for e, ts in found]
     if args.json:
         print(json.dumps(rows, indent=2))
         return 0
@@ -206,9 +202,10 @@ def cmd_ddr_ratios(args) -> int:
               f"{r['ratio']:10.5f} {r['ratio_error']:9.2e}  {sum(r['mesh_power'].values()):10.2f} "
               f"{r['efficiency_estimate']:8.4f} {r['pitch_speed_per_1000rpm']:7.3f} m/s "
               f"{'yes' if r['hunting'] else 'no'}")
-    print("mesh power: power the meshes carry in the carrier frame per input power; eta est.: "
-          "1 - 0.01 x mesh power (1 % loss per mesh); v_pitch: fastest pitch-line speed in the "
-          "carrier frame at 1000 rpm input (m_n 1.5 mm, 35 deg spiral: the DDR preset)")
+    print(f"mesh power: power the meshes carry in the carrier frame per input power; eta est.: "
+          f"1 - {1 - ETA_MESH:g} x mesh power ({100 * (1 - ETA_MESH):g} % loss per mesh); v_pitch: "
+          f"fastest pitch-line speed in the carrier frame at 1000 rpm input (the DDR preset's "
+          f"m_n {m_n * 1e3:g} mm, {math.degrees(beta):g} deg spiral)")
     return 0
 
 
@@ -235,12 +232,11 @@ def cmd_demo(args) -> int:
     from .bench import testbench
     for spec in reducers.all_specs():
         path = args.build_dir / f"{spec.fmu_name}.fmu"
-        res = testbench(path, speed_rpm=spec.default_speed_rpm, load_nm=spec.default_load_nm,
-                        duration=1.0)
+        res = testbench(path, duration=1.0)          # at the reducer's own bench
         s = res.summary()
         s["plots"] = bench_plots(res, report_dir / f"testbench_{spec.name}",
-                                 title=f"{spec.fmu_name} {spec.default_speed_rpm:g} rpm, "
-                                 f"{spec.default_load_nm:g} N·m", excitations=res.excitations)
+                                 title=f"{spec.fmu_name} {res.speed_rpm:g} rpm, "
+                                 f"{res.load_nm:g} N·m", excitations=res.excitations)
         summary["testbench"][spec.fmu_name] = s
         print(f"{spec.fmu_name} bench: TE p-p {s['te_pp_arcmin']:.4f} arcmin, tau_out ripple p-p "
               f"{s['tau_out_ripple_pp_Nm']:.3f} N·m, plots in {report_dir / f'testbench_{spec.name}'}")

@@ -76,7 +76,7 @@ def mesh_coefficients(body: Body3D, normal, point) -> list:
     return terms
 
 
-def mesh3d(b: ModelBuilder, name: str, drive: Body3D, driven: Body3D, normal, point_drive, point_driven,
+def mesh3d(b: ModelBuilder, name: str, drive: Body3D | None, driven: Body3D, normal, point_drive, point_driven,
            curve: Curve, *, frame: int | None = None, **element_kw) -> int:
     """A gear mesh with its line of action along the unit vector ``normal``
     (direction cosines, the direction in which the driving gear pushes the
@@ -86,13 +86,21 @@ def mesh3d(b: ModelBuilder, name: str, drive: Body3D, driven: Body3D, normal, po
     With ``frame`` (the DOF of a frame turning about z, e.g. a carrier) the
     coordinates are that frame's: bodies turning about z enter with their
     rotation relative to it (th - th_frame), bodies on other axes (planets
-    carried by the frame) with their spin in it. ``element_kw`` as
-    :meth:`ModelBuilder.element` (backlash, damping, TE, ripple)."""
+    carried by the frame) with their spin in it; ``drive=None`` is a
+    housing-fixed gear on the frame's axis, which in frame coordinates turns
+    by -th_frame. ``element_kw`` as :meth:`ModelBuilder.element` (backlash,
+    damping, TE, ripple)."""
     n = np.asarray(normal, dtype=float)
     if abs(np.linalg.norm(n) - 1.0) > 1e-9:
         raise ValueError(f"{name}: normal {tuple(n)} is not a unit vector (|n| = {np.linalg.norm(n):.6g})")
     terms = []
     for body, sign, point in ((drive, 1.0, point_drive), (driven, -1.0, point_driven)):
+        if body is None:
+            if frame is None or sign < 0:
+                raise ValueError(f"{name}: only the driving gear may be housing-fixed (drive=None), "
+                                 "and only in a turning frame (frame=DOF)")
+            terms.append((frame, -float(n @ np.cross(AXES["z"], np.asarray(point, dtype=float))), True))
+            continue
         for d, c in mesh_coefficients(body, n, point):
             terms.append((d, sign * c, sign > 0))
         if frame is not None and body.axis[-1] == "z":     # rotation relative to the frame

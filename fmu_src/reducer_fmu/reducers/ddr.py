@@ -33,7 +33,7 @@ from ..engine.builder import Curve, ModelBuilder
 from ..engine.checks import ParameterError
 from ..engine.kernel import EL_FORCE
 from ..engine.model import Excitation
-from ..engine.spatial import AXES, bearing3d, bevel_normal, body3d, mesh3d, mesh_coefficients
+from ..engine.spatial import AXES, bearing3d, bevel_normal, body3d, mesh3d
 from ..params import Param, resolve
 from ..units import DEG, KGMM2
 from .base import CONTRACT_PARAMS, Output, ReducerSpec, flange_free, scales
@@ -114,7 +114,7 @@ def tooth_set(p: dict) -> ToothSet:
     try:
         return ts.check()
     except IncompatibleTeeth as exc:
-        raise ParameterError("z5", p["z5"], f"a compatible tooth set ({exc})") from None
+        raise ParameterError(exc.param, p[exc.param], f"a compatible tooth set ({exc})") from None
 
 
 class Layout(dict):
@@ -207,13 +207,12 @@ def build(values: dict | None = None, *, integrator: str = "radau"):
     for mesh, (side, pl, normal, point) in geometry(p).items():
         z_side = p[f"z{side}"]
         planet = lay[pl]
-        side_body = lay.get(side)
+        side_body = lay.get(side)          # None: the housing gear 4
         # mesh phase: teeth of the side gear passing in the carrier frame
         phase = ([(side_body.th, float(z_side))] if side_body is not None else []) + [(c, -float(z_side))]
         R_side, R_pl = math.hypot(point[0], point[1]), abs(point[2])
-        inv = R_pl ** 2 / I_pl + (R_side ** 2 / (I1 if side == "1" else I5 if side == "5" else I8)
-                                  if side != "4" else 0.0)
-        m_eq = 1.0 / inv
+        I_side = {"1": I1, "5": I5, "8": I8}
+        m_eq = 1.0 / (R_pl ** 2 / I_pl + (R_side ** 2 / I_side[side] if side in I_side else 0.0))
         ripple = [(1.0, p["k_var"], 0.0)] if p["k_var"] > 0 else []
         te = [(phase, 1.0, p["te_amp"], 0.0)] if p["te_amp"] > 0 else []
         # the inner set's backlash in proportion to its pitch radii (R5/R1 = R6/R2 by the
@@ -225,14 +224,8 @@ def build(values: dict | None = None, *, integrator: str = "radau"):
         kw = dict(backlash=lash, damping=2 * p["zeta_mesh"] * math.sqrt(k_mean * m_eq),
                   offset=p["te_mean"], phase=phase if ripple else None, ripple=ripple, te=te,
                   deflection_scale=1e-6)
-        if side_body is None:
-            # the housing gear: only the planet moves (th_4 = 0, so the mesh sees -th_c)
-            terms = [(d, -cf, False) for d, cf in mesh_coefficients(planet, normal, point)]
-            terms.append((c, -_side_rotation(normal, point), True))
-            lay[mesh] = b.element(f"mesh{mesh}", terms, Curve.linear(k_mean), **kw)
-        else:
-            lay[mesh] = mesh3d(b, f"mesh{mesh}", side_body, planet, normal, point, point,
-                               Curve.linear(k_mean), frame=c, **kw)
+        lay[mesh] = mesh3d(b, f"mesh{mesh}", side_body, planet, normal, point, point,
+                           Curve.linear(k_mean), frame=c, **kw)
     N = ts.ratio
     kin = np.zeros(b.n_dof)
     w1, wc, wp = N, N * ts.carrier, N * ts.planet
@@ -250,11 +243,6 @@ def build(values: dict | None = None, *, integrator: str = "radau"):
 
 def _pairs(k):
     return {"12": ("12", "13"), "24": ("24", "34"), "56": ("56", "57"), "68": ("68", "78")}[k]
-
-
-def _side_rotation(normal, point):
-    """Coefficient of a z-axis side gear's rotation in the mesh deflection."""
-    return float(np.asarray(normal) @ np.cross(AXES["z"], point))
 
 
 def _mesh_force(mesh):

@@ -35,7 +35,12 @@ ETA_MESH = 0.99             # chosen: per-mesh efficiency of a ground spiral-bev
 
 
 class IncompatibleTeeth(ValueError):
-    """A tooth set that does not give a one-degree-of-freedom train."""
+    """A tooth set that does not give a one-degree-of-freedom train;
+    ``param`` names the tooth number the failing relation is reported on."""
+
+    def __init__(self, param: str, message: str):
+        super().__init__(message)
+        self.param = param
 
 
 @dataclass(frozen=True)
@@ -61,16 +66,16 @@ class ToothSet:
         """Raise :class:`IncompatibleTeeth` naming the relation that fails."""
         for name, z in asdict(self).items():
             if int(z) != z or not Z_MIN <= z <= Z_MAX:
-                raise IncompatibleTeeth(f"{name} = {z!r}: tooth numbers must be whole numbers in "
+                raise IncompatibleTeeth(name, f"{name} = {z!r}: tooth numbers must be whole numbers in "
                                         f"[{Z_MIN}, {Z_MAX}]")
         if self.z5 * self.z2 != self.z6 * self.z1:
             raise IncompatibleTeeth(
-                f"z5*z2 = {self.z5}*{self.z2} = {self.z5 * self.z2} differs from z6*z1 = "
+                "z5", f"z5*z2 = {self.z5}*{self.z2} = {self.z5 * self.z2} differs from z6*z1 = "
                 f"{self.z6}*{self.z1} = {self.z6 * self.z1}: gears 1 and 5 both turn with the input and "
                 "would drive planet body 26 at different speeds (the train locks)")
         if self.z6 * self.z4 == self.z8 * self.z2:
             raise IncompatibleTeeth(
-                f"z6*z4 = z8*z2 = {self.z6 * self.z4}: the output gear 8 would stand still "
+                "z8", f"z6*z4 = z8*z2 = {self.z6 * self.z4}: the output gear 8 would stand still "
                 "(infinite ratio)")
         return self
 
@@ -132,7 +137,9 @@ class ToothSet:
         pairs = ((self.z1, self.z2), (self.z2, self.z4), (self.z5, self.z6), (self.z6, self.z8))
         return all(math.gcd(a, b) == 1 for a, b in pairs)
 
-    def describe(self, m_mean: float = 1.5e-3, beta: float = math.radians(35.0)) -> dict:
+    def describe(self, m_mean: float, beta: float) -> dict:
+        """Every figure of the set; the pitch speed for mean normal module
+        ``m_mean`` [m] and spiral angle ``beta`` [rad]."""
         return dict(teeth=dict(z1=self.z1, z2=self.z2, z3=self.z3, z4=self.z4, z5=self.z5,
                                z6=self.z6, z7=self.z7, z8=self.z8),
                     ratio=self.ratio, carrier_per_input=self.carrier,
