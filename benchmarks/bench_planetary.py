@@ -1,9 +1,11 @@
-"""PlanetaryReducer performance, as ratios against baselines measured in the same run.
+"""Stiff-reducer performance (PlanetaryReducer, DoubleDifferentialReducer), as
+ratios against baselines measured in the same run.
 
-    python benchmarks/bench_planetary.py [--json] [--window 0.02]
+    python benchmarks/bench_planetary.py [--reducer planetary|ddr] [--json] [--window 0.02]
 
-Bench: 1000 rpm speed source at the input, 30 N*m brake, started from the
-static equilibrium under the brake (as the FMU's start_loaded = 1).
+Bench: the reducer's own bench (planetary: 1000 rpm speed source at the input,
+30 N*m brake; ddr: 200 rpm, 200 N*m), started from the static equilibrium
+under the brake (as the FMU's start_loaded = 1).
 
 1. Engine vs scipy.integrate.solve_ivp on the same equations
    (benchmarks/numpy_rhs.py, checked equal to the kernel to 1e-11 first), at
@@ -13,7 +15,7 @@ static equilibrium under the brake (as the FMU's start_loaded = 1).
    ``--window`` of simulated time (default 20 ms: solve_ivp needs minutes per
    simulated second here) and the ratio of their wall times is the speed-up.
    Target: >= 50.
-2. One simulated second at 1000 rpm on the engine: wall time next to the
+2. One simulated second at the bench speed on the engine: wall time next to the
    simulated time at the default tolerance (Radau IIA) and a looser one, and
    for ROS2 at its equal-accuracy tolerance, with the TE peak-to-peak each
    gives (target: faster than real time). Communication step 1e-4 s.
@@ -38,15 +40,13 @@ from reducer_fmu.engine.equilibrium import static_equilibrium  # noqa: E402
 from reducer_fmu.engine.kernel import N_EL_OUT, rhs_packed  # noqa: E402
 
 RPM = 2 * math.pi / 60
-W_IN, T_LOAD, DT = 1000 * RPM, 30.0, 1e-4
-SPEC = reducers.get("planetary")
-TOL = SPEC.default_tol
+DT = 1e-4
 
 
-def start(integrator="radau"):
-    m = SPEC.build({"drive_mode": 1, "load_mode": 1}, integrator=integrator)
-    st = State.initial(m, v0=np.array(m.kinematics) * W_IN / m.ratio)
-    st.u[m.ports["flange"]] = -T_LOAD
+def start(spec, integrator="radau"):
+    m = spec.build({"drive_mode": 1, "load_mode": 1}, integrator=integrator)
+    st = State.initial(m, v0=np.array(m.kinematics) * spec.default_speed_rpm * RPM / m.ratio)
+    st.u[m.ports["flange"]] = -spec.default_load_nm
     static_equilibrium(m, st)
     return m, st
 
@@ -101,18 +101,19 @@ def check_baseline(m, st0):
     return worst
 
 
-def bench_solve_ivp(report, window):
-    m, st0 = start()
+def bench_solve_ivp(report, window, spec):
+    tol = spec.default_tol
+    m, st0 = start(spec)
     report["baseline_max_rel_difference"] = check_baseline(m, st0)
-    engine_run(m, st0, TOL, 2 * DT)   # compile outside the timing
-    mx, sx = start("dopri5")
+    engine_run(m, st0, tol, 2 * DT)   # compile outside the timing
+    mx, sx = start(spec, "dopri5")
     _, q_ref, _ = engine_run(mx, sx, 1e-9, window)
     te_ref = te(m, q_ref)
-    t_eng, q_eng, n_eng = engine_run(m, st0, TOL, window)
+    t_eng, q_eng, n_eng = engine_run(m, st0, tol, window)
     err_eng = float(np.abs(te(m, q_eng) - te_ref).max())
     report["window_s"] = window
-    report["engine"] = {"tol": TOL, "wall_s": t_eng, "steps": n_eng, "te_error_rad": err_eng}
-    print(f"engine (Radau IIA, tol {TOL:g}) over {window:g} s: {t_eng:.3f} s wall, {n_eng} steps, "
+    report["engine"] = {"tol": tol, "wall_s": t_eng, "steps": n_eng, "te_error_rad": err_eng}
+    print(f"engine (Radau IIA, tol {tol:g}) over {window:g} s: {t_eng:.3f} s wall, {n_eng} steps, "
           f"TE error {err_eng:.2e} rad", file=sys.stderr)
     for method, rtols in (("Radau", (1e-4, 1e-5, 1e-6, 1e-7)), ("BDF", (1e-4, 1e-5, 1e-6, 1e-7)),
                           ("RK45", (1e-5, 1e-6, 1e-7))):
@@ -130,10 +131,10 @@ def bench_solve_ivp(report, window):
     report["speedup_target"] = 50.0
 
 
-def bench_one_second(report):
+def bench_one_second(report, spec):
     rows = []
-    for integ, tol in (("radau", TOL), ("radau", 1e-4), ("ros2", 1e-5)):
-        m, st0 = start(integ)
+    for integ, tol in (("radau", spec.default_tol), ("radau", 1e-4), ("ros2", 1e-5)):
+        m, st0 = start(spec, integ)
         engine_run(m, st0, tol, 2 * DT)
         wall, q, n_steps = engine_run(m, st0, tol, 1.0)
         x = te(m, q[len(q) // 4:]) * 180 * 60 / math.pi
@@ -146,19 +147,22 @@ def bench_one_second(report):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--reducer", default="planetary", choices=("planetary", "ddr"))
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--window", type=float, default=0.02, help="simulated time of the solve_ivp "
                     "comparison [s]")
     args = ap.parse_args(argv)
     if not (0.0 < args.window <= 1.0):
         ap.error(f"--window {args.window!r} must be in (0, 1] s")
-    report = {}
-    bench_solve_ivp(report, args.window)
-    bench_one_second(report)
+    spec = reducers.get(args.reducer)
+    report = {"reducer": spec.fmu_name}
+    bench_solve_ivp(report, args.window, spec)
+    bench_one_second(report, spec)
     if args.json:
         print(json.dumps(report, indent=2))
         return
-    print(f"\nPlanetaryReducer, 1000 rpm / 30 N·m (this machine, one run)")
+    print(f"\n{spec.fmu_name}, {spec.default_speed_rpm:g} rpm / {spec.default_load_nm:g} N·m "
+          "(this machine, one run)")
     e = report["engine"]
     print(f"engine vs solve_ivp over {args.window:g} s simulated (engine tol {e['tol']:g}, "
           f"{e['wall_s']:.3f} s wall):")

@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -254,6 +255,86 @@ def cmd_demo(args) -> int:
     return 0
 
 
+def _set_values(pairs) -> dict:
+    out = {}
+    for item in pairs or ():
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise ValueError(f"--set {item!r}: expected NAME=VALUE")
+        out[name] = float(value)
+    return out
+
+
+def _study(args, **kw):
+    from .analysis.sweep import Study
+    if args.model != "ks":
+        reducers.get(args.model)
+    return Study(args.model, mesh=args.mesh, speed=getattr(args, "speed", None), load=args.load,
+                 values=tuple(sorted(_set_values(args.set).items())), x0=args.x0, **kw)
+
+
+def cmd_response(args) -> int:
+    from .analysis.signals import Spectrum
+    from .analysis.sweep import response
+    study = _study(args, lyapunov=True)
+    p, r, sc = response(study, args.speed)
+    files = []
+    if args.plot:
+        from .analysis.plots import response_plots
+        args.plot.mkdir(parents=True, exist_ok=True)
+        spec = r.spectrum()
+        spec = Spectrum(spec.f * r.mesh_period, sc.displacement(spec.amp))
+        sec = np.column_stack([sc.displacement(r.section[:, 0]), sc.velocity(r.section[:, 1])])
+        files.append(response_plots(sc.time(r.t), sc.displacement(r.x), sc.velocity(r.v), sec, spec,
+                                    args.plot / "response.png",
+                                    title=f"{args.model} mesh {args.mesh}, Ω = {p.omega:.4g}: {p.motion}"))
+    if args.json:
+        print(json.dumps(p.row() | {"files": files}, indent=1))
+        return 0
+    rpm = "" if p.speed_rpm is None else f" ({p.speed_rpm:.0f} r/min input)"
+    print(f"{args.model} mesh {sc.mesh}, Omega = {p.omega:.5g}{rpm}: {p.motion}, {p.distinct} distinct "
+          f"section points, impacts: {p.impacts}")
+    if p.lyapunov is not None:
+        print(f"largest Lyapunov exponent {p.lyapunov:+.4f} ± {p.lyapunov_stderr:.4f} per mesh period")
+    print(f"x/b from {p.x_min:.4f} to {p.x_max:.4f} (p-p {p.x_pp:.4f} = {p.x_pp_si:.4g} model units); "
+          f"main line {p.main_frequency_hz:.6g} Hz, amplitude {p.main_amplitude:.4f} b; transient "
+          f"{p.transient_periods} mesh periods{'' if p.settled else ' (not settled)'}")
+    print(f"omega_n = {sc.omega_n:.6g} rad/s, b = {sc.length:.4g}, m_e = {sc.mass:.4g}, k = {sc.stiffness:.4g}")
+    for f in files:
+        print(f"wrote {f}")
+    return 0
+
+
+def cmd_bifurcation(args) -> int:
+    from .analysis.sweep import sweep, write_outputs
+    if args.points < 1:
+        raise ValueError(f"--points = {args.points} must be >= 1")
+    study = _study(args, param=args.param, lyapunov=not args.no_lyapunov,
+                   continuation=args.continuation)
+    values = np.linspace(args.from_, args.to, args.points)
+    points = sweep(study, values, scheduler=args.scheduler, workers=args.workers, progress=True)
+    files = write_outputs(points, study, args.plot) if args.plot else []
+    if args.json:
+        print(json.dumps({"points": [p.row() for p in points], "files": files}, indent=1))
+        return 0
+    print(f"{args.model}, mesh {args.mesh}: {args.param} from {args.from_:g} to {args.to:g}, "
+          f"{args.points} points")
+    print(f"{args.param:>12} {'Omega':>7} {'rpm':>8}  {'motion':<10} {'distinct':>8} "
+          f"{'lambda/T':>9} {'x_pp/b':>7}  settled")
+    for p in points:
+        rpm = "" if p.speed_rpm is None else f"{p.speed_rpm:.0f}"
+        lam = "" if p.lyapunov is None else f"{p.lyapunov:+.4f}"
+        print(f"{p.value:12.5g} {p.omega:7.4f} {rpm:>8}  {p.motion:<10} {p.distinct:8d} {lam:>9} "
+              f"{p.x_pp:7.3f}  {'yes' if p.settled else 'no'}")
+    if points and points[0].excitation_periods != 1:
+        n = points[0].excitation_periods
+        print(f"periods count periods of the combined mesh excitation: {n} mesh periods each"
+              if n else "the meshes' frequencies are incommensurate: periods count mesh periods")
+    for f in files:
+        print(f"wrote {f}")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="reducer-fmu", description=__doc__)
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -296,6 +377,42 @@ def main(argv=None) -> int:
     r.add_argument("--limit", type=int, default=20, help="how many sets to list")
     r.add_argument("--json", action="store_true")
     r.set_defaults(func=cmd_ddr_ratios)
+    bf = sub.add_parser("bifurcation", help="bifurcation diagram of one mesh over a parameter, run "
+                        "as Dask tasks (docs/nonlinear.md)")
+    bf.add_argument("model", help="reducer name (see 'info') or 'ks' (Kahraman-Singh oscillator)")
+    bf.add_argument("--mesh", default="12", help="mesh element, or the DDR's pair number (default 12)")
+    bf.add_argument("--param", default="speed", help="'speed' (dimensionless speed excitation "
+                    "Omega), 'load' (flange brake torque [N*m]; ks: F_m) or a model parameter (SI)")
+    bf.add_argument("--from", dest="from_", type=float, required=True, help="first value")
+    bf.add_argument("--to", type=float, required=True, help="last value")
+    bf.add_argument("--points", type=int, default=50)
+    bf.add_argument("--speed", type=float, default=None, help="Omega, when --param is not speed")
+    bf.add_argument("--load", type=float, default=None, help="flange brake torque [N*m] (default: "
+                    "the reducer's bench load; ks: F_m, default 0.1)")
+    bf.add_argument("--set", action="append", metavar="NAME=VALUE", help="hold a model parameter (SI)")
+    bf.add_argument("--x0", type=float, default=None, help="ks only: start displacement x/b")
+    bf.add_argument("--continuation", action="store_true", help="each point starts from the "
+                    "previous one's final state (sweep in the order --from -> --to)")
+    bf.add_argument("--no-lyapunov", action="store_true", help="skip the Lyapunov exponent of "
+                    "aperiodic points")
+    bf.add_argument("--scheduler", default=None, help="Dask scheduler address (default: a "
+                    "LocalCluster over every core; 'serial': this process)")
+    bf.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes")
+    bf.add_argument("--json", action="store_true")
+    bf.add_argument("--plot", type=Path, default=None, metavar="DIR", help="write bifurcation.png, "
+                    ".csv and .json into DIR")
+    bf.set_defaults(func=cmd_bifurcation)
+    rs = sub.add_parser("response", help="steady response of one mesh at one speed: motion, "
+                        "Lyapunov exponent, phase portrait, Poincaré section, spectrum")
+    rs.add_argument("model", help="reducer name or 'ks'")
+    rs.add_argument("--mesh", default="12")
+    rs.add_argument("--speed", type=float, required=True, help="dimensionless speed excitation Omega")
+    rs.add_argument("--load", type=float, default=None, help="flange brake torque [N*m] (ks: F_m)")
+    rs.add_argument("--set", action="append", metavar="NAME=VALUE")
+    rs.add_argument("--x0", type=float, default=None, help="ks only: start displacement x/b")
+    rs.add_argument("--json", action="store_true")
+    rs.add_argument("--plot", type=Path, default=None, metavar="DIR", help="write response.png into DIR")
+    rs.set_defaults(func=cmd_response)
     d = sub.add_parser("demo", help="build + validate the FMUs, run the default studies, write "
                        "build/report/")
     d.add_argument("--build-dir", type=Path, default=DEFAULT_BUILD)
@@ -309,6 +426,9 @@ def main(argv=None) -> int:
     except (KeyError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except BrokenPipeError:     # output piped into e.g. head: stop quietly (Python docs, signal)
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":

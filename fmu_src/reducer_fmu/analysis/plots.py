@@ -79,3 +79,61 @@ def bench_plots(res, out_dir, *, title: str, excitations=()) -> list:
     fig.savefig(files[-1], dpi=110)
     plt.close(fig)
     return [str(f) for f in files]
+
+
+MOTION_COLOURS = {"chaotic": "tab:red", "aperiodic": "tab:orange"}
+
+
+def bifurcation_plot(points, path, *, xlabel: str, title: str):
+    """Bifurcation diagram (dimensionless section displacement against the swept
+    value, coloured by the detected motion) over the largest Lyapunov
+    exponent per mesh period. ``points``: :class:`~reducer_fmu.analysis.sweep.Point` list."""
+    plt = _plt()
+    fig, ax = plt.subplots(2, 1, figsize=(9, 7), sharex=True, gridspec_kw={"height_ratios": [3, 1]})
+    seen = set()
+    for p in points:
+        c = MOTION_COLOURS.get(p.motion, "tab:blue" if p.period == 1 else "tab:green")
+        kind = p.motion if p.motion in MOTION_COLOURS else ("period-1" if p.period == 1 else "period-n")
+        ax[0].plot([p.value] * len(p.x_section), p.x_section, ".", ms=1.5, color=c,
+                   label=None if kind in seen else kind)
+        seen.add(kind)
+    ax[0].set_ylabel("Poincaré section x / b")
+    ax[0].legend(loc="best", markerscale=6, fontsize=8)
+    ax[0].set_title(title)
+    ly = [(p.value, p.lyapunov) for p in points if p.lyapunov is not None]
+    if ly:
+        ax[1].plot(*zip(*ly), "o", ms=3, color="tab:red")
+    ax[1].axhline(0.0, color="k", lw=0.6)
+    ax[1].set_ylabel("λ per mesh period")
+    ax[1].set_xlabel(xlabel)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return str(path)
+
+
+def response_plots(t, x, v, section, spec, path, *, title: str):
+    """Time trace, phase portrait with its Poincaré points, and amplitude
+    spectrum of one steady mesh response (dimensionless: tau, x / b, x' / (b omega_n))."""
+    plt = _plt()
+    fig, ax = plt.subplots(2, 2, figsize=(10, 7))
+    ax[0, 0].plot(t - t[0], x, lw=0.7)
+    ax[0, 0].set_xlabel("τ = ω_n t")
+    ax[0, 0].set_ylabel("x / b")
+    ax[0, 1].plot(x, v, lw=0.5)
+    ax[0, 1].plot(section[:, 0], section[:, 1], "r.", ms=4)
+    ax[0, 1].set_xlabel("x / b")
+    ax[0, 1].set_ylabel("x' / (b ω_n)")
+    ax[0, 1].set_title("phase portrait, Poincaré points red")
+    ax[1, 0].plot(section[:, 0], section[:, 1], ".", ms=3)
+    ax[1, 0].set_xlabel("x / b")
+    ax[1, 0].set_ylabel("x' / (b ω_n)")
+    ax[1, 0].set_title("Poincaré section (mesh phase)")
+    ax[1, 1].semilogy(spec.f, np.maximum(spec.amp, 1e-12), lw=0.7)
+    ax[1, 1].set_xlabel("frequency / mesh frequency")
+    ax[1, 1].set_ylabel("amplitude [b]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return str(path)

@@ -39,7 +39,8 @@ def _terms(A, e, n):
     return g
 
 
-def _combination(A, c, n):
+def combination_gradient(A, c: int, n: int) -> np.ndarray:
+    """Coefficients of combination ``c`` (sum coef * q[dof] + offset) as a vector over the n DOFs."""
     g = np.zeros(n)
     for j in range(A.cmb_ptr[c], A.cmb_ptr[c + 1]):
         g[A.cmb_dof[j]] += A.cmb_coef[j]
@@ -57,7 +58,7 @@ def gradients(A, e: int, q) -> list:
     gx = _terms(A, e, n)
     if kind == KIND_LINEAR:
         return [gx]
-    gy = _combination(A, A.el_ycmb[e], n)
+    gy = combination_gradient(A, A.el_ycmb[e], n)
     if kind == KIND_ECCENTRIC:
         c = A.el_ref[e, 0]
         ang = q[c] + A.el_par[e, 1]
