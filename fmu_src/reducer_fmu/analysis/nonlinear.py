@@ -29,6 +29,11 @@ Criteria, stated once here and in docs/nonlinear.md:
   centroids differ by less than a quarter of their spread and their spreads
   by less than a third; after ``max_blocks`` the response is returned with
   ``settled = False``.
+- Converging: an aperiodic block whose return distance |P[k+p] - P[k]| (at
+  its most nearly periodic p) fell below 0.8 of the previous block's is
+  still a transient; and when the kept window shows no period but a clearly
+  negative Lyapunov exponent (below -3 standard errors), the transient goes
+  on with periodic blocks only, up to ``max_blocks``.
 - Chaos: no period found, and the largest Lyapunov exponent (two-trajectory
   method of Benettin et al., renormalised once per mesh period) is positive by
   more than three standard errors of its block means and more than 0.01 per
@@ -205,6 +210,7 @@ class OdeFlow:
 
     def __init__(self, rhs, omega: float, *, rtol: float = 1e-10, atol: float = 1e-12):
         self.rhs, self.w, self.rtol, self.atol = rhs, omega, rtol, atol
+        self.tol = rtol
         self.x_tol = 10 * atol
 
     def copy(self, s: OdeState) -> OdeState:
@@ -303,12 +309,26 @@ class Lyapunov:
     def chaotic(self) -> bool:
         return self.per_period > max(3.0 * self.stderr, 0.01)
 
+    @property
+    def contracting(self) -> bool:
+        """Clearly negative: nearby states converge, so the attractor is periodic."""
+        return self.per_period < -max(3.0 * self.stderr, 1e-3)
 
-def largest_lyapunov(flow, s, *, n: int = 128, d0: float = 1e-4, seed: int = 0) -> Lyapunov:
+
+def largest_lyapunov(flow, s, *, n: int = 128, d0: float | None = None, seed: int = 0,
+                     base: int = 1) -> Lyapunov:
     """Largest Lyapunov exponent by two nearby trajectories (Benettin et al.
-    1980): the twin starts ``d0`` away (in the flow's scaled coordinates),
+    1980): the twin starts ``d0`` away in the flow's scaled coordinates
+    (default 100 times the integrator's relative error target ``flow.tol``:
+    close enough to stay linear, far enough that integration error does not
+    pass for divergence),
     both advance one mesh period, the separation's growth is logged and the
-    twin is put back to ``d0`` along it. ``s`` is advanced (not copied)."""
+    twin is put back to ``d0`` along it. ``n`` is rounded up to 8 blocks of
+    whole excitation periods (``base`` mesh periods each), so the block
+    means behind the standard error do not beat with the excitation. ``s``
+    is advanced (not copied)."""
+    n = 8 * base * max(1, -(-n // (8 * base)))
+    d0 = 100.0 * flow.tol if d0 is None else d0
     rng = np.random.default_rng(seed)
     z = flow.vector(s)
     u = rng.normal(size=z.size)
@@ -367,7 +387,7 @@ def classify(period: int, lyap: Lyapunov | None) -> str:
 
 def steady_response(flow, s, *, base: int = 1, block: int = 32, max_blocks: int = 40,
                     min_blocks: int = 2, keep: int = 64, samples: int = 32, p_max: int = 8,
-                    rtol: float = 1e-3, lyapunov: bool = True, lyapunov_periods: int = 128) -> Response:
+                    rtol: float = 1e-3, lyapunov: bool = True, lyapunov_periods: int = 192) -> Response:
     """Discard the transient (module criterion), then record ``keep`` mesh
     periods at ``samples`` per period and classify the motion. ``base``: mesh
     periods per period of the combined excitation (:func:`excitation_periods`);
@@ -381,7 +401,36 @@ def steady_response(flow, s, *, base: int = 1, block: int = 32, max_blocks: int 
     block = max(block, 2 * p_max)
     keep = max(keep, 2 * p_max)
     atol_x = 10 * flow.x_tol
-    prev, prev_span, n_blocks, settled, T = None, None, 0, False, 0.0
+    n_blocks, aperiodic_ok = 0, True
+    while True:
+        n_blocks, settled = _discard_transient(flow, s, n_blocks, block, max_blocks, min_blocks,
+                                               p_max, atol_x, rtol, aperiodic_ok)
+        sec, ts, xs, vs, T = _record(flow, s, keep, samples)
+        atol_v = atol_x * flow.phase(s)[1]
+        span = np.array([np.ptp(xs), np.ptp(vs)])
+        period_mesh = _period(sec, atol_x, atol_v, rtol, span, p_max)
+        period = math.lcm(period_mesh, base) // base if period_mesh else 0
+        lyap = (largest_lyapunov(flow, flow.copy(s), n=lyapunov_periods, base=base)
+                if lyapunov and not period else None)
+        if lyap is not None and lyap.contracting and n_blocks < max_blocks:
+            aperiodic_ok = False     # a contracting cloud is a periodic orbit not reached yet
+            continue
+        break
+    if lyap is not None and lyap.contracting:
+        settled = False
+    distinct = distinct_points(sec, atol_x=atol_x, atol_v=atol_v, rtol=rtol, span=span)
+    return Response(sec, ts, xs, vs, period, period_mesh, base, distinct, lyap,
+                    classify(period, lyap), n_blocks * block, settled, T,
+                    criterion="period from distinct section points" + (
+                        "; chaos from the largest Lyapunov exponent" if lyap is not None else ""))
+
+
+def _discard_transient(flow, s, n_blocks, block, max_blocks, min_blocks, p_max, atol_x, rtol,
+                       aperiodic_ok):
+    """Advance ``s`` block by block until the module's transient criterion
+    holds (aperiodic clouds only if ``aperiodic_ok``); returns (blocks used
+    in all, settled)."""
+    prev, prev_span, settled, first = None, None, False, n_blocks
     while n_blocks < max_blocks:
         xs_b = []
         pts = np.array([_next_section(flow, s, 4, lambda st: xs_b.append(flow.observe(st)))[:2]
@@ -395,15 +444,35 @@ def steady_response(flow, s, *, base: int = 1, block: int = 32, max_blocks: int 
             p2 = _period(pts, atol_x, atol_v, rtol, span, p_max)
             if p1 and p1 == p2:
                 settled = same_points(pts, prev, atol_x, atol_v, rtol, span)
-            elif not p1 and not p2 and n_blocks >= max(min_blocks, APERIODIC_BLOCKS):
+            elif (aperiodic_ok and not p1 and not p2
+                  and n_blocks - first >= max(min_blocks, APERIODIC_BLOCKS)):
                 c1, c2 = prev.mean(axis=0), pts.mean(axis=0)
                 s1, s2 = np.ptp(prev, axis=0), np.ptp(pts, axis=0)
                 settled = bool(np.all(np.abs(c2 - c1) <= 0.25 * np.maximum(s1, s2))
-                               and np.all(s2 <= 1.33 * s1) and np.all(s1 <= 1.33 * s2))
+                               and np.all(s2 <= 1.33 * s1) and np.all(s1 <= 1.33 * s2)
+                               and not _converging(prev, pts, span, p_max))
             if settled:
                 break
         prev, prev_span = pts, span
-    transient = n_blocks * block
+    return n_blocks, settled
+
+
+def _converging(prev, pts, span, p_max) -> bool:
+    """Whether the block is closing in on a periodic orbit: for the p whose
+    return distance |P[k+p] - P[k]| is smallest in this block, that distance
+    fell below 0.8 of the previous block's (a slow decay, not a stationary
+    cloud)."""
+    sc = np.maximum(span, 1e-300)
+
+    def ret(P, p):
+        return float(np.mean(np.hypot(*((P[p:] - P[:-p]) / sc).T)))
+
+    p = min(range(1, p_max + 1), key=lambda q: ret(pts, q))
+    return ret(pts, p) < 0.8 * ret(prev, p)
+
+
+def _record(flow, s, keep, samples):
+    """``keep`` mesh periods at ``samples`` per period: (section points, t, x, v, last period)."""
     ts, xs, vs = [], [], []
 
     def record(st):
@@ -412,19 +481,8 @@ def steady_response(flow, s, *, base: int = 1, block: int = 32, max_blocks: int 
         xs.append(x)
         vs.append(v)
 
-    sec = []
+    sec, T = [], 0.0
     for _ in range(keep):
         x, v, T = _next_section(flow, s, samples, record)
         sec.append((x, v))
-    sec = np.array(sec)
-    atol_v = atol_x * flow.phase(s)[1]
-    span = np.array([np.ptp(xs), np.ptp(vs)])
-    period_mesh = _period(sec, atol_x, atol_v, rtol, span, p_max)
-    period = math.lcm(period_mesh, base) // base if period_mesh else 0
-    distinct = distinct_points(sec, atol_x=atol_x, atol_v=atol_v, rtol=rtol, span=span)
-    lyap = largest_lyapunov(flow, flow.copy(s), n=lyapunov_periods) if lyapunov and not period else None
-    return Response(sec, np.array(ts), np.array(xs), np.array(vs), period, period_mesh, base,
-                    distinct, lyap, classify(period, lyap), transient, settled, T,
-                    criterion="period from distinct section points" + (
-                        "; chaos from the largest Lyapunov exponent" if lyap is not None else ""))
-
+    return np.array(sec), np.array(ts), np.array(xs), np.array(vs), T
