@@ -12,7 +12,8 @@ FMU runs from its extraction folder and compiles on every start.
 If the host process has already imported ``reducer_fmu`` (for example the
 project's own tests or co-simulation master), that copy is used as it is;
 if the environment has ``reducer_fmu`` installed with the very sources the
-FMU carries (same hash), that installation is used, so the FMU and the
+FMU carries (same hash; found on sys.path or, for an editable install,
+through its import hook), that installation is used, so the FMU and the
 project share one warm numba cache (``fmpy simulate`` in the project's
 environment compiles nothing the project has compiled).
 """
@@ -42,13 +43,30 @@ def sources_hash(package_dir) -> str:
     return h.hexdigest()[:16]
 
 
+def _editable_spec():
+    """``reducer_fmu``'s spec from an import hook other than the path finder:
+    an editable install (``pip install -e``) registers such a finder in
+    sys.meta_path instead of a sys.path entry."""
+    for finder in sys.meta_path:
+        if finder is importlib.machinery.PathFinder:
+            continue
+        find = getattr(finder, "find_spec", None)
+        try:
+            spec = find("reducer_fmu", None) if find is not None else None
+        except Exception:       # a foreign hook that cannot answer: not ours
+            spec = None
+        if spec is not None and spec.origin:
+            return spec
+    return None
+
+
 def _installed_with(tag: str):
     """The folder holding an installed ``reducer_fmu`` with these sources, or
     None. The FMU's own resources folder (where the bundled copy is) is not
     searched: importers put it on sys.path first."""
     paths = [p for p in sys.path if os.path.abspath(p or ".") != HERE]
     try:
-        spec = importlib.machinery.PathFinder.find_spec("reducer_fmu", paths)
+        spec = _editable_spec() or importlib.machinery.PathFinder.find_spec("reducer_fmu", paths)
     except (ImportError, ValueError):
         return None
     if spec is None or not spec.origin:
