@@ -39,19 +39,24 @@ def transitions(points) -> list:
     return out
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--points", type=int, default=200)
+def parse_sweep_args(argv, doc: str, *, points: int, to: float, out: str):
+    """The options the DDR sweep scripts share; returns (args, Omega values)."""
+    ap = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--points", type=int, default=points)
     ap.add_argument("--from", dest="from_", type=float, default=0.1)
-    ap.add_argument("--to", type=float, default=2.5)
+    ap.add_argument("--to", type=float, default=to)
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--json", action="store_true")
-    ap.add_argument("--out", type=Path, default=Path("build/report/bifurcation_ddr"))
+    ap.add_argument("--out", type=Path, default=Path(out))
     args = ap.parse_args(argv)
     if args.points < 2:
         ap.error(f"--points {args.points} must be >= 2")
+    return args, np.linspace(args.from_, args.to, args.points)
+
+
+def main(argv=None):
+    args, values = parse_sweep_args(argv, __doc__, points=200, to=2.5, out="build/report/bifurcation_ddr")
     study = Study("ddr", mesh="12")
-    values = np.linspace(args.from_, args.to, args.points)
     t0 = time.perf_counter()
     points = sweep(study, values, workers=args.workers, progress=True)
     wall = time.perf_counter() - t0

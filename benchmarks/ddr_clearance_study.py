@@ -16,13 +16,16 @@ finds a stable period-1 motion above about 10 000 r/min.
 """
 from __future__ import annotations
 
-import argparse
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
 
-from reducer_fmu.analysis.sweep import RPM, Study, point, scaling, sweep, write_outputs
+sys.path.insert(0, str(Path(__file__).parent))
+from bench_bifurcation import parse_sweep_args  # noqa: E402
+
+from reducer_fmu.analysis.sweep import RPM, Study, point, scaling, sweep, write_outputs  # noqa: E402
 
 CLEARANCES = (1e-6, 1e-5)     # source: the two cases of bearing radial clearance [m]
 
@@ -35,17 +38,7 @@ def onset(points):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--points", type=int, default=25)
-    ap.add_argument("--from", dest="from_", type=float, default=0.1)
-    ap.add_argument("--to", type=float, default=1.5)
-    ap.add_argument("--workers", type=int, default=None)
-    ap.add_argument("--json", action="store_true")
-    ap.add_argument("--out", type=Path, default=Path("build/report/ddr_clearance"))
-    args = ap.parse_args(argv)
-    if args.points < 2:
-        ap.error(f"--points {args.points} must be >= 2")
-    values = np.linspace(args.from_, args.to, args.points)
+    args, values = parse_sweep_args(argv, __doc__, points=25, to=1.5, out="build/report/ddr_clearance")
     report = {"omega": values.tolist(), "cases": {}}
     for c in CLEARANCES:
         study = Study("ddr", mesh="12", values=(("clearance", c),))

@@ -112,7 +112,7 @@ def test_mesh_scaling_is_the_mesh_mode_and_the_dimensionless_form_is_unit_free()
     assert s_si.omega_n == pytest.approx(math.sqrt(2e8 / 0.03))
     r1 = nl.steady_response(ks_flow(unit), osc.ks_state(unit, 0.9), lyapunov=False)
     r2 = nl.steady_response(ks_flow(si), osc.ks_state(si, 0.9), lyapunov=False)
-    assert s_si.displacement(r2.section) [:, 0] == pytest.approx(r1.section[:, 0], abs=1e-5)
+    assert s_si.displacement(r2.section[:, 0]) == pytest.approx(r1.section[:, 0], abs=1e-5)
     assert s_si.velocity(r2.section[:, 1]) == pytest.approx(r1.section[:, 1], abs=1e-5)
     assert s_si.time(r2.mesh_period) == pytest.approx(r1.mesh_period, rel=1e-9)
 

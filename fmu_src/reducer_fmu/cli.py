@@ -269,7 +269,7 @@ def _study(args, **kw):
     from .analysis.sweep import Study
     if args.model != "ks":
         reducers.get(args.model)
-    return Study(args.model, mesh=args.mesh, speed=getattr(args, "speed", None), load=args.load,
+    return Study(args.model, mesh=args.mesh, speed=args.speed, load=args.load,
                  values=tuple(sorted(_set_values(args.set).items())), x0=args.x0, **kw)
 
 

@@ -241,15 +241,21 @@ class OdeFlow:
         return s
 
 
+def _to_next_section(flow, s):
+    """(time step [s], mesh phase) to the next multiple of 2 pi after the one
+    ``s`` is nearest: the step is in (T/2, 3T/2], never a sliver after a section."""
+    phi, w = flow.phase(s)
+    if not w > 0.0:
+        raise ValueError(f"mesh phase rate {w!r} must be > 0 (the mesh must turn forwards)")
+    target = TWO_PI * (round(phi / TWO_PI) + 1.0)
+    return (target - phi) / w, target
+
+
 def _next_section(flow, s, sub: int = 1, record=None):
     """Advance ``s`` to the next crossing of the mesh phase through a multiple
     of 2 pi (in ``sub`` equal sub-steps, each sample passed to ``record``);
     returns the section point (x, v) and the period just completed [s]."""
-    phi, w = flow.phase(s)
-    if not w > 0.0:
-        raise ValueError(f"mesh phase rate {w!r} must be > 0 (the mesh must turn forwards)")
-    target = TWO_PI * (round(phi / TWO_PI) + 1.0)   # dt in (T/2, 3T/2]: never a sliver after a section
-    dt = (target - phi) / w
+    dt, target = _to_next_section(flow, s)
     for _ in range(sub):
         flow.advance(s, dt / sub)
         if record is not None:
@@ -335,8 +341,7 @@ def largest_lyapunov(flow, s, *, n: int = 128, d0: float | None = None, seed: in
     twin = flow.with_vector(flow.copy(s), z + d0 * u / np.linalg.norm(u))
     logs, total = [], 0.0
     for _ in range(n):
-        phi, w = flow.phase(s)
-        dt = (TWO_PI * (round(phi / TWO_PI) + 1.0) - phi) / w
+        dt, _ = _to_next_section(flow, s)
         flow.advance(s, dt)
         flow.advance(twin, dt)
         total += dt

@@ -140,9 +140,9 @@ def scaling(model: str, mesh: str, values: dict | None = None) -> nl.MeshScaling
 
 
 def _setup(study: Study, value: float, prev: dict | None):
-    """Model, scaling, start state and tolerance of one point; with ``prev``
-    (continuation) the previous point's final state, its rigid speeds moved to
-    this point's input speed."""
+    """Model, scaling, start state, tolerance and speed excitation Omega of
+    one point; with ``prev`` (continuation) the previous point's final state,
+    its rigid speeds moved to this point's input speed."""
     values = study.overrides()
     speed, load = study.speed, study.load
     if study.param == "speed":
@@ -177,7 +177,7 @@ def _setup(study: Study, value: float, prev: dict | None):
         st.u[loaded.ports["flange"]] = -load
         static_equilibrium(loaded, st)
         st.u[:] = 0.0
-    return m, sc, st, tol
+    return m, sc, st, tol, speed
 
 
 def point(study: Study, value: float, prev: dict | None = None) -> Point:
@@ -189,7 +189,7 @@ def response(study: Study, value: float, prev: dict | None = None):
     """One point with its full steady response: (:class:`Point`,
     :class:`~reducer_fmu.analysis.nonlinear.Response`, :class:`~reducer_fmu.analysis.nonlinear.MeshScaling`)."""
     t0 = time.perf_counter()
-    m, sc, st, tol = _setup(study, float(value), prev)
+    m, sc, st, tol, omega = _setup(study, float(value), prev)
     flow = nl.EngineFlow(m, sc.element, tol=tol)
     base = nl.excitation_periods(m, sc.element)
     r = nl.steady_response(flow, st, base=max(base, 1), block=study.block, max_blocks=study.max_blocks,
@@ -199,7 +199,6 @@ def response(study: Study, value: float, prev: dict | None = None):
     xd = sc.displacement(r.x)
     pk = peaks(r.spectrum(), 1)
     f_main, a_main = pk[0] if pk else (0.0, 0.0)
-    omega = sc.omega(sc.input_speed(float(value) if study.param == "speed" else study.speed))
     ly = r.lyapunov
     pt = Point(float(value), omega, sc.input_speed(omega) / RPM if study.model != KS else None,
                r.motion, int(r.period), int(r.period_mesh), int(base), int(r.distinct),
