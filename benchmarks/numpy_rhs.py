@@ -25,6 +25,8 @@ def make_rhs(model, u):
     if other:
         raise NotImplementedError("numpy baseline: element kinds "
                                   f"{sorted(KIND_NAMES[k] for k in other)} are not written out here")
+    if np.any(A.bias != 0.0):
+        raise NotImplementedError("numpy baseline: constant forces (gravity) are not written out here")
     radial = A.el_kind == KIND_RADIAL
     one_d = ~radial
     rad_idx = np.flatnonzero(radial)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from reducer_fmu import State, simulate, step
+from reducer_fmu.engine import simulate as sim
 from reducer_fmu.engine.builder import Curve, ModelBuilder
 from reducer_fmu.engine.elements import KIND_ECCENTRIC, KIND_LINEAR, KIND_RADIAL, KIND_UNBALANCE
 from reducer_fmu.engine.equilibrium import static_equilibrium
@@ -187,3 +188,116 @@ def test_unbalance_whirl_of_an_elastically_held_shaft():
     z = res.q[:, cx] + 1j * res.q[:, cy]
     expected = X * np.exp(1j * res.q[:, th])
     assert np.max(np.abs(z - expected)) <= 1e-6 * abs(X)
+
+
+def _orbit_pair(z1=51, z2=53, m=4e-3, e=5.2e-3, alpha0=20 * DEG, a_ref=None, backlash=0.0, k=1.4e9):
+    """Pinion (angle phi, centre held) inside a non-rotating ring whose centre
+    (x, y, plus its rotation g) orbits at radius e on a prescribed crank
+    (angle th); the ring is free: its own coordinates measure from the
+    assembly point (e, 0)."""
+    rb1, rb2 = m * z1 / 2 * math.cos(alpha0), m * z2 / 2 * math.cos(alpha0)
+    b = ModelBuilder("orbit")
+    th = b.body("crank", 1e-3, prescribed=True)
+    phi = b.body("pinion", 0.2)
+    x, y, g = b.body("ring.x", 30.0), b.body("ring.y", 30.0), b.body("ring.g", 1.0)
+    el = b.orbit_mesh("mesh", [(phi, rb1), (g, -rb2)], ([(x, 1.0)], e), ([(y, 1.0)], 0.0),
+                      ([(th, 1.0)], 0.0), (rb1, rb2), a_ref or e, Curve.linear(k), backlash=backlash)
+    model = b.compile(ports={"input": th, "flange": phi}, ratio=-z1 / (z2 - z1))
+    return model, el, (th, phi, x, y, g), (rb1, rb2)
+
+
+def _rigid(model, dofs, theta, e, z1=51, z2=53):
+    th, phi, x, y, g = dofs
+    st = State.initial(model)
+    st.y[th] = theta
+    st.y[phi] = -theta * (z2 - z1) / z1
+    st.y[x], st.y[y] = e * math.cos(theta) - e, e * math.sin(theta)
+    return st
+
+
+def test_orbit_mesh_is_undeflected_along_the_rigid_orbit_and_pushes_along_the_turning_line_of_action():
+    """Ring centre on its orbit at crank angle theta, pinion at -theta (z2 - z1)/z1
+    (the internal pair's kinematics): zero deflection at every angle. Pushing
+    the pinion by a small extra angle: the force on the pinion centre has
+    magnitude F, lies at the working pressure angle from the tangent of the
+    line of centres (so it turns with the crank), and the pinion's torque is
+    F r_b1 (the ring's F r_b2)."""
+    e = 5.2e-3
+    model, el, dofs, (rb1, rb2) = _orbit_pair(e=e)
+    th, phi, x, y, g = dofs
+    alpha_w = math.acos((rb2 - rb1) / e)
+    for theta in np.linspace(0.0, 4 * math.pi, 17):
+        st = _rigid(model, dofs, theta, e)
+        p = sim.probe(model, st)
+        assert abs(p.deflection[el]) < 1e-15 and abs(p.force[el]) < 1e-3
+        st.y[phi] += 1e-6
+        p = sim.probe(model, st)
+        F = p.force[el]
+        assert F == pytest.approx(1.4e9 * rb1 * 1e-6, rel=1e-6)
+        assert -p.Q[phi] == pytest.approx(F * rb1, rel=1e-9)
+        assert p.Q[g] == pytest.approx(F * rb2, rel=1e-9)
+        fx, fy = -p.Q[x], -p.Q[y]                 # force on the pinion = - force on the ring
+        u = np.array([math.cos(theta), math.sin(theta)])
+        t = np.array([-u[1], u[0]])
+        f = np.array([fx, fy])
+        assert np.hypot(fx, fy) == pytest.approx(F, rel=1e-9)
+        assert abs(f @ t) == pytest.approx(F * math.cos(alpha_w), rel=1e-9)
+        assert abs(f @ u) == pytest.approx(F * math.sin(alpha_w), rel=1e-9)
+
+
+def test_orbit_mesh_backlash_follows_the_centre_distance_by_the_involute_function():
+    """Zero-backlash centre distance a0 (profile-shifted pair): at the orbit
+    radius e < a0 each flank has the clearance c (inv alpha(a0) - inv alpha(e))
+    along the line of action (c = r_b2 - r_b1). Found by turning the pinion
+    until each flank touches."""
+    e, a0 = 5.2e-3, 5.2207e-3
+    model, el, dofs, (rb1, rb2) = _orbit_pair(e=e, a_ref=a0)
+    c = rb2 - rb1
+
+    def inv(a):
+        al = math.acos(c / a)
+        return math.tan(al) - al
+
+    expect = c * (inv(a0) - inv(e))
+    st = _rigid(model, dofs, 0.7, e)
+    for sign in (1.0, -1.0):
+        lo, hi = 0.0, 1e-3
+        for _ in range(80):
+            mid = 0.5 * (lo + hi)
+            s = st.copy()
+            s.y[dofs[1]] += sign * mid / rb1
+            (lo, hi) = (lo, mid) if sim.probe(model, s).side[el] != 0 else (mid, hi)
+        assert hi == pytest.approx(expect, rel=1e-6)
+    assert expect == pytest.approx(math.sin(math.acos(c / e)) * (a0 - e), rel=0.01)
+
+
+def test_orbit_mesh_free_ring_and_pinion_keep_their_energy():
+    """Ring (free x, y, rotation) and pinion (free) on a crank turning at a
+    constant speed through its eccentric bearing, no damping: the mesh forces
+    are conservative, so kinetic + potential energy changes only by the work
+    the crank's source does, to the integration tolerance."""
+    e = 5.2e-3
+    rb1, rb2 = 4e-3 * 51 / 2 * math.cos(20 * DEG), 4e-3 * 53 / 2 * math.cos(20 * DEG)
+    b = ModelBuilder("orbit-energy")
+    th = b.body("crank", 1e-3, prescribed=True)
+    phi = b.body("pinion", 0.2)
+    x, y, g = b.body("ring.x", 3.0), b.body("ring.y", 3.0), b.body("ring.g", 0.1)
+    b.eccentric("ecc", [(x, 1.0)], [(y, 1.0)], th, e, 5e8, offset=(e, 0.0))
+    b.element("ring.hold", [(g, 1.0, False)], Curve.linear(1e6))
+    el = b.orbit_mesh("mesh", [(phi, rb1), (g, -rb2)], ([(x, 1.0)], e), ([(y, 1.0)], 0.0),
+                      ([(th, 1.0)], 0.0), (rb1, rb2), 5.21e-3, Curve.linear(1.4e9), backlash=5e-6)
+    model = b.compile(ports={"input": th, "flange": phi}, ratio=-51 / 2)
+    w = 157.0
+    st = State.initial(model)
+    st.y[model.n_dof + th] = w
+    st.y[model.n_dof + y] = e * w
+    st.y[model.n_dof + phi] = -w * 2 / 51 * 1.001      # off the rigid speed: impacts in the backlash
+    E0 = sim.total_energy(model, st)
+    f_max = 0.0
+    for _ in range(200):
+        assert step(model, st, 1e-4, tol=1e-9) == 0
+        f_max = max(f_max, abs(sim.probe(model, st).force[el]))
+    n = model.n_dof
+    W_src = st.y[2 * n + th]
+    assert f_max > 10.0                      # the flanks did meet
+    assert sim.total_energy(model, st) - E0 == pytest.approx(W_src, abs=1e-6 * abs(W_src) + 1e-9)

@@ -150,20 +150,45 @@ def test_fmu_run_equals_engine_driven_directly(inst):
     assert np.abs(fmu_rows[:, 0]).max() > 10.0   # the run loaded the reducer
 
 
+def _rigid_motion_work(spec, values, tau_in):
+    """Q . k at the static equilibrium the FMU starts from: the internal
+    forces' virtual work along the rigid velocity field k (per unit flange
+    speed, simulate.rigid_move), zero when every deflection is linear in the
+    coordinates; for a linkage (ring-plate orbits) of the order of its
+    deflections over its eccentricity. Returns (Q . k, has orbits)."""
+    from reducer_fmu.engine.equilibrium import static_equilibrium
+    from reducer_fmu.engine.simulate import probe, rigid_move
+    m = spec.build(values)
+    st = assembled_state(m)
+    st.u[m.ports["input"]] = tau_in
+    static_equilibrium(m, st)
+    y = st.y.copy()
+    y[m.n_dof:2 * m.n_dof] = 0.0
+    rigid_move(m, y, 0.0, 1.0)
+    return float(probe(m, st).Q @ y[m.n_dof:2 * m.n_dof]), bool(m.orbits)
+
+
 def test_lever_rule_through_the_fmu(inst):
     """Output held (w_out = 0), input torque, lossless and TE-free, started at
-    the static equilibrium: tau_out = ratio * tau_in (virtual work), at the
-    start and after 20 ms of dynamics."""
+    the static equilibrium: virtual work along the rigid motion gives
+    tau_out = ratio * tau_in + W, W = Q . k the internal forces' work along
+    it, which vanishes when the kinematics are linear and stays below 1e-4 of
+    the torque for the ring-plate linkage at its assembly; at the start and
+    after 20 ms of dynamics."""
     ratio = inst.get("ratio")[0]
     tau_in = 40.0 / abs(ratio)
-    inst.init({"tau_in": tau_in}, start_loaded=1, te_scale=0.0, **lossless(inst.spec))
-    assert inst.get("tau_out")[0] / tau_in == pytest.approx(ratio, rel=1e-9)
+    values = dict(start_loaded=1, te_scale=0.0, **lossless(inst.spec))
+    inst.init({"tau_in": tau_in}, **values)
+    W, linkage = _rigid_motion_work(inst.spec, dict(values, drive_mode=0, load_mode=0), tau_in)
+    expect = ratio * tau_in + W
+    assert abs(W) < (1e-4 if linkage else 1e-9) * abs(ratio * tau_in)
+    assert inst.get("tau_out")[0] == pytest.approx(expect, rel=1e-7)
     t, H = 0.0, 5e-4
     for _ in range(40):
         inst.s.doStep(currentCommunicationPoint=t, communicationStepSize=H)
         t += H
     # starting at the equilibrium nothing moves: still balanced
-    assert inst.get("tau_out")[0] / tau_in == pytest.approx(ratio, rel=1e-6)
+    assert inst.get("tau_out")[0] == pytest.approx(expect, rel=1e-6)
 
 
 def test_rigid_kinematics_through_the_fmu(inst):
@@ -181,20 +206,53 @@ def test_rigid_kinematics_through_the_fmu(inst):
     w_in, w_load = inst.get("w_in", "w_load")
     # nothing acts on the free link; what it gives up is the elastic energy
     # the rotation sets up inside (a planetary's planets pushed out on their
-    # bearings): a relative 1e-6 covers m w_c^2 R / k_bearing many times over
-    assert w_load == pytest.approx(w, rel=1e-6)
-    assert w_in == pytest.approx(ratio * w, rel=1e-6)
+    # bearings): a relative 1e-6 covers m w_c^2 R / k_bearing many times over.
+    # A linkage's orbiting plates (a ring-plate's 37 kg at e) store far more:
+    # started undeflected, the centrifugal load swings the springs up to twice
+    # their loaded deflection, i.e. up to 4 V of vibration energy (V: the
+    # elastic energy under that load at that speed), which moves a body of
+    # inertia J by at most sqrt(8 V / J)
+    m = inst.spec.build({})
+    rel_in = rel_out = 1e-6
+    if m.orbits:
+        V = _spin_energy(inst.spec, w, J_load=0.1, te_scale=0.0, **lossless(inst.spec))
+        rel_in = max(rel_in, math.sqrt(8 * V / m.arrays.mass[m.ports["input"]]) / abs(ratio * w))
+        rel_out = max(rel_out, math.sqrt(8 * V / 0.1) / w)
+    assert w_load == pytest.approx(w, rel=rel_out)
+    assert w_in == pytest.approx(ratio * w, rel=rel_in)
+
+
+def _spin_energy(spec, w_out, **values):
+    """Elastic energy [J] at the static equilibrium of the rigid rotation at
+    flange speed ``w_out`` (input and flange held at their speeds)."""
+    from reducer_fmu.engine.equilibrium import static_equilibrium
+    from reducer_fmu.engine.simulate import total_energy
+    m = spec.build(dict(values, drive_mode=1, load_mode=0))
+    st = assembled_state(m, 0.0, w_out)
+    v = st.v(m).copy()
+    M = m.arrays.mfull if m.arrays.mfull.shape[0] else np.diag(m.arrays.mass)
+    static_equilibrium(m, st)
+    return total_energy(m, st) - 0.5 * v @ M @ v
 
 
 def test_interface_coupling_with_a_perfect_link_model_is_the_bench(built):
     """load_mode 2 fed back its own flange state and tau_link = -tau_load is
-    load_mode 1: same motion, and tau_out is the step mean of the bench's
-    instantaneous flange torque (the impulse over the step / H)."""
+    load_mode 1: same motion, and tau_out is the step mean of the torque the
+    bench's flange passes on to its load: the instantaneous flange torque less
+    what accelerates the output member itself (its inertia J_member, the
+    contract's flange_inertia), i.e. the impulse over the step / H."""
     spec, path, unzipped = built
     ratio = spec.build({}).ratio
     # TE off: its mesh-frequency torque would not average out over the last 5 ms
     common = dict(drive_mode=1, start_loaded=1, J_load=0.05, te_scale=0.0)
-    w_in, load = 50.0, 20.0
+    # 20 N m, or 10 % of the bench load of a reducer rated far above it (a
+    # ring-plate's 4 kN m, whose backlash rattles at 20 N m); the bench samples
+    # each step N_SUB times (the ring-plate's flange torque carries the
+    # kilohertz vibration of its orbiting plates: 40 samples)
+    w_in, load = 50.0, 20.0 * max(1.0, spec.default_load_nm / 200.0)
+    m0 = spec.build({})
+    N_SUB = 40 if m0.orbits else 10
+    J_member = m0.arrays.mass[m0.ports["flange"]]
     runs = {}
     for mode in (1, 2):
         i = Instance(path, unzipped)
@@ -209,21 +267,23 @@ def test_interface_coupling_with_a_perfect_link_model_is_the_bench(built):
                 if mode == 2:
                     phi, wl = i.get("phi_load", "w_load")
                     i.set(phi_out=phi, w_out=wl)
-                sub = []
-                for _ in range(10 if mode == 1 else 1):     # the bench sampled inside the step
-                    h = H / 10 if mode == 1 else H
+                sub, w0 = [], i.get("w_load")[0]
+                for _ in range(N_SUB if mode == 1 else 1):     # the bench sampled inside the step
+                    h = H / N_SUB if mode == 1 else H
                     i.s.doStep(currentCommunicationPoint=t, communicationStepSize=h)
                     t += h
                     sub.append(i.get("tau_out")[0])
-                rows.append((np.mean(sub), *i.get("w_load", "te")))
+                w1 = i.get("w_load")[0]
+                passed_on = np.mean(sub) - (J_member * (w1 - w0) / H if mode == 1 else 0.0)
+                rows.append((passed_on, w1, i.get("te")[0]))
             runs[mode] = np.array(rows)
         finally:
             i.close()
     # both are tolerance-accurate solutions of the same equations on different
-    # step sequences (10 communication points per step against 1)
+    # step sequences (N_SUB communication points per step against 1)
     tol = spec.default_tol
     np.testing.assert_allclose(runs[2][:, 1:], runs[1][:, 1:], rtol=10 * tol, atol=10 * tol * 1e-3)
-    # the bench's 10-sample mean approximates the exact step mean
+    # the bench's N_SUB-sample mean approximates the exact step mean
     np.testing.assert_allclose(runs[2][:, 0], runs[1][:, 0], rtol=0, atol=0.02 * load)
     assert runs[2][-10:, 0].mean() == pytest.approx(load, rel=2e-2)
 
@@ -385,13 +445,16 @@ def test_fmu_state_restore_repeats_a_step_bit_for_bit(inst):
 def test_fmpy_command_line_bench_run(built, tmp_path):
     """The reducer's bench case (1000 rpm / 30 N m; the DDR's 200 rpm / 200 N m)
     from the fmpy command line alone, from the static equilibrium: mean output
-    speed and brake torque over the last 0.1 s."""
+    speed and brake torque over the last 0.1 s (the brake resists the output's
+    rotation: tau_load has the sign of the output speed)."""
     spec, path, _ = built
     ratio = spec.build({}).ratio
     w, load = spec.default_speed_rpm * RPM, spec.default_load_nm
-    data = fmpy_cli_bench(path, tmp_path / "out.csv", stop_time=0.3,
-                          start_values={"drive_mode": 1, "w_in_ref": w, "load_mode": 1,
-                                        "tau_load": load, "start_loaded": 1})
+    sv = {"drive_mode": 1, "w_in_ref": w, "load_mode": 1, "tau_load": math.copysign(load, ratio),
+          "start_loaded": 1}
+    if spec.bench_J_load is not None:
+        sv["J_load"] = spec.bench_J_load
+    data = fmpy_cli_bench(path, tmp_path / "out.csv", stop_time=0.3, start_values=sv)
     late = data["time"] > 0.2
     assert data["w_load"][late].mean() == pytest.approx(w / ratio, rel=1e-3)
-    assert data["tau_out"][late].mean() == pytest.approx(load, rel=2e-2)
+    assert data["tau_out"][late].mean() == pytest.approx(math.copysign(load, ratio), rel=2e-2)

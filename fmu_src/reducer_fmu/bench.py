@@ -196,8 +196,14 @@ def testbench(fmu_path, *, speed_rpm: float | None = None, load_nm: float | None
     if not 0.0 <= transient < duration - 10 * dt:
         raise ValueError(f"transient = {transient!r} must be in [0, duration - 10*dt)")
     sv = {"start_loaded": 1}
+    if spec is not None and spec.bench_J_load is not None:
+        sv["J_load"] = spec.bench_J_load
     sv.update(start_values or {})
-    sv.update({"drive_mode": 1, "load_mode": 1, "w_in_ref": speed_rpm * RPM, "tau_load": load_nm})
+    # the brake resists the output's rotation, which turns against the input
+    # for a negative ratio (tau_load is positive when it resists +phi_out)
+    ratio = fmu_parameters(fmu_path).get("ratio", 1.0)
+    sv.update({"drive_mode": 1, "load_mode": 1, "w_in_ref": speed_rpm * RPM,
+               "tau_load": math.copysign(load_nm, speed_rpm / ratio)})
     extra = tuple(spec.bench_outputs) if spec is not None else ()
     res = run_fmu(fmu_path, start_values=sv, stop_time=duration, dt=dt, outputs=BENCH_OUTPUTS + extra,
                   label=f"{Path(fmu_path).stem} {speed_rpm:g} rpm {load_nm:g} N·m", progress=progress)

@@ -35,7 +35,7 @@ import numpy as np
 
 from ..engine.equilibrium import static_equilibrium
 from ..engine.model import State
-from ..engine.simulate import Progress
+from ..engine.simulate import Progress, assembled_state, rigid_move
 from . import nonlinear as nl
 from . import oscillators as osc
 from .signals import peaks
@@ -164,16 +164,15 @@ def _setup(study: Study, value: float, prev: dict | None):
         m, sc, loaded = _model(study.model, study.mesh, tuple(sorted(values.items())))
         load = spec.default_load_nm if load is None else load
         tol = study.tol or spec.default_tol
-    n, kin = m.n_dof, np.asarray(m.kinematics)
     w_in = sc.input_speed(speed)
     i_in = m.ports["input"]
     if prev is not None:
         st = State.from_dict(prev, m)
-        st.y[n:2 * n] += kin * (w_in - st.y[n + i_in]) / kin[i_in]
+        rigid_move(m, st.y, 0.0, (w_in - st.y[m.n_dof + i_in]) / m.ratio)
     elif study.model == KS:
         st = osc.ks_state(m, speed, x0=study.x0)
     else:   # loaded on the free flange, then the flange held at its rigid speed
-        st = State.initial(loaded, v0=kin * w_in / loaded.ratio)
+        st = assembled_state(loaded, 0.0, w_in / loaded.ratio)
         st.u[loaded.ports["flange"]] = -load
         static_equilibrium(loaded, st)
         st.u[:] = 0.0

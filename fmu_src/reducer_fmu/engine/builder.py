@@ -16,7 +16,7 @@ import numpy as np
 
 from . import elements
 from .checks import check_range
-from .elements import KIND_ECCENTRIC, KIND_LINEAR, KIND_RADIAL, KIND_UNBALANCE
+from .elements import KIND_ECCENTRIC, KIND_LINEAR, KIND_ORBIT_MESH, KIND_RADIAL, KIND_UNBALANCE
 from .model import Model, ModelArrays
 from .packing import pack
 
@@ -153,6 +153,7 @@ class ModelBuilder:
         self._fric = []      # (terms, cv, tc, ueps)
         self._frame = []     # (dof_x, dof_y, mass, ox, oy, cmb)
         self._mcoup = []     # (i, j, m_ij) off-diagonal mass entries
+        self._bias = []      # constant generalised force per DOF
 
     @property
     def n_dof(self) -> int:
@@ -253,21 +254,58 @@ class ModelBuilder:
         return len(self._els) - 1
 
     def eccentric(self, name: str, x_terms, y_terms, crank: int, radius: float, stiffness: float, *,
-                  phase: float = 0.0, damping: float = 0.0, clearance: float = 0.0,
+                  phase: float = 0.0, damping: float = 0.0, clearance: float = 0.0, offset=(0.0, 0.0),
                   deflection_scale: float | None = None) -> int:
         """A body riding on an eccentric of radius ``radius`` [m] of the crank
         whose angle is DOF ``crank``, through an isotropic bearing (stiffness
         [N/m], damping [N s/m], radial ``clearance`` [m]). The bearing's
         deflection is the body's position relative to the crank centre (x from
-        ``x_terms``, y from ``y_terms``) minus the eccentric's centre
-        ``radius (cos, sin)(theta + phase)`` at the *actual* crank angle, so the
-        load direction and the inertia forces turn with the crank; the bearing
-        force's moment about the crank axis acts on the crank."""
+        ``x_terms``, y from ``y_terms``, plus ``offset``) minus the eccentric's
+        centre ``radius (cos, sin)(theta + phase)`` at the *actual* crank angle,
+        so the load direction and the inertia forces turn with the crank; the
+        bearing force's moment about the crank axis acts on the crank."""
         check_range(f"{name}.radius", radius, 0.0, INF)
         idx = self.radial_bearing(name, x_terms, y_terms, stiffness, damping=damping, clearance=clearance,
-                                  deflection_scale=deflection_scale)
+                                  offset=offset, deflection_scale=deflection_scale)
         el = self._els[idx]
         el.update(kind=KIND_ECCENTRIC, par=(float(radius), float(phase), 0.0), ref=(int(crank), -1, -1))
+        return idx
+
+    def orbit_mesh(self, name: str, terms, ring_x, ring_y, reference, base_radii, centre_distance: float,
+                   curve: Curve, *, backlash: float = 0.0, damping: float = 0.0, phase=None, order: float = 0.0,
+                   ripple=(), te=(), deflection_scale: float | None = None) -> int:
+        """An internal involute gear pair whose ring centre orbits the pinion
+        centre (a ring-plate's internal gear on a translating plate).
+
+        terms: [(dof, coef)]: the rotations, r_b1 on the pinion angle and -r_b2
+            on the ring's; ring_x, ring_y: (terms, offset) of the ring centre
+            relative to the pinion centre [m]; reference: (terms, offset) of an
+            angle that stays within half a turn of the line of centres (the
+            crank angle plus the eccentric's phase) to unwrap it;
+        base_radii: (r_b1, r_b2) [m] of pinion and ring; centre_distance [m]:
+            where the flanks' depth change w(a) is zero (the assembly); at the
+            rigid assembly the deflection is centred in the backlash;
+        backlash: total backlash along the line of action at that distance;
+        phase: combination (or term list) of the mesh phase's nominal part;
+            ``order`` z: the kernel adds z (beta - reference), so ripple and TE
+            follow the actual line of centres. docs/engine.md, ORBIT_MESH."""
+        rb1, rb2 = (float(r) for r in base_radii)
+        check_range(f"{name}.r_b1", rb1, 0.0, INF, lo_open=True)
+        check_range(f"{name}.r_b2", rb2, rb1, INF, lo_open=True)
+        check_range(f"{name}.centre_distance", centre_distance, rb2 - rb1, INF, lo_open=True)
+        cx, cy = self.combination(*ring_x), self.combination(*ring_y)
+        ref = self.combination(*reference)
+        rx0, ry0 = self._cmbs[cx][1], self._cmbs[cy][1]
+        beta0 = math.atan2(ry0, rx0)
+        ref0 = self._cmbs[ref][1]
+        beta0 = ref0 + (beta0 - ref0 - 2 * math.pi * math.floor((beta0 - ref0) / (2 * math.pi) + 0.5))
+        c_b = rb2 - rb1
+        alpha = math.acos(c_b / centre_distance)
+        idx = self.element(name, [(d, c, False) for d, c in terms], curve, backlash=backlash, damping=damping,
+                           offset=-c_b * beta0, phase=phase, ripple=ripple, te=te,
+                           deflection_scale=deflection_scale)
+        self._els[idx].update(kind=KIND_ORBIT_MESH, par=(c_b, math.tan(alpha) - alpha, float(order)),
+                              ref=(cx, cy, ref))
         return idx
 
     def unbalance(self, name: str, shaft: int, mass: float, radius: float, *, phase: float = 0.0,
@@ -292,6 +330,12 @@ class ModelBuilder:
                               ycmb=-1, kind=KIND_UNBALANCE, par=(float(mass * radius), float(phase), 0.0),
                               ref=(int(shaft), cx, cy)))
         return len(self._els) - 1
+
+    def constant_force(self, dof: int, force: float) -> None:
+        """A constant generalised force [N or N*m] on DOF ``dof`` (gravity on a
+        translation: -m g); its potential -force * q counts in the energy."""
+        self._bias += [0.0] * (len(self._dofs) - len(self._bias))
+        self._bias[dof] += float(force)
 
     def add_mass(self, dof: int, mass: float) -> None:
         """Add ``mass`` [kg or kg m^2] to an existing DOF's diagonal mass."""
@@ -394,11 +438,12 @@ class ModelBuilder:
             el_kind=i64([e["kind"] for e in self._els]),
             el_par=f64([e["par"] for e in self._els], (ne, 3)),
             el_ref=np.array([e["ref"] for e in self._els], dtype=np.int64).reshape(ne, 3),
+            bias=f64(self._bias + [0.0] * (n - len(self._bias))),
         )
         return A
 
     def compile(self, ports: dict, ratio: float, *, kinematics=None, excitations=(),
-                params: dict | None = None, layout=None, integrator: str = "dopri5") -> Model:
+                params: dict | None = None, layout=None, integrator: str = "dopri5", orbits=()) -> Model:
         """Flat arrays and the contract fields of :class:`Model` (``kinematics``:
         rigid speed of every DOF per unit flange speed; ``excitations``:
         :class:`~reducer_fmu.engine.model.Excitation` list). ``integrator``: "dopri5" (explicit, the default), "radau" (Radau IIA order 5
@@ -464,7 +509,7 @@ class ModelBuilder:
                      ratio=float(ratio), omega_max=omega_max,
                      kinematics=kin, excitations=tuple(excitations), params=dict(params or {}),
                      layout=layout, packed=pack(A),
-                     method=integrator)
+                     method=integrator, orbits=tuple(orbits))
 
 
 def highest_frequency(K: np.ndarray, M: np.ndarray) -> float:

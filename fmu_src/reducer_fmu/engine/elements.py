@@ -17,6 +17,12 @@ UNBALANCE  none; mass m at radius r on a shaft (angle          ``_unbalance``
            el_ref[e, 0], centre translations el_ref[e, 1:3]
            or -1 if the centre is held): m r w^2 along the
            actual angle plus the tangential m r dw/dt
+ORBIT_MESH d+- = c . q + e0 + TE + c_b beta +- w(a), two flanks:  ``_orbit_mesh``
+           an internal involute mesh whose ring centre orbits
+           the pinion centre at polar (a, beta) from the
+           combinations el_ref[e, 0:2] (beta unwrapped next
+           to combination el_ref[e, 2]); el_par = (c_b = r_b2
+           - r_b1, inv alpha at zero w, phase order z)
 ========== ================================================= =====================
 
 docs/engine.md has the checklist of every place a new kind touches.
@@ -27,9 +33,9 @@ import math
 
 import numpy as np
 
-KIND_LINEAR, KIND_RADIAL, KIND_ECCENTRIC, KIND_UNBALANCE = 0, 1, 2, 3
+KIND_LINEAR, KIND_RADIAL, KIND_ECCENTRIC, KIND_UNBALANCE, KIND_ORBIT_MESH = 0, 1, 2, 3, 4
 KIND_NAMES = {KIND_LINEAR: "linear", KIND_RADIAL: "radial", KIND_ECCENTRIC: "eccentric",
-              KIND_UNBALANCE: "unbalance"}
+              KIND_UNBALANCE: "unbalance", KIND_ORBIT_MESH: "orbit_mesh"}
 
 
 def _terms(A, e, n):
@@ -47,10 +53,11 @@ def combination_gradient(A, c: int, n: int) -> np.ndarray:
     return g
 
 
-def gradients(A, e: int, q) -> list:
+def gradients(A, e: int, q, flank: int = 1) -> list:
     """Gradients of element ``e``'s deflection components with respect to the
     coordinates at ``q`` (TE and ripple left out): one vector for LINEAR, two
-    (x, y) for RADIAL and ECCENTRIC, none for UNBALANCE (it has no spring)."""
+    (x, y) for RADIAL and ECCENTRIC, none for UNBALANCE (it has no spring),
+    for ORBIT_MESH that of ``flank`` (+1: the loaded flank of a forward drive, -1)."""
     n = A.mass.shape[0]
     kind = A.el_kind[e]
     if kind == KIND_UNBALANCE:
@@ -58,6 +65,15 @@ def gradients(A, e: int, q) -> list:
     gx = _terms(A, e, n)
     if kind == KIND_LINEAR:
         return [gx]
+    if kind == KIND_ORBIT_MESH:
+        cx = combination_gradient(A, A.el_ref[e, 0], n)
+        cy = combination_gradient(A, A.el_ref[e, 1], n)
+        rx = cx @ q + A.cmb_off[A.el_ref[e, 0]]
+        ry = cy @ q + A.cmb_off[A.el_ref[e, 1]]
+        a = math.hypot(rx, ry)
+        cb = A.el_par[e, 0] / (a * a)
+        sa = math.sqrt(max(0.0, 1.0 - (A.el_par[e, 0] / a) ** 2))
+        return [gx + (-cb * ry + flank * sa * rx / a) * cx + (cb * rx + flank * sa * ry / a) * cy]
     gy = combination_gradient(A, A.el_ycmb[e], n)
     if kind == KIND_ECCENTRIC:
         c = A.el_ref[e, 0]

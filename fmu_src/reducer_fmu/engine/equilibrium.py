@@ -17,14 +17,21 @@ instead of seeing no stiffness). Inside a gap the forces do not change, so
 such a step moves only force/stiffness; while the residual stays the same the
 step length is doubled each iteration, so a wide gap closes in a few
 iterations (the laws are piecewise linear: once in contact the plain Newton
-step is exact again).
+step is exact again). An orbit mesh (two flanks whose gap follows the
+centre distance) inside its backlash instead enters the step as the spring of
+its nearer flank extended from that flank's edge: force k (d_f - f gap), so
+the Newton step lands on the contact in one go (ring-plates at light load,
+where doubling steps kept cycling between the two plates' flanks).
 """
 from __future__ import annotations
 
 import numpy as np
 
 from ._jit import njit
-from .kernel import EL_KSCALE, EL_SIDE, EL_STIFFNESS, N_EL_OUT, elastic_stiffness, internal_forces
+from . import elements
+from .elements import KIND_ORBIT_MESH
+from .kernel import (EL_DEFLECTION, EL_DEPTH, EL_KSCALE, EL_SIDE, EL_STIFFNESS, EL_STIFFNESS_NEG, N_EL_OUT,
+                     elastic_stiffness, internal_forces)
 from .model import Model, State
 from .packing import unpack
 
@@ -35,13 +42,42 @@ class NoEquilibrium(RuntimeError):
 
 
 @njit
-def _residual_and_jacobian(F, I, y, Q, el, K):
+def _residual(F, I, y, Q, el):
     A = unpack(F, I)
     internal_forces(A, y, Q, el)
     for e in range(el.shape[0]):
-        if el[e, EL_SIDE] == 0.0 and A.el_gap[e] > 0.0:
+        if el[e, EL_SIDE] == 0.0 and A.el_gap[e] > 0.0 and A.el_kind[e] != KIND_ORBIT_MESH:
             el[e, EL_STIFFNESS] = A.el_k[e, 0] * el[e, EL_KSCALE]
-    elastic_stiffness(A, y, el, K)
+
+
+@njit
+def _jacobian(F, I, y, el, K):
+    elastic_stiffness(unpack(F, I), y, el, K)
+
+
+def _orbit_gaps(model, y, el, R, free, tried):
+    """Orbit meshes inside their backlash: the spring of one flank, extended
+    from its edge, into the Jacobian (``el``) and the residual (``R``): the
+    nearer flank first, the other once the first was tried (``tried``: element
+    -> flanks that balanced without closing), none once both were (the mesh
+    stays open). Returns {element: flank} of those treated."""
+    A = model.arrays
+    closed = {}
+    for e in np.flatnonzero(A.el_kind == KIND_ORBIT_MESH):
+        e = int(e)
+        done = tried.get(e, set())
+        if el[e, EL_SIDE] != 0.0 or len(done) == 2:
+            continue
+        d, w, gap = el[e, EL_DEFLECTION], el[e, EL_DEPTH], A.el_gap[e]
+        f = 1 if gap - (d + w) <= (d - w) + gap else -1
+        if f in done:
+            f = -f
+        closed[e] = f
+        k = A.el_k[e, 0] * el[e, EL_KSCALE]
+        el[e, EL_STIFFNESS if f == 1 else EL_STIFFNESS_NEG] = k
+        g = elements.gradients(A, e, y[:model.n_dof], flank=f)[0]
+        R -= k * (d + f * w - f * gap) * g[free]
+    return closed
 
 
 def static_equilibrium(model: Model, state: State, *, max_iter: int = 200, rtol: float = 1e-10) -> int:
@@ -65,9 +101,12 @@ def static_equilibrium(model: Model, state: State, *, max_iter: int = 200, rtol:
     y = state.y.copy()
     grow = 1.0
     R_prev = None
+    tried = {}            # orbit mesh -> flanks whose spring balanced the load without closing
     for it in range(1, max_iter + 1):
-        _residual_and_jacobian(F, I, y, Q, el, K)
+        _residual(F, I, y, Q, el)
         R = (Q + state.u)[free]
+        virtual = _orbit_gaps(model, y, el, R, free, tried)
+        _jacobian(F, I, y, el, K)
         if R_prev is not None and np.array_equal(R, R_prev):
             grow *= 2.0          # inside gaps: nothing pushes back yet
         else:
@@ -84,6 +123,10 @@ def static_equilibrium(model: Model, state: State, *, max_iter: int = 200, rtol:
         # Q = -K dq to first order: the correction that balances R
         y[free] += grow * dq
         if grow == 1.0 and np.all(np.abs(dq) <= rtol * scale):
+            if virtual:         # balanced by springs of flanks that did not close: try the other flank
+                for e, f in virtual.items():
+                    tried.setdefault(e, set()).add(f)
+                continue
             state.y[:] = y
             return it
     raise NoEquilibrium(f"{model.name}: Newton's method for the static equilibrium did not "

@@ -16,15 +16,18 @@ import math
 import numpy as np
 
 from ._jit import njit
-from .elements import KIND_ECCENTRIC, KIND_RADIAL, KIND_UNBALANCE
+from .elements import KIND_ECCENTRIC, KIND_ORBIT_MESH, KIND_RADIAL, KIND_UNBALANCE
 from .packing import unpack
 from .laws import (contact_force, curve_energy, curve_force, curve_slope, dead_zone,
                    friction_force, loss_factor)
 
 # columns of the per-element probe array; EL_FX/EL_FY: the 2-D kinds' force
-# vector (on the element's positive side: the bearing force on the body)
-EL_DEFLECTION, EL_FORCE, EL_SIDE, EL_KSCALE, EL_RATE, EL_STIFFNESS, EL_REGION, EL_FX, EL_FY = range(9)
-N_EL_OUT = 9
+# vector (on the element's positive side: the bearing force on the body; an
+# orbit mesh's force on the pinion centre); EL_DEPTH, EL_STIFFNESS_NEG: an
+# orbit mesh's tooth-depth change w(a) and its - flank's current stiffness
+(EL_DEFLECTION, EL_FORCE, EL_SIDE, EL_KSCALE, EL_RATE, EL_STIFFNESS, EL_REGION, EL_FX, EL_FY,
+ EL_DEPTH, EL_STIFFNESS_NEG) = range(11)
+N_EL_OUT = 11
 
 
 @njit(inline="always")
@@ -178,7 +181,126 @@ def force_element(A, e, y, n, Q, el_out):
         return _radial_bearing(A, e, y, n, Q, el_out)
     if kind == KIND_UNBALANCE:
         return _unbalance(A, e, y, n, Q, el_out, y, False)
+    if kind == KIND_ORBIT_MESH:
+        return _orbit_mesh(A, e, y, n, Q, el_out)
     return _linear_element(A, e, y, n, Q, el_out)
+
+
+@njit(inline="always")
+def _orbit_geometry(A, e, y, n):
+    """Polar geometry of an orbit mesh's ring centre about its pinion centre:
+    (a, beta, a_dot, beta_dot, sin alpha(a), beta - theta_ref), beta unwrapped
+    next to the reference angle theta_ref (the crank angle plus the eccentric's
+    phase), so it turns continuously through any number of revolutions."""
+    rx, rxd = _combination(A, A.el_ref[e, 0], y, n)
+    ry, ryd = _combination(A, A.el_ref[e, 1], y, n)
+    ref, _ = _combination(A, A.el_ref[e, 2], y, n)
+    a2 = rx * rx + ry * ry
+    a = math.sqrt(a2)
+    rel = math.atan2(ry, rx) - ref
+    rel -= 2.0 * math.pi * math.floor(rel / (2.0 * math.pi) + 0.5)
+    beta = ref + rel
+    ad = (rx * rxd + ry * ryd) / a
+    bd = (rx * ryd - ry * rxd) / a2
+    ca = A.el_par[e, 0] / a
+    sa = math.sqrt(1.0 - ca * ca) if ca < 1.0 else math.nan   # no involute contact inside the base-radius difference
+    return rx, ry, a, beta, ad, bd, sa, rel
+
+
+@njit(inline="always")
+def _orbit_mesh(A, e, y, n, Q, el_out):
+    """Internal involute mesh whose ring centre orbits the pinion centre
+    (ORBIT_MESH, docs/engine.md). With (a, beta) the ring centre's polar
+    coordinates about the pinion centre and c = r_b2 - r_b1, the + and - flank
+    deflections are d+- = d_mid +- w(a), d_mid = c . q + e0 + c beta + TE,
+    w(a) = c (inv alpha(a) - inv_ref), cos alpha(a) = c / a: exact for rigid
+    involutes, so the line of action turns with the line of centres and the
+    backlash follows the centre distance. Each flank is a one-sided
+    ElastoBacklash contact beyond the half gap. The ripple and TE phases are
+    their combinations plus z (beta - theta_ref). Returns (p_diss, p_par)."""
+    c_rb = A.el_par[e, 0]
+    zb = A.el_par[e, 2]
+    rx, ry, a, beta, ad, bd, sa, rel = _orbit_geometry(A, e, y, n)
+    ca = c_rb / a
+    w = c_rb * (math.tan(math.acos(ca)) - math.acos(ca) - A.el_par[e, 1]) if ca < 1.0 else math.nan
+    wd = sa * ad
+    kscale = 1.0
+    kdot = 0.0
+    if A.el_rp_ptr[e + 1] > A.el_rp_ptr[e]:
+        psi, psid = _combination(A, A.el_phase[e], y, n)
+        psi += zb * rel
+        for r in range(A.el_rp_ptr[e], A.el_rp_ptr[e + 1]):
+            arg = A.rp_order[r] * psi + A.rp_ph[r]
+            kscale += A.rp_amp[r] * math.cos(arg)
+            kdot -= A.rp_amp[r] * A.rp_order[r] * math.sin(arg) * psid
+    d = A.el_e0[e] + c_rb * beta
+    dd = c_rb * bd
+    te_b = 0.0          # dTE/dbeta
+    for r in range(A.el_te_ptr[e], A.el_te_ptr[e + 1]):
+        psi, psid = _combination(A, A.te_cmb[r], y, n)
+        arg = A.te_order[r] * (psi + zb * rel) + A.te_ph[r]
+        g = A.te_amp[r] * A.te_order[r] * math.cos(arg)
+        d += A.te_amp[r] * math.sin(arg)
+        dd += g * (psid + zb * bd)
+        te_b += g * zb
+    for j in range(A.el_ptr[e], A.el_ptr[e + 1]):
+        d += A.el_coef[j] * y[A.el_dof[j]]
+        dd += A.el_coef[j] * y[n + A.el_dof[j]]
+    gap = A.el_gap[e]
+    k1 = A.el_k[e, 0] * kscale
+    k2 = A.el_k[e, 1] * kscale
+    k3 = A.el_k[e, 2] * kscale
+    s1 = A.el_s[e, 0]
+    s2 = A.el_s[e, 1]
+    damp = A.el_damp[e]
+    dp, dm = d + w, d - w
+    sp = dp - gap if dp > gap else 0.0
+    sm = dm + gap if dm < -gap else 0.0
+    side_p = 1 if dp > gap else 0
+    side_m = -1 if dm < -gap else 0
+    fcp = curve_force(sp, k1, k2, k3, s1, s2)
+    fcm = curve_force(sm, k1, k2, k3, s1, s2)
+    fdp = damp * (dd + wd) if side_p != 0 else 0.0
+    fdm = damp * (dd - wd) if side_m != 0 else 0.0
+    fp = contact_force(fcp, fdp, side_p, True)
+    fm = contact_force(fcm, fdm, side_m, True)
+    f = fp + fm
+    # d(d+-)/d(rx, ry) = (c + dTE/dbeta) dbeta/dr +- sin(alpha) da/dr
+    cb = (c_rb + te_b) / (a * a)
+    frx = f * cb * (-ry) + (fp - fm) * sa * rx / a
+    fry = f * cb * rx + (fp - fm) * sa * ry / a
+    cx, cy, cr = A.el_ref[e, 0], A.el_ref[e, 1], A.el_ref[e, 2]
+    for j in range(A.cmb_ptr[cx], A.cmb_ptr[cx + 1]):
+        Q[A.cmb_dof[j]] -= frx * A.cmb_coef[j]
+    for j in range(A.cmb_ptr[cy], A.cmb_ptr[cy + 1]):
+        Q[A.cmb_dof[j]] -= fry * A.cmb_coef[j]
+    for j in range(A.el_ptr[e], A.el_ptr[e + 1]):
+        Q[A.el_dof[j]] -= f * A.el_coef[j]
+    for r in range(A.el_te_ptr[e], A.el_te_ptr[e + 1]):
+        c = A.te_cmb[r]
+        psi, _ = _combination(A, c, y, n)
+        g = A.te_amp[r] * A.te_order[r] * math.cos(A.te_order[r] * (psi + zb * rel) + A.te_ph[r])
+        for j in range(A.cmb_ptr[c], A.cmb_ptr[c + 1]):
+            Q[A.cmb_dof[j]] -= f * g * A.cmb_coef[j]
+        for j in range(A.cmb_ptr[cr], A.cmb_ptr[cr + 1]):      # TE phase's -z theta_ref
+            Q[A.cmb_dof[j]] += f * g * zb * A.cmb_coef[j]
+    p_diss = (fp - fcp) * (dd + wd) + (fm - fcm) * (dd - wd)
+    p_par = 0.0
+    if kdot != 0.0:
+        p_par = kdot / kscale * (curve_energy(sp, k1, k2, k3, s1, s2) + curve_energy(sm, k1, k2, k3, s1, s2))
+    el_out[e, EL_DEFLECTION] = d
+    el_out[e, EL_FORCE] = f
+    el_out[e, EL_SIDE] = side_p if side_p != 0 else side_m
+    el_out[e, EL_KSCALE] = kscale
+    el_out[e, EL_RATE] = dd
+    el_out[e, EL_STIFFNESS] = curve_slope(sp, k1, k2, k3, s1, s2) if side_p != 0 else 0.0
+    el_out[e, EL_STIFFNESS_NEG] = curve_slope(sm, k1, k2, k3, s1, s2) if side_m != 0 else 0.0
+    el_out[e, EL_DEPTH] = w
+    el_out[e, EL_REGION] = 32 * law_region(sp, side_p, fcp, fdp, True, s1, s2) + \
+        law_region(sm, side_m, fcm, fdm, True, s1, s2)
+    el_out[e, EL_FX] = frx
+    el_out[e, EL_FY] = fry
+    return p_diss, p_par
 
 
 @njit(inline="always")
@@ -261,7 +383,7 @@ def internal_forces(A, y, Q, el_out):
     n = A.mass.shape[0]
     n_el = A.el_eta.shape[0]
     for i in range(n):
-        Q[i] = 0.0
+        Q[i] = A.bias[i]
     p_diss = 0.0
     p_par = 0.0
     for e in range(n_el):
@@ -388,11 +510,20 @@ def energy(A, y):
             # cross term of 1/2 m |v_centre + r w t|^2 (the squares are in the masses)
             t_kin += A.el_par[e, 0] * y[n + th] * (y[n + cy] * math.cos(ang) - y[n + cx] * math.sin(ang))
     v_pot = 0.0
+    for i in range(n):
+        v_pot -= A.bias[i] * y[i]
     for e in range(n_el):
-        s, _ = dead_zone(el_out[e, EL_DEFLECTION], A.el_gap[e])
         ks = el_out[e, EL_KSCALE]
-        v_pot += curve_energy(s, A.el_k[e, 0] * ks, A.el_k[e, 1] * ks, A.el_k[e, 2] * ks,
-                              A.el_s[e, 0], A.el_s[e, 1])
+        k1, k2, k3 = A.el_k[e, 0] * ks, A.el_k[e, 1] * ks, A.el_k[e, 2] * ks
+        if A.el_kind[e] == KIND_ORBIT_MESH:
+            d, w, gap = el_out[e, EL_DEFLECTION], el_out[e, EL_DEPTH], A.el_gap[e]
+            sp = d + w - gap if d + w > gap else 0.0
+            sm = d - w + gap if d - w < -gap else 0.0
+            v_pot += curve_energy(sp, k1, k2, k3, A.el_s[e, 0], A.el_s[e, 1])
+            v_pot += curve_energy(sm, k1, k2, k3, A.el_s[e, 0], A.el_s[e, 1])
+            continue
+        s, _ = dead_zone(el_out[e, EL_DEFLECTION], A.el_gap[e])
+        v_pot += curve_energy(s, k1, k2, k3, A.el_s[e, 0], A.el_s[e, 1])
     return t_kin + v_pot
 
 
@@ -412,6 +543,10 @@ def elastic_stiffness(A, y, el_out, K):
     for e in range(A.el_eta.shape[0]):
         k = el_out[e, EL_STIFFNESS]
         kind = A.el_kind[e]
+        if kind == KIND_ORBIT_MESH:
+            _orbit_stiffness(A, e, y, n, k, 1.0, K)
+            _orbit_stiffness(A, e, y, n, el_out[e, EL_STIFFNESS_NEG], -1.0, K)
+            continue
         if k == 0.0 or kind == KIND_UNBALANCE:
             continue
         for a in range(A.el_ptr[e], A.el_ptr[e + 1]):
@@ -434,6 +569,45 @@ def elastic_stiffness(A, y, el_out, K):
                 K[A.cmb_dof[a], cr] += k * A.cmb_coef[a] * gy
                 K[cr, A.cmb_dof[a]] += k * A.cmb_coef[a] * gy
             K[cr, cr] += k * (gx * gx + gy * gy)
+
+
+@njit(inline="always")
+def _orbit_part(A, e, p, gx, gy):
+    """Term range and weight of part p of an orbit mesh's flank gradient:
+    0 its own terms (weight 1), 1 the x combination (gx), 2 the y one (gy)."""
+    if p == 0:
+        return A.el_ptr[e], A.el_ptr[e + 1], 1.0
+    c = A.el_ref[e, p - 1]
+    return A.cmb_ptr[c], A.cmb_ptr[c + 1], gx if p == 1 else gy
+
+
+@njit(inline="always")
+def _orbit_term(A, e, p, j):
+    """(dof, coefficient) of term j of part p (see :func:`_orbit_part`)."""
+    if p == 0:
+        return A.el_dof[j], A.el_coef[j]
+    return A.cmb_dof[j], A.cmb_coef[j]
+
+
+@njit
+def _orbit_stiffness(A, e, y, n, k, sign, K):
+    """k g g^T of one flank (sign +1 or -1) of an orbit mesh, g its deflection
+    gradient at y (TE gradients left out, as for every kind)."""
+    if k == 0.0:
+        return
+    rx, ry, a, _, _, _, sa, _ = _orbit_geometry(A, e, y, n)
+    cb = A.el_par[e, 0] / (a * a)
+    gx = -cb * ry + sign * sa * rx / a
+    gy = cb * rx + sign * sa * ry / a
+    for p in range(3):
+        lo, hi, wp = _orbit_part(A, e, p, gx, gy)
+        for ja in range(lo, hi):
+            da, ca = _orbit_term(A, e, p, ja)
+            for q in range(3):
+                lo2, hi2, wq = _orbit_part(A, e, q, gx, gy)
+                for jb in range(lo2, hi2):
+                    db, cq = _orbit_term(A, e, q, jb)
+                    K[da, db] += k * wp * ca * wq * cq
 
 
 @njit

@@ -105,9 +105,12 @@ class ModelArrays(NamedTuple):
     fm_oy: np.ndarray         # nominal position of the pair in the frame (y)
     fm_cmb: np.ndarray        # combination whose rate is the frame's angular speed
     # element kinds and their own data (docs/engine.md, "Element kinds")
-    el_kind: np.ndarray       # [n_el] KIND_LINEAR, KIND_RADIAL, KIND_ECCENTRIC, KIND_UNBALANCE
-    el_par: np.ndarray        # [n_el, 3] kind parameters (eccentric: e, phase; unbalance: m r, phase)
-    el_ref: np.ndarray        # [n_el, 3] kind DOF references (eccentric: crank; unbalance: shaft angle, x, y)
+    el_kind: np.ndarray       # [n_el] KIND_LINEAR, KIND_RADIAL, KIND_ECCENTRIC, KIND_UNBALANCE, KIND_ORBIT_MESH
+    el_par: np.ndarray        # [n_el, 3] kind parameters (eccentric: e, phase; unbalance: m r, phase;
+                              #   orbit mesh: r_b2 - r_b1, inv alpha at zero depth change, phase order)
+    el_ref: np.ndarray        # [n_el, 3] kind references (eccentric: crank DOF; unbalance: shaft angle, x, y
+                              #   DOFs; orbit mesh: combinations of the ring centre's x, y and the reference angle)
+    bias: np.ndarray          # [n] constant generalised force on each DOF (gravity), part of Q
 
 
 @dataclass(frozen=True)
@@ -116,6 +119,28 @@ class Excitation:
 
     label: str                # e.g. "stage-1 mesh"
     order: float
+
+
+@dataclass(frozen=True)
+class Orbit:
+    """A translation pair that moves on a circle under rigid kinematics (a
+    ring-plate on its crank's eccentric): position
+    ``radius (cos(theta + phase) - cos(phase), sin(theta + phase) - sin(phase))``
+    with theta the rigid angle of DOF ``crank`` (zero at the assembly)."""
+
+    x: int
+    y: int
+    crank: int
+    radius: float
+    phase: float = 0.0
+
+    def position(self, theta: float):
+        return (self.radius * (math.cos(theta + self.phase) - math.cos(self.phase)),
+                self.radius * (math.sin(theta + self.phase) - math.sin(self.phase)))
+
+    def velocity(self, theta: float, omega: float):
+        return (-self.radius * omega * math.sin(theta + self.phase),
+                self.radius * omega * math.cos(theta + self.phase))
 
 
 @dataclass(frozen=True)
@@ -131,7 +156,9 @@ class Model:
     - ``ratio``: signed, w_in = ratio * w_flange under rigid kinematics;
     - ``kinematics``: speed of every DOF per unit flange speed under rigid
       kinematics (1 at the flange, ``ratio`` at the input); every element's
-      deflection rate vanishes on it;
+      deflection rate vanishes on it; ``orbits``: translation pairs whose
+      rigid motion is a circle about a crank instead (0 in ``kinematics``;
+      ``simulate.assembled_state`` and ``rigid_move`` handle both);
     - ``excitations``: the excitation orders with their labels;
     - ``params``: the resolved parameter values (SI) the model was built from;
     - ``layout``: the builder's own handles (e.g. a planetary's stage DOFs),
@@ -151,6 +178,7 @@ class Model:
     layout: object = None
     packed: tuple = ()                # (F, I) buffers of ``arrays`` for compiled calls (packing.py)
     method: str = "dopri5"            # integrator: "dopri5" | "ros2" | "radau" (builder.compile)
+    orbits: tuple = ()                # Orbit, ...: pairs moving on a crank's circle (rigid)
 
     @property
     def excitation_orders(self) -> dict:

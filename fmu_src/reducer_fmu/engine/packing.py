@@ -150,4 +150,5 @@ def unpack(F, I):
         el_kind=_i(I, 49),
         el_par=_f2(F, I, 50, 3),
         el_ref=_i2(I, 51, 3),
+        bias=_f(F, I, 52),
     )

@@ -270,7 +270,30 @@ def transmission_error(model: Model, y) -> float:
 
 def assembled_state(model: Model, phi_out: float = 0.0, w_out: float = 0.0) -> State:
     """The rigid assembly: every DOF at its kinematic position and speed
-    (``model.kinematics``) for the flange at ``phi_out`` [rad] turning at
-    ``w_out`` [rad/s]; meshes and bearings undeflected."""
+    (``model.kinematics``, and the circles of ``model.orbits``) for the flange
+    at ``phi_out`` [rad] turning at ``w_out`` [rad/s]; meshes and bearings
+    undeflected."""
     k = np.asarray(model.kinematics, dtype=float)
-    return State.initial(model, q0=k * phi_out, v0=k * w_out)
+    st = State.initial(model, q0=k * phi_out, v0=k * w_out)
+    n = model.n_dof
+    for o in model.orbits:
+        st.y[[o.x, o.y]] = o.position(st.y[o.crank])
+        st.y[[n + o.x, n + o.y]] = o.velocity(st.y[o.crank], st.y[n + o.crank])
+    return st
+
+
+
+def rigid_move(model: Model, y, dq: float, dw: float) -> None:
+    """Move state vector ``y`` rigidly (in place) by ``dq`` [rad] and ``dw``
+    [rad/s] of flange angle and speed: every DOF by its kinematics, orbiting
+    pairs along their circles, so no deflection changes."""
+    n = model.n_dof
+    before = [(o, y[o.crank], y[n + o.crank]) for o in model.orbits]
+    k = np.asarray(model.kinematics, dtype=float)
+    y[:n] += k * dq
+    y[n:2 * n] += k * dw
+    for o, th, w in before:
+        p0, v0 = o.position(th), o.velocity(th, w)
+        p1, v1 = o.position(y[o.crank]), o.velocity(y[o.crank], y[n + o.crank])
+        y[[o.x, o.y]] += np.subtract(p1, p0)
+        y[[n + o.x, n + o.y]] += np.subtract(v1, v0)

@@ -44,8 +44,8 @@ from ..engine.checks import ParameterError
 from ..engine.model import State
 from ..engine.kernel import internal_forces_packed
 from ..engine.equilibrium import NoEquilibrium, static_equilibrium
-from ..engine.simulate import (accelerations, assembled_state, coupled_force, flange_torque, step,
-                               transmission_error)
+from ..engine.simulate import (accelerations, assembled_state, coupled_force, flange_torque, rigid_move,
+                               step, transmission_error)
 from ..reducers.contract import coupling, lost_motion
 from .ports import INPUTS, solver_params, variables
 
@@ -205,11 +205,7 @@ class ReducerSlave(Fmi2Slave):
             # the step starts where the link is: the whole reducer moved
             # rigidly onto it, so no mesh or bearing deflection jumps (moving
             # the flange alone would kick every stiff mode at every step)
-            dq = self._in["phi_out"] - st.y[i_fl]
-            dw = self._in["w_out"] - st.y[n + i_fl]
-            k = m.kinematics
-            st.y[:n] += k * dq
-            st.y[n:2 * n] += k * dw
+            rigid_move(m, st.y, self._in["phi_out"] - st.y[i_fl], self._in["w_out"] - st.y[n + i_fl])
         if mode == 1:
             st.u[i_fl] -= self._in["tau_load"]
         elif mode == 2:

@@ -95,6 +95,8 @@ class ReducerSpec:
     default_speed_rpm: float = 1000.0
     default_load_nm: float = 30.0
     bench_outputs: tuple = ()  # extra outputs the test bench records and analyses (accelerometers)
+    bench_J_load: float | None = None   # the bench's load inertia [kg*m^2] (None: the contract's J_load)
+    bench_J_load_source: str = ""
     default_tol: float = 1e-6  # the FMU's default integrator tolerance
     default_tol_source: str = "chosen: deflection errors ~1e-6 of the elastic scale"
     mode_families: Callable | None = None

@@ -12,6 +12,7 @@ import numpy as np
 from ..engine.equilibrium import static_equilibrium
 from ..engine.model import Model, State
 from ..engine.modes import modes, static_stiffness
+from ..engine.simulate import assembled_state
 
 
 @dataclass(frozen=True)
@@ -48,7 +49,7 @@ def coupling(model: Model) -> Coupling:
     i_in, i_fl = model.ports["input"], model.ports["flange"]
     A = model.arrays
     M = A.mfull if A.mfull.shape[0] > 0 else np.diag(A.mass)
-    k = np.asarray(model.kinematics, dtype=float)
+    k = assembled_state(model, 0.0, 1.0).v(model)     # rigid speeds, orbiting pairs included
     if k[i_fl] != 1.0:
         raise ValueError(f"{model.name}: kinematics must be 1 at the flange, got {k[i_fl]!r}")
     J_total = float(k @ M @ k)

@@ -1,0 +1,152 @@
+"""Double-ring-plate reducer: ratio and tooth geometry from the tooth counts,
+the dead-point check of the linkage, the two-plane balance, load sharing
+near the dead points and the bearing reactions, on the rated bench
+(1500 r/min, 4 kN m)."""
+import math
+
+import numpy as np
+import pytest
+
+from reducer_fmu import reducers, step
+from reducer_fmu.engine.checks import ParameterError
+from reducer_fmu.engine.equilibrium import static_equilibrium
+from reducer_fmu.engine.kernel import EL_FORCE
+from reducer_fmu.engine.simulate import assembled_state
+from reducer_fmu.reducers import ringplate as rp
+from reducer_fmu.reducers.ringplate_mechanism import dead_point_margin, phase_difference
+from reducer_fmu.units import DEG, RPM
+
+SPEC = reducers.get("ringplate")
+W_IN = 1500 * RPM
+REV = 2 * math.pi / W_IN
+PER_REV = 400
+
+
+def bench(values, load, revs, record_from=None):
+    """The bench at 1500 r/min: input speed source, brake ``load`` [N m]
+    resisting the output, from the static equilibrium; ``revs`` input
+    revolutions in steps of 1/400 rev. Returns (model, flange angle at each
+    whole revolution, rows [crank angle, F1, F2, 4 eccentric, 6 housing
+    reactions, shaking Fx, Fy, Mx, My] from revolution ``record_from``)."""
+    m = SPEC.build(dict(values, drive_mode=1, load_mode=1))
+    st = assembled_state(m, 0.0, W_IN / m.ratio)
+    st.u[m.ports["flange"]] = math.copysign(load, -m.ratio)
+    if load:
+        static_equilibrium(m, st)
+    lay = m.layout
+    ecc = [lay["ecc"][k] for k in ("in1", "in2", "s1", "s2")]
+    phis, rows = [st.y[m.ports["flange"]]], []
+    for r in range(revs):
+        for _ in range(PER_REV):
+            assert step(m, st, REV / PER_REV) == 0, f"diverged at t = {st.t}"
+            if record_from is not None and r >= record_from:
+                el = st.el
+                rows.append([rp.crank_angle(m, st), *el[list(lay["meshes"]), EL_FORCE], *el[ecc, EL_FORCE],
+                             *el[list(lay["housing"]), EL_FORCE], *rp.shaking(m, st)])
+        phis.append(st.y[m.ports["flange"]])
+    return m, np.array(phis), np.array(rows)
+
+
+@pytest.fixture(scope="module")
+def rated():
+    """40 revolutions at the rated 4 kN m on a 0.5 kg m^2 bench flywheel
+    (SPEC.bench_J_load), the last 4 recorded."""
+    return bench({"J_load": SPEC.bench_J_load}, 4000.0, 40, record_from=36)
+
+
+def test_ratio_and_gear_geometry_from_the_tooth_counts():
+    """-z1/(z2 - z1) = -25.5; the zero-backlash working pressure angle of the
+    table's profile shifts is the table's 43.985 deg (to the table's rounding);
+    the eccentricity 5.2 mm is a little short of that pair's centre distance,
+    which leaves a backlash 2 (r_b2 - r_b1)(inv a_w - inv a(e)); a ratio that
+    disagrees with the teeth is refused by name."""
+    m = SPEC.build({})
+    assert m.ratio == -25.5
+    gp = rp.pair(m.params)
+    assert math.degrees(gp.working_pressure_angle) == pytest.approx(43.985, abs=0.01)
+    a0 = gp.zero_backlash_centre_distance
+    assert 5.2e-3 < a0 < 5.23e-3
+    b = gp.backlash(5.2e-3)
+    assert b == pytest.approx(2 * math.sin(gp.pressure_angle(5.2e-3)) * (a0 - 5.2e-3), rel=0.01)
+    assert m.arrays.el_gap[m.layout["meshes"][0]] == pytest.approx(b / 2, rel=1e-12)
+    with pytest.raises(ParameterError, match="ratio"):
+        SPEC.build({"ratio": -25.0})
+
+
+def test_mean_output_speed_is_input_over_ratio(rated):
+    """The bench repeats every input revolution once settled (every excitation
+    is locked to the crank angle: 53 mesh cycles per revolution); the output
+    angle advanced over the last 4 revolutions gives the mean speed, equal to
+    input / -25.5 within 1e-6 (it also ran 40 revolutions through the dead
+    points)."""
+    m, phis, _ = rated
+    mean = (phis[-1] - phis[-5]) / (4 * REV)
+    assert mean == pytest.approx(W_IN / m.ratio, rel=1e-6)
+
+
+def test_phase_difference_from_the_teeth_and_the_dead_point_refused():
+    """176.6038 deg = 180 - 180/53 from the tooth count; with exactly 180 deg
+    both parallelograms pass their dead points together: the rigid linkage's
+    smallest singular value vanishes there and the model refuses to build,
+    naming the parameter; at 176.6038 deg the margin is finite."""
+    assert math.degrees(phase_difference(53, 0.5)) == pytest.approx(176.6038, abs=5e-5)
+    sigma, theta = dead_point_margin((0.0, math.pi), 0.2, 0.2)
+    assert sigma < 1e-12 and min(abs(theta), abs(theta - math.pi)) < 1e-9
+    sigma_ok, _ = dead_point_margin((0.0, phase_difference(53, 0.5)), 0.2, 0.2)
+    assert sigma_ok > 10 * rp.DEAD_POINT_MARGIN
+    with pytest.raises(ParameterError, match="phase_teeth"):
+        SPEC.build({"phase_teeth": 0.0})
+
+
+def _rotating(rows, col_x, col_y):
+    """Amplitude of the once-per-revolution component turning with the crank."""
+    th = rows[:, 0]
+    return abs(np.mean((rows[:, col_x] + 1j * rows[:, col_y]) * np.exp(-1j * th)))
+
+
+def test_counterweights_cancel_the_rigid_body_inertia_force_and_the_elastic_part_remains(rated):
+    """No load, no backlash, TE or stiffness fluctuation (nothing but the
+    rigid-body inertia forces excites the housing): the shaking force and
+    moment turning once per revolution with the crank drop by at least 99 %
+    with the computed counterweights. Under the rated load the shaking force
+    with the counterweights stays far above the unbalanced inertia force:
+    the elastic part, as the source reports."""
+    quiet = {"backlash_scale": 0.0, "te_scale": 0.0, "k_var": 0.0}
+    amp = {}
+    for cw in (0, 1):
+        _, _, rows = bench(dict(quiet, counterweights=cw), 0.0, 8, record_from=4)
+        amp[cw] = (_rotating(rows, 13, 14), _rotating(rows, 15, 16))
+    m = SPEC.build({})
+    plates = 2 * (m.params["m_plate"] + 2 * m.params["m_bearing"]) * m.params["e"] * W_IN ** 2
+    assert amp[0][0] > 0.01 * plates                 # near-opposite plates: a small net force
+    assert amp[1][0] <= 0.01 * amp[0][0]
+    assert amp[1][1] <= 0.01 * amp[0][1]
+    _, _, rows = rated
+    elastic = np.sqrt(np.mean(rows[:, 13] ** 2 + rows[:, 14] ** 2))
+    assert elastic > 10 * amp[0][0]
+
+
+def test_load_sharing_differs_most_near_the_dead_points(rated):
+    """The two plates' mesh forces (averaged over each mesh cycle) differ most
+    near the dead points (crank angle 0 or 180 deg for plate 1, 3.4 deg
+    later for plate 2): the largest difference lies nearer to them than to
+    the quarter-turn positions, and the mean difference within 45 deg of the
+    dead points exceeds that within 45 deg of the quarter-turns."""
+    _, _, rows = rated
+    w = PER_REV // 53
+    d = np.convolve(rows[:, 1] - rows[:, 2], np.ones(w) / w, mode="same")[w:-w]
+    ang = np.degrees(rows[w:-w, 0]) % 180.0
+    dead = np.minimum(np.minimum(ang, 180 - ang), np.abs(ang - 3.4))    # distance to a dead point
+    i = int(np.argmax(np.abs(d)))
+    assert dead[i] < 45.0, f"largest difference at {ang[i]:.1f} deg (mod 180)"
+    assert np.abs(d[dead < 45]).mean() > np.abs(d[dead >= 45]).mean()
+
+
+def test_eccentric_bearings_carry_more_than_the_housing_bearings(rated):
+    """Mean over the last 4 revolutions: every eccentric-bearing reaction
+    exceeds every housing-bearing reaction (the source: much larger)."""
+    _, _, rows = rated
+    ecc, housing = rows[:, 3:7].mean(axis=0), rows[:, 7:13].mean(axis=0)
+    print(f"eccentric bearings {np.round(ecc / 1e3, 1)} kN, housing {np.round(housing / 1e3, 1)} kN, "
+          f"smallest ratio {ecc.min() / housing.max():.2f}")
+    assert ecc.min() > housing.max()
