@@ -1,24 +1,30 @@
-"""Stiff-reducer performance (PlanetaryReducer, DoubleDifferentialReducer), as
-ratios against baselines measured in the same run.
+"""Performance of the multi-body reducers (PlanetaryReducer,
+DoubleDifferentialReducer, RingPlateReducer), as ratios against baselines
+measured in the same run.
 
-    python benchmarks/bench_planetary.py [--reducer planetary|ddr] [--json] [--window 0.02]
+    python benchmarks/bench_planetary.py [--reducer planetary|ddr|ringplate] [--json] [--window 0.02]
 
 Bench: the reducer's own bench (planetary: 1000 rpm speed source at the input,
-30 N*m brake; ddr: 200 rpm, 200 N*m), started from the static equilibrium
-under the brake (as the FMU's start_loaded = 1).
+30 N*m brake; ddr: 200 rpm, 200 N*m; ringplate: 1500 rpm, 4 kN*m on its
+0.5 kg*m^2 bench flywheel), started from the static equilibrium under the
+brake (as the FMU's start_loaded = 1).
 
-1. Engine vs scipy.integrate.solve_ivp on the same equations
-   (benchmarks/numpy_rhs.py, checked equal to the kernel to 1e-11 first), at
-   matched accuracy: each solve_ivp method's rtol is tightened until its TE
-   error against a tight engine reference (DOPRI5, tol 1e-9) is no larger than
-   the engine's (Radau IIA) at its default tolerance. Both are timed over the same
-   ``--window`` of simulated time (default 20 ms: solve_ivp needs minutes per
-   simulated second here) and the ratio of their wall times is the speed-up.
-   Target: >= 50.
+1. Engine vs scipy.integrate.solve_ivp on the same equations at matched
+   accuracy: the planetary's and the DDR's as a plain numpy right-hand side
+   (benchmarks/numpy_rhs.py, checked equal to the kernel to 1e-11 first); the
+   ring-plate's (eccentric, unbalance and orbit-mesh kinds, which that
+   baseline does not write out) as the engine's own compiled right-hand side
+   called from solve_ivp. Each solve_ivp method's rtol is tightened until its
+   TE error against a tight engine reference (DOPRI5, tol 1e-9) is no larger
+   than the engine's at its default tolerance (the reducer's own integrator:
+   Radau IIA for the planetary and the DDR, DOPRI5 for the ring-plate). Both
+   are timed over the same ``--window`` of simulated time (default 20 ms) and
+   the ratio of their wall times is the speed-up. Target: >= 50.
 2. One simulated second at the bench speed on the engine: wall time next to the
-   simulated time at the default tolerance (Radau IIA) and a looser one, and
-   for ROS2 at its equal-accuracy tolerance, with the TE peak-to-peak each
-   gives (target: faster than real time). Communication step 1e-4 s.
+   simulated time at the default tolerance and a looser one, and for the
+   other implicit method (ROS2; Radau for the ring-plate), with the TE
+   peak-to-peak each gives (target: faster than real time). Communication
+   step 1e-4 s.
 """
 from __future__ import annotations
 
@@ -37,18 +43,47 @@ from numpy_rhs import make_rhs, tighten_until_matched  # noqa: E402
 
 from reducer_fmu import State, reducers, step  # noqa: E402
 from reducer_fmu.engine.equilibrium import static_equilibrium  # noqa: E402
+from reducer_fmu.engine.simulate import assembled_state  # noqa: E402
 from reducer_fmu.engine.kernel import N_EL_OUT, rhs_packed  # noqa: E402
 
 RPM = 2 * math.pi / 60
 DT = 1e-4
 
 
-def start(spec, integrator="radau"):
-    m = spec.build({"drive_mode": 1, "load_mode": 1}, integrator=integrator)
-    st = State.initial(m, v0=np.array(m.kinematics) * spec.default_speed_rpm * RPM / m.ratio)
-    st.u[m.ports["flange"]] = -spec.default_load_nm
+def start(spec, integrator=None):
+    """The bench model (``integrator`` None: the reducer's own) at its rigid
+    speed, braked against the output's rotation, at the static equilibrium."""
+    values = {"drive_mode": 1, "load_mode": 1}
+    if spec.bench_J_load is not None:
+        values["J_load"] = spec.bench_J_load
+    m = spec.build(values) if integrator is None else spec.build(values, integrator=integrator)
+    st = assembled_state(m, 0.0, spec.default_speed_rpm * RPM / m.ratio)
+    st.u[m.ports["flange"]] = math.copysign(spec.default_load_nm, -m.ratio)
     static_equilibrium(m, st)
     return m, st
+
+
+def compiled_rhs(m, u):
+    """The engine's compiled right-hand side as a solve_ivp function of (q, v)."""
+    n = m.n_dof
+    y = np.zeros(m.n_state)
+    dy = np.zeros(m.n_state)
+    Q = np.zeros(n)
+    el = np.zeros((len(m.element_names), N_EL_OUT))
+
+    def f(t, x):
+        y[:2 * n] = x
+        rhs_packed(*m.packed, y, u, dy, Q, el)
+        return dy[:2 * n].copy()
+    return f
+
+
+def baseline_rhs(m, u):
+    """numpy_rhs where it covers the model's element kinds, else the compiled kernel."""
+    try:
+        return make_rhs(m, u), "numpy right-hand side (benchmarks/numpy_rhs.py)"
+    except NotImplementedError:
+        return compiled_rhs(m, u), "the engine's compiled right-hand side"
 
 
 def te(m, q):
@@ -70,7 +105,7 @@ def engine_run(m, st0, tol, t_end):
 
 def scipy_run(m, st0, method, rtol, t_end):
     n = m.n_dof
-    rhs = make_rhs(m, st0.u.copy())
+    rhs, _ = baseline_rhs(m, st0.u.copy())
     A = m.arrays
     atol = np.concatenate([A.pos_scale, A.vel_scale]) * rtol
     t_eval = np.linspace(0.0, t_end, int(round(t_end / DT)) + 1)
@@ -85,7 +120,7 @@ def scipy_run(m, st0, method, rtol, t_end):
 
 def check_baseline(m, st0):
     n = m.n_dof
-    rhs = make_rhs(m, st0.u.copy())
+    rhs, _ = baseline_rhs(m, st0.u.copy())
     rng = np.random.default_rng(1)
     worst = 0.0
     for _ in range(5):
@@ -104,6 +139,7 @@ def check_baseline(m, st0):
 def bench_solve_ivp(report, window, spec):
     tol = spec.default_tol
     m, st0 = start(spec)
+    report["baseline"] = baseline_rhs(m, st0.u.copy())[1]
     report["baseline_max_rel_difference"] = check_baseline(m, st0)
     engine_run(m, st0, tol, 2 * DT)   # compile outside the timing
     mx, sx = start(spec, "dopri5")
@@ -113,10 +149,13 @@ def bench_solve_ivp(report, window, spec):
     err_eng = float(np.abs(te(m, q_eng) - te_ref).max())
     report["window_s"] = window
     report["engine"] = {"tol": tol, "wall_s": t_eng, "steps": n_eng, "te_error_rad": err_eng}
-    print(f"engine (Radau IIA, tol {tol:g}) over {window:g} s: {t_eng:.3f} s wall, {n_eng} steps, "
+    print(f"engine ({m.integrator}, tol {tol:g}) over {window:g} s: {t_eng:.3f} s wall, {n_eng} steps, "
           f"TE error {err_eng:.2e} rad", file=sys.stderr)
-    for method, rtols in (("Radau", (1e-4, 1e-5, 1e-6, 1e-7)), ("BDF", (1e-4, 1e-5, 1e-6, 1e-7)),
-                          ("RK45", (1e-5, 1e-6, 1e-7))):
+    methods = [("Radau", (1e-4, 1e-5, 1e-6, 1e-7)), ("BDF", (1e-4, 1e-5, 1e-6, 1e-7)),
+               ("RK45", (1e-5, 1e-6, 1e-7))]
+    if m.method == "dopri5":       # a non-stiff model: the high-order explicit pair is a user's choice too
+        methods.append(("DOP853", (1e-5, 1e-6, 1e-7, 1e-8)))
+    for method, rtols in methods:
         def run(rtol, method=method):
             wall, q, nfev = scipy_run(m, st0, method, rtol, window)
             return wall, (float(np.abs(te(m, q) - te_ref).max()) if q is not None else float("inf")), nfev
@@ -133,7 +172,10 @@ def bench_solve_ivp(report, window, spec):
 
 def bench_one_second(report, spec):
     rows = []
-    for integ, tol in (("radau", spec.default_tol), ("radau", 1e-4), ("ros2", 1e-5)):
+    own = start(spec)[0].method
+    cases = ((own, spec.default_tol), (own, 10 * spec.default_tol),
+             ("radau" if own == "dopri5" else "ros2", 1e-5))
+    for integ, tol in cases:
         m, st0 = start(spec, integ)
         engine_run(m, st0, tol, 2 * DT)
         wall, q, n_steps = engine_run(m, st0, tol, 1.0)
@@ -147,7 +189,7 @@ def bench_one_second(report, spec):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--reducer", default="planetary", choices=("planetary", "ddr"))
+    ap.add_argument("--reducer", default="planetary", choices=("planetary", "ddr", "ringplate"))
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--window", type=float, default=0.02, help="simulated time of the solve_ivp "
                     "comparison [s]")
@@ -165,11 +207,11 @@ def main(argv=None):
           "(this machine, one run)")
     e = report["engine"]
     print(f"engine vs solve_ivp over {args.window:g} s simulated (engine tol {e['tol']:g}, "
-          f"{e['wall_s']:.3f} s wall):")
-    for k in ("solve_ivp_Radau", "solve_ivp_BDF", "solve_ivp_RK45"):
+          f"{e['wall_s']:.3f} s wall; baseline: {report['baseline']}):")
+    for k in [k for k in report if k.startswith("solve_ivp_") and isinstance(report[k], dict)]:
         r = report[k]
         b = r["tries"][-1]
-        print(f"  {k[10:]:5s}: {b['wall_s']:.2f} s at rtol {b['rtol']:g} -> {r['speedup']:.0f}x"
+        print(f"  {k[10:]:6s}: {b['wall_s']:.2f} s at rtol {b['rtol']:g} -> {r['speedup']:.0f}x"
               + ("" if r["matched"] else "  (accuracy not matched: speed-up not counted)"))
     s = report["speedup_vs_fastest_matched_solve_ivp"]
     print(f"  speed-up vs the fastest matched solve_ivp: "

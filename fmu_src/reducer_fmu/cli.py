@@ -147,8 +147,12 @@ def cmd_testbench(args) -> int:
     s = res.summary()
     if args.plot:
         from .analysis.plots import bench_plots
-        s["plots"] = bench_plots(res, args.plot, title=f"{path.stem} {res.speed_rpm:g} rpm, "
-                                 f"{res.load_nm:g} N·m", excitations=res.excitations)
+        from .bench import spec_of
+        title = f"{path.stem} {res.speed_rpm:g} rpm, {res.load_nm:g} N·m"
+        s["plots"] = bench_plots(res, args.plot, title=title, excitations=res.excitations)
+        spec = spec_of(path)
+        if spec is not None and spec.bench_report is not None:
+            s["plots"] += spec.bench_report(path, res, args.plot, title)
     if args.json:
         print(json.dumps(s, indent=2))
         return 0
@@ -176,6 +180,32 @@ def cmd_testbench(args) -> int:
                           for p in e["peaks"][:4]))
     for f in s.get("plots", []):
         print(f"  wrote {f}")
+    return 0
+
+
+def cmd_counterweights(args) -> int:
+    spec = reducers.get(args.model)
+    if spec.balance is None:
+        have = [s.name for s in reducers.all_specs() if s.balance is not None]
+        print(f"error: {spec.name} has no counterweights (reducers with a balance: {', '.join(have)})",
+              file=sys.stderr)
+        return 2
+    r = spec.balance(_set_values(args.set), args.speed_rpm)
+    if args.json:
+        print(json.dumps(r, indent=2))
+        return 0
+    print(f"{spec.fmu_name}: two-plane balance of each crankshaft at {r['speed_rpm']:g} rpm "
+          f"(phase difference {r['phase_difference_deg']:.4f} deg)")
+    for f in r["inertia_forces_per_crank"]:
+        print(f"  plate {f['plate']} on each crank: (m_plate/2 + m_bearing) = {f['mass_kg']:.2f} kg at e, "
+              f"phase {f['phase_deg']:9.4f} deg, plane z = {f['z_mm']:+.0f} mm: {f['force_N']:.1f} N")
+    print(f"  {'crank':<8} {'plane':<5} {'z [mm]':>7} {'mass [kg]':>9} {'radius [mm]':>11} "
+          f"{'phase [deg]':>11} {'m r [kg mm]':>11} {'force [N]':>9}")
+    for c in r["counterweights"]:
+        print(f"  {c['crank']:<8} {c['plane']:<5} {c['z_mm']:7.0f} {c['mass_kg']:9.3f} {c['radius_mm']:11.3f} "
+              f"{c['phase_deg']:11.4f} {c['m_r_kg_mm']:11.3f} {c['force_N']:9.1f}")
+    for q in r["residual"]:
+        print(f"  left on the {q['crank']} crank: force {q['force_N']:.2e} N, moment {q['moment_Nm']:.2e} N·m")
     return 0
 
 
@@ -368,6 +398,13 @@ def main(argv=None) -> int:
     t.add_argument("--plot", type=Path, default=None, help="folder for PNG plots")
     t.add_argument("--build-dir", type=Path, default=DEFAULT_BUILD)
     t.set_defaults(func=cmd_testbench)
+    cw = sub.add_parser("counterweights", help="counterweight masses, radii and phases of the two-plane "
+                        "balance (the ring-plate reducer)")
+    cw.add_argument("model", help="reducer name (ringplate)")
+    cw.add_argument("--speed-rpm", type=float, default=1500.0, help="input speed for the forces [rpm]")
+    cw.add_argument("--set", action="append", metavar="NAME=VALUE", help="a model parameter (SI)")
+    cw.add_argument("--json", action="store_true")
+    cw.set_defaults(func=cmd_counterweights)
     r = sub.add_parser("ddr-ratios", help="compatible Double Differential Reducer tooth sets for a "
                        "target ratio, with the figures a designer chooses by")
     r.add_argument("--target", type=float, required=True, help="signed ratio w_in / w_out (|i| > 1)")

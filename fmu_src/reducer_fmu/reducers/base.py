@@ -100,6 +100,10 @@ class ReducerSpec:
     default_tol: float = 1e-6  # the FMU's default integrator tolerance
     default_tol_source: str = "chosen: deflection errors ~1e-6 of the elastic scale"
     mode_families: Callable | None = None
+    # balance(values) -> dict: the reducer's counterweights (reducer-fmu counterweights)
+    balance: Callable | None = None
+    # bench_report(fmu_path, result, out_dir, title) -> [files]: the reducer's own bench figures
+    bench_report: Callable | None = None
 
     @property
     def all_params(self) -> tuple:

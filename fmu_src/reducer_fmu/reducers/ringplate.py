@@ -374,4 +374,11 @@ SPEC = ReducerSpec(
                         "points without settling (docs/ringplate.md)",
     default_tol=1e-6,
     default_tol_source="chosen: deflection errors ~1e-6 of the elastic scale (DOPRI5)",
+    balance=lambda values=None, speed_rpm=1500.0: _report().balance(values, speed_rpm),
+    bench_report=lambda *a, **kw: _report().bench_report(*a, **kw),
 )
+
+
+def _report():
+    from . import ringplate_report
+    return ringplate_report
