@@ -150,3 +150,51 @@ def test_eccentric_bearings_carry_more_than_the_housing_bearings(rated):
     print(f"eccentric bearings {np.round(ecc / 1e3, 1)} kN, housing {np.round(housing / 1e3, 1)} kN, "
           f"smallest ratio {ecc.min() / housing.max():.2f}")
     assert ecc.min() > housing.max()
+
+
+def _at_rest(values):
+    """Static equilibrium at rest with the input and the flange held."""
+    m = SPEC.build(dict(values, drive_mode=1, load_mode=0))
+    st = assembled_state(m)
+    static_equilibrium(m, st)
+    from reducer_fmu.engine.simulate import probe
+    probe_ = probe(m, st)
+    st.el[:] = 0.0
+    from reducer_fmu.engine.kernel import N_EL_OUT, internal_forces_packed
+    el = np.zeros((len(m.element_names), N_EL_OUT))
+    internal_forces_packed(*m.packed, st.y, np.zeros(m.n_dof), el)
+    st.el = el
+    return m, st, probe_
+
+
+def test_gravity_option_the_housing_carries_the_weight():
+    """gravity = 1 at rest: the housing bearings carry the whole weight
+    (plates with their bearings, crankshafts, output shaft, counterweights),
+    straight down; gravity is off by default (no housing force at rest)."""
+    m, st, _ = _at_rest({"gravity": 1})
+    p = m.params
+    m_crank = math.pi * p["r_crank"] ** 2 * p["L_crank"] * 7850.0
+    weight = 9.81 * (2 * (p["m_plate"] + 2 * p["m_bearing"]) + 2 * m_crank + p["m_out"]
+                     + 4 * p["m_counterweight"])
+    fx, fy, _, _ = rp.shaking(m, st)
+    assert fy == pytest.approx(-weight, rel=1e-9)
+    assert abs(fx) < 1e-9 * weight
+    m0, st0, _ = _at_rest({})
+    assert np.allclose(rp.shaking(m0, st0), 0.0, atol=1e-9)
+
+
+def test_an_eccentric_error_strains_the_over_constrained_linkage_in_proportion():
+    """A run-out error of one support eccentric, no load, at rest: the
+    over-constrained linkage cannot follow it freely, so the bearings carry
+    internal forces, proportional to the error (linear elasticity: twice the
+    error, twice the force); without the error they carry none. The same for
+    an indexing error."""
+    forces = {}
+    for name, err in (("de_s1", 5e-6), ("de_s1", 10e-6), ("dphi_s2", 1e-4), ("dphi_s2", 2e-4)):
+        m, st, _ = _at_rest({name: err, "backlash_scale": 0.0})
+        forces[name, err] = st.el[m.layout["ecc"]["s1" if name == "de_s1" else "s2"], EL_FORCE]
+    assert forces["de_s1", 5e-6] > 100.0
+    assert forces["de_s1", 10e-6] == pytest.approx(2 * forces["de_s1", 5e-6], rel=1e-3)
+    assert forces["dphi_s2", 2e-4] == pytest.approx(2 * forces["dphi_s2", 1e-4], rel=1e-3)
+    m, st, _ = _at_rest({"backlash_scale": 0.0})
+    assert st.el[m.layout["ecc"]["s1"], EL_FORCE] < 1e-6

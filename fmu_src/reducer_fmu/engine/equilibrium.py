@@ -122,7 +122,7 @@ def static_equilibrium(model: Model, state: State, *, max_iter: int = 200, rtol:
                                 "rigid-body mode): no static equilibrium under load")
         # Q = -K dq to first order: the correction that balances R
         y[free] += grow * dq
-        if grow == 1.0 and np.all(np.abs(dq) <= rtol * scale):
+        if np.all(np.abs(dq) <= rtol * scale):
             if virtual:         # balanced by springs of flanks that did not close: try the other flank
                 for e, f in virtual.items():
                     tried.setdefault(e, set()).add(f)
