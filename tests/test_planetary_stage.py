@@ -172,3 +172,65 @@ def test_pin_error_load_shift_has_the_hand_calculated_magnitude(direction):
         assert F[d.meshes_sp[n]] == pytest.approx(f0 + 1 / 3 * shift, rel=1e-4)
     np.testing.assert_allclose(F[d.meshes_rp], F[d.meshes_sp], rtol=1e-6)   # F_sp = F_rp per planet
     assert abs(shift) / f0 > 0.1                 # the shift is a real share of the load
+
+
+@pytest.mark.parametrize("eta", [0.98, 0.95])
+def test_stage_efficiency_from_the_mesh_efficiencies_in_the_carrier_frame(eta):
+    """Sun driven at 100 rad/s, ring held, carrier output, both meshes at
+    efficiency eta: in the carrier frame the train is an ordinary one of basic
+    ratio z_r/z_s with efficiency eta0 = eta^2 (sun mesh, then ring mesh),
+    so Willis' formula gives the stage efficiency (1 + eta0 i0)/(1 + i0),
+    i0 = r_br / r_bs. Both speeds held at their rigid values, the carrier
+    a little behind so the meshes carry load, the rest at its static
+    equilibrium: the sources' powers give the efficiency."""
+    from reducer_fmu.engine.equilibrium import static_equilibrium
+    spec = lin_parker(n_planets=3, efficiency=eta, sun_prescribed=True, carrier_prescribed=True)
+    m, d = build(spec)
+    w = rigid_speeds(spec, d, 100.0)
+    v = np.zeros(m.n_dof)
+    for i, val in w.items():
+        v[i] = val
+    st = State.initial(m, v0=v)
+    st.y[d.carrier[2]] = -2e-5               # the output lags: forward power flow
+    static_equilibrium(m, st)
+    p = probe(m, st)
+    P_in = p.reaction[d.sun[2]] * w[d.sun[2]]
+    P_out = -p.reaction[d.carrier[2]] * w[d.carrier[2]]
+    assert P_in > 0 and P_out > 0
+    i0 = spec.r_br / spec.r_bs
+    assert P_out / P_in == pytest.approx((1 + eta ** 2 * i0) / (1 + i0), rel=1e-6)
+
+
+@pytest.mark.parametrize("mesh", ["sun", "ring"])
+def test_planet_mesh_phasing_from_the_geometry_with_teeth_not_divisible_by_the_planets(mesh):
+    """z_s = 13, z_r = 47, three equally spaced planets ((z_s + z_r)/3 whole,
+    neither count divisible by 3, so the planet phasing shows). Turning the
+    carrier by one planet spacing with sun and ring held (their teeth stay in
+    space) brings planet 1 to where planet 2 was, against the same teeth: its
+    mesh must be exactly where planet 2's was, same stiffness factor and
+    same transmission error (Parker & Lin's phasing, sun and ring of
+    opposite sense, without using their formula)."""
+    from reducer_fmu.engine import elements
+    from reducer_fmu.engine.kernel import EL_DEFLECTION, EL_KSCALE, N_EL_OUT, internal_forces_packed
+    spec = lin_parker(n_planets=3, z_s=13, z_r=47, contact_ratio_sp=1.6, contact_ratio_rp=1.7,
+                      te_amp=1e-6, te_gamma_sr=0.3)
+    m, d = build(spec)
+    meshes = d.meshes_sp if mesh == "sun" else d.meshes_rp
+
+    def state(delta, th0=0.37):
+        st = State.initial(m)
+        st.y[d.carrier[2]] = th0 + delta
+        st.y[d.sun[2]] = 0.11
+        st.y[d.ring[2]] = -0.05
+        el = np.zeros((len(m.element_names), N_EL_OUT))
+        internal_forces_packed(*m.packed, st.y, np.zeros(m.n_dof), el)
+        q = st.y[:m.n_dof]
+        te = [el[e, EL_DEFLECTION] - elements.gradients(m.arrays, e, q)[0] @ q - m.arrays.el_e0[e]
+              for e in meshes]
+        return el[meshes, EL_KSCALE], np.array(te)
+
+    k0, te0 = state(0.0)
+    k1, te1 = state(2 * math.pi / 3)
+    assert np.ptp(k0) > 0.05 and np.ptp(te0) > 1e-7        # the phasing shows
+    assert k1[0] == pytest.approx(k0[1], abs=1e-12)
+    assert te1[0] == pytest.approx(te0[1], abs=1e-15)

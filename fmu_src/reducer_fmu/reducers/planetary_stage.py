@@ -21,6 +21,11 @@ terms follow from the contact points' motion:
 
 With the ring held, rigid kinematics give w_s / w_c = 1 + r_br / r_bs
 (= 1 + z_r / z_s), and under load both meshes of a planet carry the same force.
+Each member's rotation enters relative to the carrier, r (th - th_c), so the
+driving side's speed that the mesh-loss law sees (the terms marked as
+driving: the sun in the sun mesh, the planet in the ring mesh) is its speed in
+the carrier frame, where the mesh power flows: the stage then has Willis'
+efficiency (1 + eta_sp eta_rp z_r/z_s)/(1 + z_r/z_s) (tested).
 
 Inertia in the turning frame: the carrier's rotation carries the planets'
 orbital inertia N m_p R^2, and each planet's tangential translation is coupled
@@ -161,29 +166,31 @@ def add_stage(b: ModelBuilder, prefix: str, s: StageSpec) -> StageDofs:
                          damping=c(s.k_bearing, s.m_p))
         sa, ca = math.sin(psi - s.alpha_t), math.cos(psi - s.alpha_t)
         sr, cr = math.sin(psi + s.alpha_t), math.cos(psi + s.alpha_t)
-        # mesh phases [rad of mesh cycle]: teeth passing relative to the carrier,
-        # with the planets' position phasing z psi_n
+        # mesh phases [rad of mesh cycle]: teeth passing relative to the carrier;
+        # planet n at psi_n meets the sun's teeth z_s psi_n later in the sun
+        # meshes' phase z_s (th_s - th_c) and the ring's z_r psi_n earlier in the
+        # ring meshes' phase z_r (th_c - th_r): opposite senses (Parker & Lin)
         k_sp, rip_sp = mesh_stiffness_wave(s.k_sp, s.contact_ratio_sp if s.z_s else 0.0,
                                            s.n_harmonics, s.z_s * psi)
         k_rp, rip_rp = mesh_stiffness_wave(s.k_rp, s.contact_ratio_rp if s.z_r else 0.0,
-                                           s.n_harmonics, s.z_r * psi)
+                                           s.n_harmonics, -s.z_r * psi)
         ph_sp = [(sun[2], float(s.z_s)), (th_c, -float(s.z_s))]
         ph_rp = [(th_c, float(s.z_r)), (ring[2], -float(s.z_r))]
-        # TE: a sin(mesh phase - z psi_n + phases), section B's planet phasing
+        # TE: a sin(local mesh phase + phases)
         te_sp = [(ph_sp, 1.0, s.te_amp, -s.z_s * psi + s.te_stage_phase)] if s.te_amp > 0 and s.z_s else []
-        te_rp = [(ph_rp, 1.0, s.te_amp, -s.z_r * psi + s.te_gamma_sr + s.te_stage_phase)] \
+        te_rp = [(ph_rp, 1.0, s.te_amp, s.z_r * psi + s.te_gamma_sr + s.te_stage_phase)] \
             if s.te_amp > 0 and s.z_r else []
         dofs.meshes_sp.append(b.element(
             f"{prefix}.sun_planet{n}",
             [(sun[0], -sa, True), (sun[1], ca, True), (xp, sa, False), (yp, -ca, False),
-             (sun[2], s.r_bs, True), (thp, s.r_bp, False), (th_c, -(s.r_bs + s.r_bp), False)],
+             (sun[2], s.r_bs, True), (th_c, -s.r_bs, True), (thp, s.r_bp, False), (th_c, -s.r_bp, False)],
             Curve.linear(k_sp), backlash=s.backlash, efficiency=s.efficiency,
             damping=2 * s.zeta_mesh * math.sqrt(k_sp * m_eq_sp),
             phase=ph_sp if rip_sp else None, ripple=rip_sp, te=te_sp, deflection_scale=1e-6))
         dofs.meshes_rp.append(b.element(
             f"{prefix}.ring_planet{n}",
             [(ring[0], -sr, False), (ring[1], cr, False), (xp, sr, True), (yp, -cr, True),
-             (ring[2], s.r_br, False), (thp, -s.r_bp, True), (th_c, -(s.r_br - s.r_bp), True)],
+             (ring[2], s.r_br, False), (th_c, -s.r_br, False), (thp, -s.r_bp, True), (th_c, s.r_bp, True)],
             Curve.linear(k_rp), backlash=s.backlash, efficiency=s.efficiency,
             damping=2 * s.zeta_mesh * math.sqrt(k_rp * m_eq_rp),
             phase=ph_rp if rip_rp else None, ripple=rip_rp, te=te_rp, deflection_scale=1e-6))
