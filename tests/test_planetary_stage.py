@@ -234,3 +234,26 @@ def test_planet_mesh_phasing_from_the_geometry_with_teeth_not_divisible_by_the_p
     assert np.ptp(k0) > 0.05 and np.ptp(te0) > 1e-7        # the phasing shows
     assert k1[0] == pytest.approx(k0[1], abs=1e-12)
     assert te1[0] == pytest.approx(te0[1], abs=1e-15)
+
+
+def test_ring_mesh_pressure_angle_from_the_actual_centre_distance():
+    """A ring whose base radius is not r_bs + 2 r_bp (profile-shifted, as the
+    paper's stage 2 with 84 ring teeth against 21 + 2 x 31): the planet sits at
+    the sun pair's centre distance R, so the ring pair works at cos a_rp =
+    (r_br - r_bp)/R. Moving a planet radially out by u closes the ring mesh by
+    u sin a_rp and opens the sun mesh by u sin a_sp (involute geometry of
+    the two pairs)."""
+    base = lin_parker(n_planets=3)
+    spec = lin_parker(n_planets=3, r_br=base.r_br + 0.004)
+    m, d = build(spec)
+    R = spec.orbit_radius
+    a_rp = math.acos((spec.r_br - spec.r_bp) / R)
+    assert abs(a_rp - spec.alpha_t) > math.radians(2)
+    u = 1e-6
+    for n, psi in enumerate(spec.angles):
+        st = State.initial(m)
+        xp, yp, _ = d.planets[n]
+        st.y[xp], st.y[yp] = u * math.cos(psi), u * math.sin(psi)
+        p = probe(m, st)
+        assert p.deflection[d.meshes_rp[n]] == pytest.approx(u * math.sin(a_rp), rel=1e-9)
+        assert p.deflection[d.meshes_sp[n]] == pytest.approx(-u * math.sin(spec.alpha_t), rel=1e-9)

@@ -10,13 +10,15 @@ Coordinates of a stage with prefix ``p`` (all added to one ModelBuilder):
   frame; planet translations are measured from their pins.
 
 Mesh deflections (compression positive, transverse plane; planet n at
-position angle psi_n, transverse working pressure angle a). The unit vectors
+position angle psi_n, transverse working pressure angles a of the sun pair
+and a_r of the ring pair, cos a_r = (r_br - r_bp)/R at the planets' orbit
+radius R). The unit vectors
 are the directions in which sun and ring push the planet, and the rotation
 terms follow from the contact points' motion:
 
     sun-planet   d = -(x_s - x_n) sin(psi_n - a) + (y_s - y_n) cos(psi_n - a)
                      + r_bs (th_s - th_c) + r_bp (th_n - th_c)
-    ring-planet  d = -(x_r - x_n) sin(psi_n + a) + (y_r - y_n) cos(psi_n + a)
+    ring-planet  d = -(x_r - x_n) sin(psi_n + a_r) + (y_r - y_n) cos(psi_n + a_r)
                      + r_br (th_r - th_c) - r_bp (th_n - th_c)
 
 With the ring held, rigid kinematics give w_s / w_c = 1 + r_br / r_bs
@@ -155,6 +157,13 @@ def add_stage(b: ModelBuilder, prefix: str, s: StageSpec) -> StageDofs:
     if s.k_carrier_tors > 0 and not s.carrier_prescribed:
         b.element(f"{prefix}.carrier.torsion", [(th_c, 1.0, True)], Curve.linear(s.k_carrier_tors))
 
+    # the planet sits at the sun pair's centre distance R, so the ring pair
+    # works at the pressure angle of that distance: cos a_rp = (r_br - r_bp)/R
+    # (= alpha_t only for r_br = r_bs + 2 r_bp, i.e. without profile shift)
+    if not s.r_br - s.r_bp < R:
+        raise ValueError(f"{prefix}: ring base radius {s.r_br!r} m leaves no involute contact at the "
+                         f"planets' orbit radius {R!r} m (need r_br - r_bp < R)")
+    alpha_rp = math.acos((s.r_br - s.r_bp) / R)
     errs = list(s.pin_errors) or [(0.0, 0.0)] * N
     dofs = StageDofs(sun, carrier, ring, planets)
     m_eq_sp = 1.0 / (s.r_bs ** 2 / s.I_s + s.r_bp ** 2 / s.I_p)
@@ -165,7 +174,7 @@ def add_stage(b: ModelBuilder, prefix: str, s: StageSpec) -> StageDofs:
                          [(yp, 1.0), (carrier[1], -1.0)], s.k_bearing, offset=(-ex, -ey),
                          damping=c(s.k_bearing, s.m_p))
         sa, ca = math.sin(psi - s.alpha_t), math.cos(psi - s.alpha_t)
-        sr, cr = math.sin(psi + s.alpha_t), math.cos(psi + s.alpha_t)
+        sr, cr = math.sin(psi + alpha_rp), math.cos(psi + alpha_rp)
         # mesh phases [rad of mesh cycle]: teeth passing relative to the carrier;
         # planet n at psi_n meets the sun's teeth z_s psi_n later in the sun
         # meshes' phase z_s (th_s - th_c) and the ring's z_r psi_n earlier in the
