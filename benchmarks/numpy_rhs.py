@@ -97,6 +97,9 @@ def make_rhs(model, u):
             dx = A.el_e0[e] + A.el_coef[sl] @ q[A.el_dof[sl]]
             dxd = A.el_coef[sl] @ v[A.el_dof[sl]]
             dyy, dyd = cv[c], cr[c]
+            fr_c = A.el_ref[e, 0]            # a turning-frame member on a housing support
+            if fr_c >= 0:
+                dxd, dyd = dxd - cr[fr_c] * dyy, dyd + cr[fr_c] * dx
             r = np.hypot(dx, dyy)
             k, damp, gap = A.el_k[e, 0], A.el_damp[e], A.el_gap[e]
             if gap > 0.0:
@@ -112,6 +115,9 @@ def make_rhs(model, u):
             np.add.at(Q, A.el_dof[sl], -fx * A.el_coef[sl])
             cs = slice(A.cmb_ptr[c], A.cmb_ptr[c + 1])
             np.add.at(Q, A.cmb_dof[cs], -fy * A.cmb_coef[cs])
+            if fr_c >= 0:                    # its moment on the frame's rotation
+                fs = slice(A.cmb_ptr[fr_c], A.cmb_ptr[fr_c + 1])
+                np.add.at(Q, A.cmb_dof[fs], -(dx * fy - dyy * fx) * A.cmb_coef[fs])
         if len(A.fm_x):     # rotating frames: Coriolis and centrifugal from the frame's actual speed
             om = cr[A.fm_cmb]
             px, py = q[A.fm_x] + A.fm_ox, q[A.fm_y] + A.fm_oy

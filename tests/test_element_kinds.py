@@ -301,3 +301,65 @@ def test_orbit_mesh_free_ring_and_pinion_keep_their_energy():
     W_src = st.y[2 * n + th]
     assert f_max > 10.0                      # the flanks did meet
     assert sim.total_energy(model, st) - E0 == pytest.approx(W_src, abs=1e-6 * abs(W_src) + 1e-9)
+
+
+@pytest.mark.parametrize("in_frame", [False, True])
+def test_housing_support_damps_the_inertial_velocity_of_a_member_measured_in_a_turning_frame(in_frame):
+    """A 2 kg mass on a housing-fixed isotropic spring-damper, its position
+    measured in a frame turning at 300 rad/s (a planetary's sun or ring in the
+    carrier frame), against the same mass in fixed coordinates: the damper
+    acts on the housing-relative (inertial) velocity, so rotated back the
+    motions agree. Damping the frame-relative velocity instead drags the mass
+    round with the frame. The damper's reaction on the frame's rotation (a
+    member measured in the frame turns with it under a virtual frame rotation)
+    closes the energy balance."""
+    k, c, m_, W = 2e6, 400.0, 2.0, 300.0
+
+    def model(frame):
+        b = ModelBuilder("support")
+        th = b.body("frame", 1.0, prescribed=True)
+        x, y = b.body("x", m_), b.body("y", m_)
+        if frame:
+            b.rotating_frame(x, y, m_, [(th, 1.0)])
+        b.radial_bearing("support", [(x, 1.0)], [(y, 1.0)], k, damping=c,
+                         frame=[(th, 1.0)] if frame else None)
+        return b.compile(ports={"input": th, "flange": th}, ratio=1.0), th, x, y
+
+    r0, v0, T = 1e-4, 0.05, 0.02
+    mi, thi, xi, yi = model(False)
+    si = State.initial(mi)
+    si.y[xi], si.y[mi.n_dof + yi] = r0, v0
+    mf, thf, xf, yf = model(in_frame)
+    sf = State.initial(mf)
+    sf.y[xf] = r0
+    sf.y[mf.n_dof + thf] = W if in_frame else 0.0
+    sf.y[mf.n_dof + yf] = v0 - (W * r0 if in_frame else 0.0)     # frame-relative velocity
+    for _ in range(200):
+        assert step(mi, si, T / 200, tol=1e-10) == 0
+        assert step(mf, sf, T / 200, tol=1e-10) == 0
+    a = sf.y[thf]
+    xr, yr = sf.y[xf], sf.y[yf]
+    back = np.array([xr * math.cos(a) - yr * math.sin(a), xr * math.sin(a) + yr * math.cos(a)])
+    np.testing.assert_allclose(back, si.y[[xi, yi]], rtol=0, atol=1e-7 * r0)
+    if in_frame:        # damping the frame-relative velocity (no frame= on the support) drags it round
+        b = ModelBuilder("support-rel")
+        th = b.body("frame", 1.0, prescribed=True)
+        x, y = b.body("x", m_), b.body("y", m_)
+        b.rotating_frame(x, y, m_, [(th, 1.0)])
+        b.radial_bearing("support", [(x, 1.0)], [(y, 1.0)], k, damping=c)
+        mr = b.compile(ports={"input": th, "flange": th}, ratio=1.0)
+        sr = State.initial(mr)
+        sr.y[x], sr.y[mr.n_dof + th], sr.y[mr.n_dof + y] = r0, W, v0 - W * r0
+        for _ in range(200):
+            assert step(mr, sr, T / 200, tol=1e-10) == 0
+        a = sr.y[th]
+        wrong = np.array([sr.y[x] * math.cos(a) - sr.y[y] * math.sin(a), sr.y[x] * math.sin(a) + sr.y[y] * math.cos(a)])
+        assert np.max(np.abs(wrong - si.y[[xi, yi]])) > 1e-2 * r0
+    # energy balance of the model as written (docs/engine.md): the frame
+    # source's work plus the centrifugal work is the change of energy plus
+    # what the damper dissipated
+    n = mf.n_dof
+    E0 = 0.5 * m_ * (v0 - (W * r0 if in_frame else 0.0)) ** 2 + 0.5 * k * r0 ** 2 + 0.5 * (W if in_frame else 0.0) ** 2
+    lhs = sf.y[2 * n:3 * n].sum() + sf.y[3 * n + 1] + sf.y[3 * n + 2]
+    rhs = sim.total_energy(mf, sf) - E0 + sf.y[3 * n]
+    assert lhs == pytest.approx(rhs, abs=1e-6 * sf.y[3 * n])

@@ -232,12 +232,16 @@ class ModelBuilder:
         return idx
 
     def radial_bearing(self, name: str, x_terms, y_terms, stiffness: float, *, damping: float = 0.0,
-                       clearance: float = 0.0, offset=(0.0, 0.0),
+                       clearance: float = 0.0, offset=(0.0, 0.0), frame=None,
                        deflection_scale: float | None = None) -> int:
         """Isotropic 2-D bearing between members: deflection vector
         (sum(c*q) over ``x_terms``, same over ``y_terms``, plus ``offset``) [m]. With a radial
         ``clearance`` [m] it pushes only beyond it, along the deflection (a circle,
-        not the square two 1-D gaps would give)."""
+        not the square two 1-D gaps would give). ``frame`` (terms of the frame
+        angle): the deflection is a member's position measured in a turning
+        frame against a housing-fixed centre, so the damper acts on the
+        inertial velocity, rate + W z x d, and its moment about the axis acts
+        on the frame's rotation."""
         check_range(f"{name}.stiffness", stiffness, 0.0, INF, lo_open=True)
         check_range(f"{name}.damping", damping, 0.0, INF)
         check_range(f"{name}.clearance", clearance, 0.0, INF)
@@ -247,10 +251,11 @@ class ModelBuilder:
         ycmb = self.combination(y_terms, offset=float(offset[1]))
         if deflection_scale is None:
             deflection_scale = max(clearance, 1e-6)
+        fcmb = -1 if frame is None else self.combination(frame)
         self._els.append(dict(name=name, terms=xt, curve=Curve.linear(stiffness), gap=float(clearance),
                               damp=float(damping), e0=float(offset[0]), eta=1.0, feps=1.0, veps=1e-3, phase=-1,
                               scale=float(max(deflection_scale, clearance)), ycmb=ycmb, kind=KIND_RADIAL,
-                              par=(0.0, 0.0, 0.0), ref=(-1, -1, -1)))
+                              par=(0.0, 0.0, 0.0), ref=(fcmb, -1, -1)))
         return len(self._els) - 1
 
     def eccentric(self, name: str, x_terms, y_terms, crank: int, radius: float, stiffness: float, *,

@@ -65,7 +65,10 @@ def _radial_bearing(A, e, y, n, Q, el_out):
     """Isotropic 2-D bearing (RADIAL) and a body on a crank's eccentric
     (ECCENTRIC): deflection vector (dx, dy) from the element's terms and its y
     combination, for ECCENTRIC less the eccentric's centre e (cos, sin)(theta +
-    phase) at the actual crank angle theta. With radial clearance c > 0 the
+    phase) at the actual crank angle theta. A RADIAL support of a member
+    measured in a turning frame (el_ref[e, 0]: the frame angle's combination)
+    damps the inertial rate (dx', dy') + W (-dy, dx) and puts the force's
+    moment dx fy - dy fx on the frame's rotation. With radial clearance c > 0 the
     force acts along the deflection only beyond c (ElastoBacklash damping on
     the radial rate); without clearance it is a linear 2-D spring-damper. An
     eccentric's force also turns the crank: Q_theta -= F . d(deflection)/d(theta).
@@ -90,6 +93,11 @@ def _radial_bearing(A, e, y, n, Q, el_out):
         dy -= ecc * sa
         dxd += gxc * y[n + crank]
         dyd += gyc * y[n + crank]
+    frame = A.el_ref[e, 0] if A.el_kind[e] == KIND_RADIAL else -1
+    if frame >= 0:      # a member measured in a turning frame on a housing-fixed support
+        _, om = _combination(A, frame, y, n)
+        dxd -= om * dy
+        dyd += om * dx
     r = math.sqrt(dx * dx + dy * dy)
     gap = A.el_gap[e]
     k = A.el_k[e, 0]
@@ -118,6 +126,10 @@ def _radial_bearing(A, e, y, n, Q, el_out):
         Q[A.cmb_dof[j]] -= fy * A.cmb_coef[j]
     if crank >= 0:
         Q[crank] -= fx * gxc + fy * gyc
+    if frame >= 0:      # a virtual frame rotation turns the member with it: the force's moment
+        tq = dx * fy - dy * fx
+        for j in range(A.cmb_ptr[frame], A.cmb_ptr[frame + 1]):
+            Q[A.cmb_dof[j]] -= tq * A.cmb_coef[j]
     el_out[e, EL_FX] = fx
     el_out[e, EL_FY] = fy
     el_out[e, EL_DEFLECTION] = r

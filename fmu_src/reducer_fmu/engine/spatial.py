@@ -53,15 +53,19 @@ def body3d(b: ModelBuilder, name: str, mass: float, inertia: float, axis: str = 
 
 
 def bearing3d(b: ModelBuilder, name: str, body: Body3D, k_radial: float, k_axial: float, *,
-              damping_radial: float = 0.0, damping_axial: float = 0.0, clearance: float = 0.0) -> tuple:
+              damping_radial: float = 0.0, damping_axial: float = 0.0, clearance: float = 0.0,
+              frame=None) -> tuple:
     """A body's bearing to the housing: an isotropic RADIAL bearing on the two
     translations across its axis (optional radial clearance) and a LINEAR
-    axial spring along it. Returns the element indices (radial, axial)."""
+    axial spring along it. ``frame`` (terms of the frame angle) when the body's
+    translations are measured in a frame turning about its axis while the
+    bearing is housing-fixed (``ModelBuilder.radial_bearing``). Returns the
+    element indices (radial, axial)."""
     line = body.axis[-1]
     across = [i for i, a in zip(body.translations, "xyz") if a != line]
     along = body.translations["xyz".index(line)]
     r = b.radial_bearing(f"{name}.radial", [(across[0], 1.0)], [(across[1], 1.0)], k_radial,
-                         damping=damping_radial, clearance=clearance)
+                         damping=damping_radial, clearance=clearance, frame=frame)
     a = b.element(f"{name}.axial", [(along, 1.0, True)], Curve.linear(k_axial), damping=damping_axial,
                   deflection_scale=1e-6)
     return r, a

@@ -192,14 +192,17 @@ def build(values: dict | None = None, *, integrator: str = "radau"):
         b.rotating_frame(pl.x, pl.y, m_pl, frame, at=(sgn * X_pl, 0.0))
         b.mass_coupling(c, pl.y, sgn * m_pl * X_pl)          # the orbit's tangential direction
 
-    def bearing(name, body, m):
+    def bearing(name, body, m, housing):
         z = p["zeta_bearing"]
         bearing3d(b, name, body, p["k_bearing"], p["k_axial"], clearance=p["clearance"],
                   damping_radial=2 * z * math.sqrt(p["k_bearing"] * m),
-                  damping_axial=2 * z * math.sqrt(p["k_axial"] * m))
+                  damping_axial=2 * z * math.sqrt(p["k_axial"] * m), frame=frame if housing else None)
 
-    for name, body, m in (("1", g1, m1), ("5", g5, m5), ("8", g8, m8), ("26", p26, m_pl), ("37", p37, m_pl)):
-        bearing(f"bearing{name}", body, m)
+    # gears 1, 5, 8 sit in housing bearings (damped on their inertial velocity),
+    # the planets on the carrier's pins
+    for name, body, m, housing in (("1", g1, m1, True), ("5", g5, m5, True), ("8", g8, m8, True),
+                                   ("26", p26, m_pl, False), ("37", p37, m_pl, False)):
+        bearing(f"bearing{name}", body, m, housing)
     b.element("shaft15", [(g1.th, 1.0, True), (g5.th, -1.0, False)], Curve.linear(p["k_shaft15"]),
               damping=2 * p["zeta_bearing"] * math.sqrt(p["k_shaft15"] * I5))
 

@@ -144,12 +144,14 @@ def add_stage(b: ModelBuilder, prefix: str, s: StageSpec) -> StageDofs:
     def c(k, m):
         return 2.0 * s.zeta_bearing * math.sqrt(k * m)
 
+    # the centre members' supports are housing-fixed while their translations
+    # are measured in the carrier frame: damped on the inertial velocity
     b.radial_bearing(f"{prefix}.sun.support", [(sun[0], 1.0)], [(sun[1], 1.0)], s.k_sun,
-                     damping=c(s.k_sun, s.m_s))
+                     damping=c(s.k_sun, s.m_s), frame=frame)
     b.radial_bearing(f"{prefix}.carrier.support", [(carrier[0], 1.0)], [(carrier[1], 1.0)],
-                     s.k_carrier, damping=c(s.k_carrier, s.m_c))
+                     s.k_carrier, damping=c(s.k_carrier, s.m_c), frame=frame)
     b.radial_bearing(f"{prefix}.ring.support", [(ring[0], 1.0)], [(ring[1], 1.0)], s.k_ring,
-                     damping=c(s.k_ring, s.m_r))
+                     damping=c(s.k_ring, s.m_r), frame=frame)
     b.element(f"{prefix}.ring.torsion", [(ring[2], 1.0, True)], Curve.linear(s.k_ring_tors),
               damping=2.0 * s.zeta_bearing * math.sqrt(s.k_ring_tors * s.I_r))
     if s.k_sun_tors > 0 and not s.sun_prescribed:
