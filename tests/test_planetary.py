@@ -258,3 +258,29 @@ def test_housing_velocity_and_acceleration_outputs_agree():
         a, q = np.array(value[name]), np.array(quotient[name])
         assert np.abs(a).max() > 0.0, name
         assert np.abs(q - a).max() <= 2e-3 * full_scale, name
+
+
+def test_sun_eccentricity_puts_the_sun_rotation_line_and_mesh_sidebands_in_the_housing(planetary_fmu):
+    """1000 r/min, 30 N m, stage-1 housing acceleration over 0.48 s (bins of
+    2.1 Hz). A 5 um eccentric stage-1 sun modulates its three meshes once per
+    sun turn: the spectrum shows the sun-rotation line f_s = 16.7 Hz and the
+    sidebands f_m +- f_s around the 240 Hz mesh line; the exact sun shows
+    neither (the lower sideband's bin also holds 4x the stage-2 mesh, 224 Hz,
+    so the upper one and the sun line are the clean checks)."""
+    from reducer_fmu.analysis.signals import spectrum
+    from reducer_fmu.bench import testbench
+    amp = {}
+    for key, sv in (("exact", {}), ("eccentric", {"ecc_sun1": 5e-6})):
+        r = testbench(planetary_fmu, speed_rpm=1000, load_nm=30, duration=0.6, transient=0.12,
+                      start_values=sv, progress=False)
+        sp = spectrum(r.extra["housing1.ax"][r.steady], r.dt)
+        f_s, f_m = 1000 / 60, dict(r.excitations)["stage-1 mesh"]
+
+        def at(f):
+            i = int(np.argmin(np.abs(sp.f - f)))
+            return float(sp.amp[i - 1:i + 2].max())
+        amp[key] = (at(f_s), at(f_m + f_s), at(f_m - f_s), at(f_m))
+    assert amp["eccentric"][0] > 100 * amp["exact"][0]
+    assert amp["eccentric"][1] > 100 * amp["exact"][1]
+    assert amp["eccentric"][2] > 5 * amp["exact"][2]
+    assert amp["eccentric"][0] < amp["eccentric"][3]          # a modulation, below the mesh line

@@ -257,3 +257,37 @@ def test_ring_mesh_pressure_angle_from_the_actual_centre_distance():
         p = probe(m, st)
         assert p.deflection[d.meshes_rp[n]] == pytest.approx(u * math.sin(a_rp), rel=1e-9)
         assert p.deflection[d.meshes_sp[n]] == pytest.approx(-u * math.sin(spec.alpha_t), rel=1e-9)
+
+
+@pytest.mark.parametrize("member", ["sun", "ring", "planet"])
+def test_an_eccentricity_moves_every_mesh_of_the_member_as_shifting_it_would(member):
+    """A pitch circle off its axis by e at angle phi (on the member, which is
+    turned by th relative to the carrier) is, for the meshes, the member's
+    teeth shifted by e (cos, sin)(th + phi) in the carrier frame: every mesh
+    deflection of the eccentric model equals that of the exact model with the
+    member translated so (for a planet, each planet by its own offset)."""
+    from reducer_fmu.engine.kernel import EL_DEFLECTION, N_EL_OUT, internal_forces_packed
+    e, phi = 7e-6, 0.6
+    angles = {"sun": 0.9, "ring": -0.4, "planet": 2.2}
+
+    def deflections(model, y):
+        el = np.zeros((len(model.element_names), N_EL_OUT))
+        internal_forces_packed(*model.packed, y, np.zeros(model.n_dof), el)
+        return el[:, EL_DEFLECTION]
+
+    me, d = build(lin_parker(n_planets=3, **{f"ecc_{member}": e, f"ecc_{member}_phase": phi}))
+    m0, _ = build(lin_parker(n_planets=3))
+    st = State.initial(me)
+    st.y[d.carrier[2]] = 0.3
+    bodies = {"sun": [d.sun], "ring": [d.ring], "planet": d.planets}[member]
+    for body in bodies:
+        st.y[body[2]] = 0.3 + angles[member]
+    y0 = st.y.copy()
+    for body in bodies:
+        a = angles[member] + phi
+        y0[body[0]] += e * math.cos(a)
+        y0[body[1]] += e * math.sin(a)
+    meshes = d.meshes_sp + d.meshes_rp
+    got, want = deflections(me, st.y)[meshes], deflections(m0, y0)[meshes]
+    assert np.max(np.abs(want)) > 0.5 * e
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * e)

@@ -114,6 +114,13 @@ PARAMS = (
           hi=40, integer=True),
     Param("pin_error", 0.0, "m", "tangential position error of stage-1 planet 1's pin", "chosen: 0",
           lo=-1e-3, hi=1e-3),
+    *(Param(f"ecc_{member}{k}", 0.0, "m", f"stage-{k} {what} eccentricity: pitch circle off the rotation "
+            "axis (a once-per-turn error of every mesh of it)", "chosen: 0 (a manufacturing-error study "
+            "parameter)", lo=0.0, hi=1e-3, display="um")
+      for k in (1, 2) for member, what in (("sun", "sun"), ("ring", "ring"), ("planet", "planet (every planet)"))),
+    *(Param(f"ecc_{member}{k}_phase", 0.0, "rad", f"angle of the stage-{k} {member} eccentricity on the member",
+            "chosen: 0", lo=-2 * math.pi, hi=2 * math.pi, display="deg")
+      for k in (1, 2) for member in ("sun", "ring", "planet")),
     Param("efficiency", 1.0, "1", "mesh efficiency of every mesh (1 = lossless)", "chosen: lossless; "
           "bench losses are not part of paper B's model", lo=0.5, hi=1.0, lo_open=False),
     Param("r_accel", 45e-3, "m", "radius of the housing accelerometer (on top of each stage's "
@@ -140,6 +147,9 @@ def _stage(p, k, prescribed_carrier):
         n_harmonics=p["n_harmonics"], efficiency=p["efficiency"],
         pin_errors=((0.0, p["pin_error"]), (0.0, 0.0), (0.0, 0.0)) if k == 1 else (),
         te_amp=p["te_amp"], te_gamma_sr=p["gamma_sr"], te_stage_phase=p["stage_phase"] if k == 2 else 0.0,
+        ecc_sun=p[f"ecc_sun{k}"], ecc_sun_phase=p[f"ecc_sun{k}_phase"], ecc_ring=p[f"ecc_ring{k}"],
+        ecc_ring_phase=p[f"ecc_ring{k}_phase"], ecc_planet=p[f"ecc_planet{k}"],
+        ecc_planet_phase=p[f"ecc_planet{k}_phase"],
         carrier_prescribed=prescribed_carrier)
     return spec, sp, rp
 

@@ -84,6 +84,14 @@ class StageSpec:
     te_stage_phase: float = 0.0  # TE phase of the whole stage [rad]
     planet_angles: tuple = ()   # default: equally spaced
     pin_errors: tuple = ()      # per planet (dx, dy) of the pin in the carrier frame [m]
+    # geometric eccentricities [m] of the pitch circles against the rotation
+    # axes, at their phase on the member (angle from the member's zero) [rad]
+    ecc_sun: float = 0.0
+    ecc_sun_phase: float = 0.0
+    ecc_ring: float = 0.0
+    ecc_ring_phase: float = 0.0
+    ecc_planet: float = 0.0     # every planet alike, each at its own phase
+    ecc_planet_phase: float = 0.0
     efficiency: float = 1.0
     sun_prescribed: bool = False
     carrier_prescribed: bool = False
@@ -191,6 +199,10 @@ def add_stage(b: ModelBuilder, prefix: str, s: StageSpec) -> StageDofs:
         te_sp = [(ph_sp, 1.0, s.te_amp, -s.z_s * psi + s.te_stage_phase)] if s.te_amp > 0 and s.z_s else []
         te_rp = [(ph_rp, 1.0, s.te_amp, s.z_r * psi + s.te_gamma_sr + s.te_stage_phase)] \
             if s.te_amp > 0 and s.z_r else []
+        te_sp += _eccentric_te(s.ecc_sun, s.ecc_sun_phase, [(sun[2], 1.0), (th_c, -1.0)], psi - s.alpha_t, 0.0)
+        te_sp += _eccentric_te(s.ecc_planet, s.ecc_planet_phase, [(thp, 1.0), (th_c, -1.0)], psi - s.alpha_t, math.pi)
+        te_rp += _eccentric_te(s.ecc_ring, s.ecc_ring_phase, [(ring[2], 1.0), (th_c, -1.0)], psi + alpha_rp, 0.0)
+        te_rp += _eccentric_te(s.ecc_planet, s.ecc_planet_phase, [(thp, 1.0), (th_c, -1.0)], psi + alpha_rp, math.pi)
         dofs.meshes_sp.append(b.element(
             f"{prefix}.sun_planet{n}",
             [(sun[0], -sa, True), (sun[1], ca, True), (xp, sa, False), (yp, -ca, False),
@@ -206,6 +218,18 @@ def add_stage(b: ModelBuilder, prefix: str, s: StageSpec) -> StageDofs:
             damping=2 * s.zeta_mesh * math.sqrt(k_rp * m_eq_rp),
             phase=ph_rp if rip_rp else None, ripple=rip_rp, te=te_rp, deflection_scale=1e-6))
     return dofs
+
+
+def _eccentric_te(e: float, phase: float, angle, direction: float, sign: float) -> list:
+    """A member's eccentricity e [m] as a once-per-turn TE of one mesh: its
+    pitch circle is offset by e (cos, sin)(angle + phase) in the carrier frame
+    (``angle`` the member's rotation relative to the carrier), which moves the
+    contact along the mesh's line of action, whose direction in the carrier
+    frame is (-sin, cos)(``direction``): e sin(angle + phase - direction),
+    negated (``sign`` = pi) for the planet, the pushed member."""
+    if e == 0.0:
+        return []
+    return [(angle, 1.0, e, phase - direction + sign)]
 
 
 def rigid_speeds(s: StageSpec, dofs: StageDofs, w_sun: float) -> dict:
