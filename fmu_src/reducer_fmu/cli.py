@@ -183,6 +183,45 @@ def cmd_testbench(args) -> int:
     return 0
 
 
+def cmd_calibrate(args) -> int:
+    from .analysis.calibrate import Bench, calibrate, read_conditions, split
+    spec = reducers.get(args.model)
+    bench = Bench(spec.name, args.quantity, stat=args.stat, duration=args.duration, transient=args.transient,
+                  tol=args.tol, values=tuple(sorted(_set_values(args.set).items())))
+    conds = read_conditions(args.data, args.column)
+    for drop in args.drop or ():
+        conds, gone = split(conds, drop)
+        print(f"dropped {len(gone)} condition(s) with {drop}", file=sys.stderr)
+    fit_set, held = split(conds, args.holdout) if args.holdout else (conds, [])
+    r = calibrate(bench, args.fit, fit_set, held_out=held, scheduler=args.scheduler, workers=args.workers)
+    files = []
+    if args.plot:
+        from .analysis.plots import calibration_plot
+        files = calibration_plot(r, args.plot, title=f"{spec.fmu_name}: {args.stat} of {args.quantity}")
+    if args.json:
+        d = r.to_dict()
+        d["plots"] = [str(f) for f in files]
+        print(json.dumps(d, indent=2))
+        return 0
+    print(f"{spec.fmu_name}: {args.stat} of {args.quantity} against {args.column} of {args.data} "
+          f"({len(fit_set)} conditions fitted, {len(held)} held out; {r.nfev} evaluations; {r.status})")
+    for n, v, se, (lo, hi), x0 in zip(r.names, r.values, r.stderr, r.ci95, r.start):
+        print(f"  {n:<16} {v:.5g}  (std. error {se:.2g}, 95 % interval {lo:.5g} .. {hi:.5g}; start {x0:.5g})"
+              + ("  AT ITS BOUND: the data push it out of range, the interval means nothing" if n in r.at_bound
+                 else ""))
+    for title, rows in (("fitted on", r.fitted_on), ("held out", r.held_out)):
+        if rows:
+            print(f"  {title}:  {'rpm':>6} {'N·m':>6} {'measured':>10} {'predicted':>10} {'error':>8}")
+            for q in rows:
+                print(f"  {'':10} {q['speed_rpm']:6.0f} {q['load_Nm']:6.0f} {q['measured']:10.4g} "
+                      f"{q['predicted']:10.4g} {100 * q['rel_error']:7.1f} %")
+    if r.held_out:
+        print(f"  held-out mean |error| {100 * r.held_out_mean_abs_rel_error:.1f} %")
+    for f in files:
+        print(f"wrote {f}")
+    return 0
+
+
 def cmd_counterweights(args) -> int:
     spec = reducers.get(args.model)
     if spec.balance is None:
@@ -398,6 +437,27 @@ def main(argv=None) -> int:
     t.add_argument("--plot", type=Path, default=None, help="folder for PNG plots")
     t.add_argument("--build-dir", type=Path, default=DEFAULT_BUILD)
     t.set_defaults(func=cmd_testbench)
+    ca = sub.add_parser("calibrate", help="fit bounded physical parameters to bench measurements "
+                        "(scipy least_squares, simulations as Dask tasks), with held-out validation")
+    ca.add_argument("model", help="reducer name")
+    ca.add_argument("--data", type=Path, required=True, help="CSV with speed_rpm, load_Nm and the measured column")
+    ca.add_argument("--column", required=True, help="the measured column of --data")
+    ca.add_argument("--quantity", required=True, help="te, or one of the reducer's outputs (e.g. housing2.ax)")
+    ca.add_argument("--stat", default="pp", choices=("pp", "rms"))
+    ca.add_argument("--fit", nargs="+", required=True, metavar="NAME", help="parameters to fit (bounded)")
+    ca.add_argument("--holdout", default=None, metavar="COLUMN=V1,V2",
+                    help="conditions to predict, not fit (speed_rpm=... or load_Nm=...)")
+    ca.add_argument("--drop", action="append", metavar="COLUMN=V1,V2", help="conditions to leave out")
+    ca.add_argument("--set", action="append", metavar="NAME=VALUE", help="hold a model parameter (SI)")
+    ca.add_argument("--duration", type=float, default=0.2, help="simulated time per condition [s]")
+    ca.add_argument("--transient", type=float, default=0.05, help="seconds discarded before the statistic")
+    ca.add_argument("--tol", type=float, default=None, help="integrator tolerance (default: the reducer's)")
+    ca.add_argument("--scheduler", default=None, help="Dask scheduler address, or 'serial' (default: a "
+                    "LocalCluster over all cores)")
+    ca.add_argument("--workers", type=int, default=None)
+    ca.add_argument("--json", action="store_true")
+    ca.add_argument("--plot", type=Path, default=None, help="folder for calibration.png")
+    ca.set_defaults(func=cmd_calibrate)
     cw = sub.add_parser("counterweights", help="counterweight masses, radii and phases of the two-plane "
                         "balance (the ring-plate reducer)")
     cw.add_argument("model", help="reducer name (ringplate)")

@@ -137,3 +137,37 @@ def response_plots(t, x, v, section, spec, path, *, title: str):
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return str(path)
+
+
+def calibration_plot(fit, out_dir, *, title: str) -> list:
+    """Measured against predicted per condition (fitted and held out) of a
+    calibration :class:`~reducer_fmu.analysis.calibrate.Fit`."""
+    plt = _plt()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
+    for rows, mark, lab in ((fit.fitted_on, "o", "fitted on"), (fit.held_out, "s", "held out")):
+        if not rows:
+            continue
+        m = [r["measured"] for r in rows]
+        p = [r["predicted"] for r in rows]
+        ax[0].plot(m, p, mark, label=lab)
+        ax[1].plot(range(len(rows)), [100 * r["rel_error"] for r in rows], mark, label=lab)
+    allv = [r[k] for r in fit.fitted_on + fit.held_out for k in ("measured", "predicted")]
+    lo, hi = min(allv), max(allv)
+    ax[0].plot([lo, hi], [lo, hi], "k-", lw=0.6)
+    ax[0].set_xlabel("measured")
+    ax[0].set_ylabel("predicted")
+    ax[0].legend()
+    ax[0].grid(alpha=0.3)
+    ax[1].axhline(0.0, color="k", lw=0.6)
+    ax[1].set_xlabel("condition (in file order, per set)")
+    ax[1].set_ylabel("error [%]")
+    ax[1].grid(alpha=0.3)
+    ax[1].legend()
+    fig.suptitle(title + ": " + ", ".join(f"{n} = {v:.4g}" for n, v in zip(fit.names, fit.values)))
+    fig.tight_layout()
+    f = out / "calibration.png"
+    fig.savefig(f, dpi=110)
+    plt.close(fig)
+    return [f]

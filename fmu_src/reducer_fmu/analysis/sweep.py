@@ -265,19 +265,8 @@ def sweep(study: Study, values, *, scheduler: str | None = None, workers: int | 
         if bar:
             bar.close()
         return out
-    from dask.distributed import Client, LocalCluster, as_completed
-    cluster = None
-    if scheduler is None:
-        n = workers or os.cpu_count() or 1
-        if not (isinstance(n, int) and n >= 1):
-            raise ValueError(f"workers = {workers!r} must be a whole number >= 1")
-        with _own_package_first():
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=logging.ERROR)
-        client = Client(cluster)
-    else:
-        client = Client(scheduler)
-    try:
+    from dask.distributed import as_completed
+    with dask_client(scheduler, workers) as client:
         if study.continuation:
             futs, prev = [], None
             for v in values:
@@ -293,6 +282,27 @@ def sweep(study: Study, values, *, scheduler: str | None = None, workers: int | 
         if bar:
             bar.close()
         return client.gather(futs)
+
+
+@contextlib.contextmanager
+def dask_client(scheduler: str | None = None, workers: int | None = None):
+    """A Dask client: an embedded LocalCluster of ``workers`` single-threaded
+    processes (default every core) when ``scheduler`` is None, else the
+    cluster at that address; closed on exit."""
+    from dask.distributed import Client, LocalCluster
+    cluster = None
+    if scheduler is None:
+        n = workers or os.cpu_count() or 1
+        if not (isinstance(n, int) and n >= 1):
+            raise ValueError(f"workers = {workers!r} must be a whole number >= 1")
+        with _own_package_first():
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=logging.ERROR)
+        client = Client(cluster)
+    else:
+        client = Client(scheduler)
+    try:
+        yield client
     finally:
         client.close()
         if cluster is not None:

@@ -1,0 +1,272 @@
+"""Calibration of uncertain model parameters against bench measurements, with
+held-out validation (``reducer-fmu calibrate``, docs/calibration.md).
+
+A condition is one bench case (input speed, brake torque) with one measured
+number; the model predicts the same number from an engine bench run: the
+reducer's own bench (speed source at the input, brake resisting the output,
+its bench flywheel), started at the static equilibrium, and a statistic
+(peak-to-peak or RMS) of one quantity over the run after its transient:
+``te`` (the contract's TE [rad]) or any of the reducer's outputs (those with
+``rate_of``, the housing accelerations, as the FMU reports them: the mean over
+each communication step). The fit minimises the relative residuals
+(predicted - measured) / measured with ``scipy.optimize.least_squares``
+inside each parameter's allowed range, the conditions of each evaluation
+running as Dask tasks; confidence intervals come from the Jacobian at the
+solution (Gauss-Newton covariance, Student t). Only physical parameters of the
+model are fitted, never a factor on the output.
+"""
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from ..units import RPM
+
+STATS = ("pp", "rms")
+
+
+@dataclass(frozen=True)
+class Condition:
+    speed_rpm: float
+    load_nm: float
+    measured: float
+
+
+@dataclass(frozen=True)
+class Bench:
+    """What the model predicts for a condition: ``stat`` of ``quantity`` over
+    ``duration`` simulated seconds after ``transient``, communication step
+    ``dt``, integrator tolerance ``tol`` (None: the reducer's default)."""
+
+    model: str
+    quantity: str
+    stat: str = "pp"
+    duration: float = 0.2
+    transient: float = 0.05
+    dt: float = 1e-4
+    tol: float | None = None
+    values: tuple = ()            # fixed parameter overrides ((name, SI value), ...)
+
+    def __post_init__(self):
+        if self.stat not in STATS:
+            raise ValueError(f"stat = {self.stat!r}; allowed: {', '.join(STATS)}")
+        for name, v, lo in (("duration", self.duration, 0.0), ("dt", self.dt, 0.0)):
+            if not (math.isfinite(v) and v > lo):
+                raise ValueError(f"{name} = {v!r} must be a finite number > {lo:g}")
+        if not 0.0 <= self.transient < self.duration - 10 * self.dt:
+            raise ValueError(f"transient = {self.transient!r} must be in [0, duration - 10 dt)")
+
+
+def read_conditions(path, column: str) -> list:
+    """Conditions from a CSV file (lines starting with # are comments) with
+    the columns speed_rpm, load_Nm and ``column`` (the measured number)."""
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(line for line in f if not line.lstrip().startswith("#")))
+    if not rows:
+        raise ValueError(f"{path}: no data rows")
+    need = {"speed_rpm", "load_Nm", column}
+    missing = need - set(rows[0])
+    if missing:
+        raise ValueError(f"{path}: missing column(s) {', '.join(sorted(missing))}; it has "
+                         f"{', '.join(rows[0])}")
+    out = []
+    for i, r in enumerate(rows, start=2):
+        try:
+            c = Condition(float(r["speed_rpm"]), float(r["load_Nm"]), float(r[column]))
+        except ValueError:
+            raise ValueError(f"{path}: row {i} is not numeric: {r}") from None
+        if not c.measured > 0:
+            raise ValueError(f"{path}: row {i}: {column} = {c.measured!r} must be > 0 (relative residuals)")
+        out.append(c)
+    return out
+
+
+def predict(bench: Bench, fitted: dict, condition: Condition) -> float:
+    """The model's number for one condition with parameters ``fitted`` on top
+    of ``bench.values`` (an engine bench run)."""
+    from .. import reducers
+    from ..engine.equilibrium import static_equilibrium
+    from ..engine.simulate import assembled_state, step, transmission_error
+    spec = reducers.get(bench.model)
+    values = dict(bench.values)
+    values.update(fitted)
+    values.update(drive_mode=1, load_mode=1)
+    if spec.bench_J_load is not None:
+        values.setdefault("J_load", spec.bench_J_load)
+    m = spec.build(values)
+    st = assembled_state(m, 0.0, condition.speed_rpm * RPM / m.ratio)
+    st.u[m.ports["flange"]] = math.copysign(condition.load_nm, -m.ratio)
+    if condition.load_nm != 0.0:
+        static_equilibrium(m, st)
+    tol = bench.tol or spec.default_tol
+    out = None
+    if bench.quantity != "te":
+        out = {o.name: o for o in spec.outputs}.get(bench.quantity)
+        if out is None:
+            raise ValueError(f"quantity = {bench.quantity!r}; {spec.name} has: te, "
+                             f"{', '.join(o.name for o in spec.outputs)}")
+    rate = out.rate_of if out is not None else None
+    prev = rate(m, st) if rate else 0.0
+    first = int(round(bench.transient / bench.dt))
+    xs = []
+    for k in range(int(round(bench.duration / bench.dt))):
+        if step(m, st, bench.dt, tol=tol):
+            raise RuntimeError(f"{m.name}: simulation diverged at t = {st.t:.6g} s "
+                               f"({condition.speed_rpm:g} rpm, {condition.load_nm:g} N*m, {fitted})")
+        if rate:                      # as the FMU reports it: the mean over the step
+            now = rate(m, st)
+            x, prev = (now - prev) / bench.dt, now
+        elif out is not None:
+            x = out.value(m, st)
+        else:
+            x = transmission_error(m, st.y)
+        if k >= first:
+            xs.append(x)
+    xs = np.asarray(xs)
+    return float(np.ptp(xs)) if bench.stat == "pp" else float(np.sqrt(np.mean((xs - xs.mean()) ** 2)))
+
+
+@dataclass
+class Fit:
+    """Result of :func:`calibrate` (SI values)."""
+
+    names: list
+    values: list
+    stderr: list
+    ci95: list                    # [(lo, hi)] per parameter
+    start: list
+    fitted_on: list               # [{speed_rpm, load_Nm, measured, predicted, rel_error}]
+    held_out: list
+    cost: float
+    nfev: int
+    status: str
+    at_bound: list = field(default_factory=list)   # names that ended on a bound (interval not meaningful)
+    bench: dict = field(default_factory=dict)
+
+    @property
+    def held_out_mean_abs_rel_error(self) -> float | None:
+        e = [abs(r["rel_error"]) for r in self.held_out]
+        return float(np.mean(e)) if e else None
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["held_out_mean_abs_rel_error"] = self.held_out_mean_abs_rel_error
+        return d
+
+
+def _bounds(spec, names):
+    table = {p.name: p for p in spec.all_params}
+    lo, hi = [], []
+    for n in names:
+        if n not in table:
+            raise ValueError(f"--fit {n}: {spec.name} has no parameter {n!r}")
+        p = table[n]
+        if p.integer:
+            raise ValueError(f"--fit {n}: an integer parameter cannot be fitted")
+        if not (math.isfinite(p.lo) and math.isfinite(p.hi)):
+            raise ValueError(f"--fit {n}: needs a bounded range, has [{p.lo}, {p.hi}]")
+        lo.append(p.lo)
+        hi.append(p.hi)
+    return np.array(lo), np.array(hi), [table[n].default for n in names]
+
+
+def _rows(conditions, predicted):
+    return [{"speed_rpm": c.speed_rpm, "load_Nm": c.load_nm, "measured": c.measured, "predicted": p,
+             "rel_error": (p - c.measured) / c.measured} for c, p in zip(conditions, predicted)]
+
+
+def calibrate(bench: Bench, fit, conditions, *, held_out=(), start=None, scheduler=None, workers=None,
+              progress: bool = True) -> Fit:
+    """Fit parameters ``fit`` (names) to ``conditions``; predict ``held_out``.
+    ``start``: starting values (default: the presets), moved inside the
+    bounds; ``scheduler``: None (embedded LocalCluster), "serial" or a Dask
+    scheduler address."""
+    import sys
+
+    from scipy.optimize import least_squares
+    from scipy.stats import t as student_t
+
+    from .. import reducers
+    from .sweep import dask_client
+    names = list(fit)
+    if not names:
+        raise ValueError("--fit: name at least one parameter")
+    conditions = list(conditions)
+    if len(conditions) <= len(names):
+        raise ValueError(f"{len(conditions)} conditions for {len(names)} parameters: need more conditions "
+                         "than parameters")
+    spec = reducers.get(bench.model)
+    lo, hi, preset = _bounds(spec, names)
+    x0 = np.array(start if start is not None else preset, dtype=float)
+    span = hi - lo
+    x0 = np.clip(x0, lo + 1e-6 * span, hi - 1e-6 * span)
+    scale = np.maximum(np.abs(x0), 1e-3 * span)
+    calls = {"n": 0}
+
+    def run_all(client, x, conds):
+        fitted = dict(zip(names, map(float, x)))
+        if client is None:
+            return [predict(bench, fitted, c) for c in conds]
+        futs = [client.submit(predict, bench, fitted, c, pure=False) for c in conds]
+        return client.gather(futs)
+
+    def with_client(client):
+        def residuals(x):
+            calls["n"] += 1
+            pred = run_all(client, x, conditions)
+            r = np.array([(p - c.measured) / c.measured for p, c in zip(pred, conditions)])
+            if progress:
+                sys.stderr.write(f"\rcalibrate: evaluation {calls['n']}, "
+                                 + ", ".join(f"{n} = {v:.4g}" for n, v in zip(names, x))
+                                 + f", RMS relative residual {np.sqrt(np.mean(r ** 2)):.3g}    ")
+                sys.stderr.flush()
+            return r
+
+        res = least_squares(residuals, x0, bounds=(lo, hi), x_scale=scale, diff_step=1e-3, xtol=1e-8,
+                            ftol=1e-8)
+        if progress:
+            sys.stderr.write("\n")
+        m_, n_ = len(conditions), len(names)
+        J = res.jac
+        dof = m_ - n_
+        s2 = 2.0 * res.cost / dof
+        try:
+            cov = s2 * np.linalg.inv(J.T @ J)
+            se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+        except np.linalg.LinAlgError:
+            se = np.full(n_, np.inf)
+        tq = float(student_t.ppf(0.975, dof))
+        fitted_pred = run_all(client, res.x, conditions)
+        held_pred = run_all(client, res.x, held_out) if held_out else []
+        return Fit(names=names, values=[float(v) for v in res.x], stderr=[float(v) for v in se],
+                   ci95=[(float(v - tq * e), float(v + tq * e)) for v, e in zip(res.x, se)],
+                   start=[float(v) for v in x0], fitted_on=_rows(conditions, fitted_pred),
+                   held_out=_rows(list(held_out), held_pred), cost=float(res.cost), nfev=int(res.nfev),
+                   status=str(res.message), bench=asdict(bench),
+                   at_bound=[n for n, v, a, b in zip(names, res.x, lo, hi) if v <= a + 1e-6 * (b - a)
+                             or v >= b - 1e-6 * (b - a)])
+
+    if scheduler == "serial":
+        return with_client(None)
+    with dask_client(scheduler, workers) as client:
+        return with_client(client)
+
+
+def split(conditions, holdout: str) -> tuple:
+    """(fit set, held-out set) from ``COLUMN=V1,V2,...`` (speed_rpm or load_Nm)."""
+    col, sep, vals = holdout.partition("=")
+    if not sep or col not in ("speed_rpm", "load_Nm"):
+        raise ValueError(f"--holdout {holdout!r}: expected speed_rpm=V1,V2 or load_Nm=V1,V2")
+    try:
+        held = {float(v) for v in vals.split(",") if v.strip()}
+    except ValueError:
+        raise ValueError(f"--holdout {holdout!r}: values must be numbers") from None
+    key = (lambda c: c.speed_rpm) if col == "speed_rpm" else (lambda c: c.load_nm)
+    fit_set = [c for c in conditions if key(c) not in held]
+    held_set = [c for c in conditions if key(c) in held]
+    if not held_set:
+        raise ValueError(f"--holdout {holdout!r}: no condition has those values")
+    return fit_set, held_set

@@ -1,0 +1,62 @@
+"""The calibration tool on synthetic data: parameters that generated the
+data are recovered within their reported confidence intervals; bad input is
+refused by name."""
+import numpy as np
+import pytest
+
+from reducer_fmu import reducers
+from reducer_fmu.analysis.calibrate import Bench, Condition, calibrate, predict, read_conditions, split
+
+BENCH = Bench("compact", "te", stat="rms", duration=0.2, transient=0.05)
+SPEEDS, LOADS = (300.0, 1000.0, 2000.0, 3000.0), (10.0, 20.0)
+
+
+def test_parameters_that_made_the_data_are_recovered_within_their_confidence_intervals():
+    """Measured TE RMS of the compact reducer at 4 speeds x 2 loads, made by
+    the model itself with te1_amp and te2_amp at 1.5 and 0.7 times their
+    presets, with 1 % of pseudo-random noise: fitted from the presets, each
+    true value lies inside its 95 % interval, the intervals are tight (below
+    15 % of the value) and the residuals are of the noise's size."""
+    preset = {p.name: p.default for p in reducers.get("compact").params}
+    truth = {"te1_amp": 1.5 * preset["te1_amp"], "te2_amp": 0.7 * preset["te2_amp"]}
+    rng = np.random.default_rng(7)
+    conds = []
+    for s in SPEEDS:
+        for ld in LOADS:
+            y = predict(BENCH, truth, Condition(s, ld, 1.0))
+            conds.append(Condition(s, ld, y * (1.0 + 0.01 * rng.standard_normal())))
+    fit = calibrate(BENCH, list(truth), conds, scheduler="serial", progress=False)
+    for name, v, (lo, hi) in zip(fit.names, fit.values, fit.ci95):
+        assert lo <= truth[name] <= hi, (name, v, lo, hi, truth[name])
+        assert (hi - lo) / 2 < 0.15 * v
+    rms = np.sqrt(np.mean([r["rel_error"] ** 2 for r in fit.fitted_on]))
+    assert rms < 0.03
+
+
+def test_holdout_split_and_bad_input(tmp_path):
+    f = tmp_path / "d.csv"
+    f.write_text("# a comment\nload_Nm,speed_rpm,pp\n0,500,0.1\n30,500,0.2\n0,1000,0.3\n30,1000,0.4\n")
+    conds = read_conditions(f, "pp")
+    fit_set, held = split(conds, "speed_rpm=1000")
+    assert [c.speed_rpm for c in fit_set] == [500.0, 500.0] and [c.measured for c in held] == [0.3, 0.4]
+    with pytest.raises(ValueError, match="missing column"):
+        read_conditions(f, "accel")
+    with pytest.raises(ValueError, match="holdout"):
+        split(conds, "rpm=1000")
+    with pytest.raises(ValueError, match="no parameter 'nope'"):
+        calibrate(BENCH, ["nope"], conds, scheduler="serial", progress=False)
+    with pytest.raises(ValueError, match="more conditions than parameters"):
+        calibrate(BENCH, ["te1_amp", "te2_amp"], conds[:2], scheduler="serial", progress=False)
+    with pytest.raises(ValueError, match="stat"):
+        Bench("compact", "te", stat="max")
+
+
+def test_a_parameter_the_data_push_out_of_range_is_reported_at_its_bound():
+    """Data three times what the largest allowed te1_amp gives: the fit ends
+    on the bound and says so."""
+    table = {p.name: p for p in reducers.get("compact").params}
+    top = {"te1_amp": table["te1_amp"].hi}
+    conds = [Condition(s, 20.0, 3.0 * predict(BENCH, top, Condition(s, 20.0, 1.0))) for s in (1000.0, 3000.0)]
+    fit = calibrate(BENCH, ["te1_amp"], conds, scheduler="serial", progress=False)
+    assert fit.at_bound == ["te1_amp"]
+    assert fit.values[0] == pytest.approx(table["te1_amp"].hi, rel=1e-6)
