@@ -71,3 +71,31 @@ def test_grey_relational_grade():
     # rho = [(0 + .5)/(0 + .5), (.5)/(.5 + .5), .5/(1 + .5)] -> mean 0.7222
     r = grey_relational_grade([1, 2, 3], [1, 2.5, 4], normalise="initial")
     assert r == pytest.approx((1 + 0.5 + 1 / 3) / 3)
+
+
+def test_contact_line_stiffness_spur_limit_whole_overlap_and_mean():
+    """The contact-line length over the mesh cycle: without overlap it is the
+    rectangular single/double-contact wave (builder.rectangular_mesh_stiffness,
+    an independent closed form); with a whole-number overlap ratio the total
+    length is constant (a classic property of helical gears: as one line
+    leaves the zone another enters); its mean is eps_alpha lines of full
+    width at any overlap; a fractional overlap leaves a ripple far below the
+    spur one."""
+    import numpy as np
+    from reducer_fmu.engine.builder import rectangular_mesh_stiffness
+    from reducer_fmu.reducers.gear_geometry import contact_line_length, contact_line_ripple
+    _, rect = rectangular_mesh_stiffness(1.6, 1.0, 2.0, 6)
+    spur = contact_line_ripple(1.6, 0.0, 6)
+    assert [o for o, _, _ in spur] == [o for o, _, _ in rect]
+    for (_, a, ph), (_, ar, phr) in zip(spur, rect):
+        assert a == pytest.approx(ar, rel=1e-3, abs=1e-4)       # 8192 samples of a step
+        if ar > 1e-3:
+            assert math.cos(ph) == pytest.approx(math.cos(phr), abs=1e-6)
+    u = np.linspace(0.0, 1.0, 2000, endpoint=False)
+    for eb in (1.0, 2.0):
+        assert np.ptp(contact_line_length(u, 1.46, eb)) < 1e-12
+        assert contact_line_ripple(1.46, eb, 6) == []
+    for eb in (0.0, 0.3, 1.09, 1.63):
+        assert contact_line_length(u, 1.46, eb).mean() == pytest.approx(1.0, abs=1e-3)
+    assert max(a for _, a, _ in contact_line_ripple(1.46, 1.09, 6)) < 0.2 * max(
+        a for _, a, _ in contact_line_ripple(1.46, 0.0, 6))

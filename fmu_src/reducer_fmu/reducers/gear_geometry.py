@@ -13,6 +13,11 @@ Formulas (standard involute gearing, no profile shift unless given):
       internal  eps_a = (sqrt(ra1^2 - rb1^2) - sqrt(ra2^2 - rb2^2) + a sin(alpha_t)) / p_bt
   with a the (standard) centre distance (r2 + r1) or (r2 - r1)
 - overlap ratio eps_b = b sin(beta) / (pi m_n)                 (ISO 21771 eq. 173)
+- mesh stiffness over the mesh cycle from the total length of the contact
+  lines in the plane of action (contact_line_ripple): a line per tooth pair,
+  inclined by the base helix angle, clipped to the zone of length eps_a p_bt and
+  width b; stiffness proportional to the total length (ISO 6336-1's c_gamma is
+  per unit face width of contact line)
 - planetary stage (sun input, ring fixed, carrier output): ratio 1 + z_r/z_s;
   mesh frequency f_m = (n_s - n_c) z_s / 60 [Hz, n in rpm] (Lin et al. 2025, Machines 13(3) 245).
 """
@@ -20,6 +25,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+import numpy as np
 
 from ..engine.checks import check_range
 
@@ -100,3 +107,42 @@ def planetary_mesh_frequency(n_sun_rpm: float, z_sun: int, z_ring: int) -> float
     """Mesh frequency [Hz] of a stage with fixed ring: (n_s - n_c) z_s / 60."""
     n_c = n_sun_rpm / planetary_ratio(z_sun, z_ring)
     return (n_sun_rpm - n_c) * z_sun / 60.0
+
+
+def contact_line_length(u, eps_alpha: float, eps_beta: float):
+    """Total contact-line length over the mesh cycle, relative to its mean,
+    at mesh position ``u`` (cycles, array or float; 0 at the centre of the
+    cycle's most-loaded span). Line k of the pairs in contact sits at
+    u + k - eta eps_beta base pitches along the path of contact, eta the
+    position across the face (0..1); the part of it inside 0..eps_alpha is in
+    contact. The mean over a cycle is eps_alpha lines of full width."""
+    check_range("eps_alpha", eps_alpha, 1.0, math.inf)
+    check_range("eps_beta", eps_beta, 0.0, math.inf)
+    u = np.asarray(u, dtype=float) + 0.5 * (eps_alpha - 1.0 + eps_beta)
+    total = np.zeros_like(u)
+    for k in range(-int(math.ceil(eps_alpha + eps_beta)) - 2, int(math.ceil(eps_alpha + eps_beta)) + 3):
+        x = (u % 1.0) + k
+        if eps_beta == 0.0:
+            total += ((x >= 0.0) & (x <= eps_alpha)).astype(float)
+        else:
+            lo = np.clip((x - eps_alpha) / eps_beta, 0.0, 1.0)
+            hi = np.clip(x / eps_beta, 0.0, 1.0)
+            total += hi - lo
+    return total / eps_alpha
+
+
+def contact_line_ripple(eps_alpha: float, eps_beta: float, n_harmonics: int, phase: float = 0.0,
+                        samples: int = 8192):
+    """Stiffness ripple [(order, amplitude, phase)] of the contact-line length
+    over the mesh cycle (the first ``n_harmonics`` Fourier terms relative to
+    the mean), centred on mesh phase ``phase`` as
+    builder.rectangular_mesh_stiffness: for eps_beta = 0 it is that
+    rectangular wave; for a whole-number eps_beta the length is constant."""
+    u = np.arange(samples) / samples
+    c = np.fft.rfft(contact_line_length(u, eps_alpha, eps_beta)) / samples
+    out = []
+    for n in range(1, int(n_harmonics) + 1):
+        a = 2.0 * abs(c[n])
+        if a > 1e-9:
+            out.append((float(n), float(a), float(np.angle(c[n])) - n * phase))
+    return out

@@ -110,7 +110,7 @@ PARAMS = (
           "chosen: 0", lo=-2 * math.pi, hi=2 * math.pi),
     Param("stage_phase", 0.0, "rad", "TE phase of stage 2 against stage 1 (section B's Gamma)",
           "chosen: 0", lo=-2 * math.pi, hi=2 * math.pi),
-    Param("n_harmonics", 6, "", "Fourier terms of the rectangular mesh-stiffness wave", "chosen", lo=0,
+    Param("n_harmonics", 6, "", "Fourier terms of the mesh-stiffness fluctuation (contact-line length)", "chosen", lo=0,
           hi=40, integer=True),
     Param("pin_error", 0.0, "m", "tangential position error of stage-1 planet 1's pin", "chosen: 0",
           lo=-1e-3, hi=1e-3),
@@ -143,7 +143,8 @@ def _stage(p, k, prescribed_carrier):
         I_r=p[f"I_r{k}"], k_sp=k_mesh, k_rp=k_mesh, k_bearing=p["k_bearing"], k_sun=p["k_sun"],
         k_carrier=p["k_carrier"], k_ring=p["k_ring"], k_ring_tors=p["k_ring_tors"], z_s=z_s, z_r=z_r,
         zeta_mesh=p["zeta_mesh"], zeta_bearing=p["zeta_bearing"], backlash=p["backlash"],
-        contact_ratio_sp=sp.total_contact_ratio, contact_ratio_rp=rp.total_contact_ratio,
+        contact_ratio_sp=sp.transverse_contact_ratio, contact_ratio_rp=rp.transverse_contact_ratio,
+        overlap_sp=sp.overlap_ratio, overlap_rp=rp.overlap_ratio,
         n_harmonics=p["n_harmonics"], efficiency=p["efficiency"],
         pin_errors=((0.0, p["pin_error"]), (0.0, 0.0), (0.0, 0.0)) if k == 1 else (),
         te_amp=p["te_amp"], te_gamma_sr=p["gamma_sr"], te_stage_phase=p["stage_phase"] if k == 2 else 0.0,
@@ -289,8 +290,8 @@ OUTPUTS = tuple(
 SPEC = ReducerSpec(
     name="planetary", fmu_name="PlanetaryReducer",
     description="Two-stage helical planetary reducer of paper B (90AF25-750T3WL): 36-DOF "
-                "translational-torsional model in the carrier frames, 12 meshes with rectangular "
-                "stiffness waves from the contact ratios, TE, backlash, bearings and supports",
+                "translational-torsional model in the carrier frames, 12 helical meshes with stiffness "
+                "from the contact-line length, TE, backlash, bearings and supports",
     params=PARAMS, build=build, outputs=OUTPUTS,
     default_tol=1e-5,
     default_tol_source="measured (Radau IIA) against DOPRI5 at 1000 rpm, 30 and 100 N m: TE p-p, "

@@ -43,6 +43,7 @@ import math
 from dataclasses import dataclass, field
 
 from ..engine.builder import Curve, ModelBuilder, rectangular_mesh_stiffness
+from .gear_geometry import contact_line_ripple
 
 
 @dataclass
@@ -76,8 +77,10 @@ class StageSpec:
     zeta_mesh: float = 0.0      # mesh damping ratio
     zeta_bearing: float = 0.0   # bearing/support damping ratio (on the member's mass)
     backlash: float = 0.0       # along the line of action [m]
-    contact_ratio_sp: float = 0.0   # rectangular-wave stiffness (0: constant)
+    contact_ratio_sp: float = 0.0   # transverse contact ratio eps_alpha (0: constant stiffness)
     contact_ratio_rp: float = 0.0
+    overlap_sp: float = 0.0     # overlap ratio eps_beta (0: spur, rectangular wave)
+    overlap_rp: float = 0.0
     n_harmonics: int = 6
     te_amp: float = 0.0         # transmission error, first mesh harmonic, every mesh [m]
     te_gamma_sr: float = 0.0    # ring-mesh TE phase against the sun meshes [rad]
@@ -115,11 +118,18 @@ class StageDofs:
     meshes_rp: list = field(default_factory=list)
 
 
-def mesh_stiffness_wave(k_mean: float, contact_ratio: float, n_harmonics: int, phase: float):
-    """Rectangular wave between floor(eps) and floor(eps)+1 tooth pairs with the
-    mean ``k_mean``: returns (k_mean, ripple) for ModelBuilder.element."""
+def mesh_stiffness_wave(k_mean: float, contact_ratio: float, n_harmonics: int, phase: float,
+                        overlap: float = 0.0):
+    """Mesh stiffness over the mesh cycle with the mean ``k_mean``: for a
+    helical pair (``overlap`` = eps_beta > 0, ``contact_ratio`` = eps_alpha)
+    in proportion to the total contact-line length
+    (gear_geometry.contact_line_ripple); for a spur pair the rectangular wave
+    between floor(eps) and floor(eps)+1 tooth pairs. Returns (k_mean, ripple)
+    for ModelBuilder.element."""
     if contact_ratio <= 0.0:
         return k_mean, []
+    if overlap > 0.0:
+        return k_mean, contact_line_ripple(contact_ratio, overlap, n_harmonics, phase)
     n = math.floor(contact_ratio)
     frac = contact_ratio - n
     if frac == 0.0:
@@ -190,9 +200,9 @@ def add_stage(b: ModelBuilder, prefix: str, s: StageSpec) -> StageDofs:
         # meshes' phase z_s (th_s - th_c) and the ring's z_r psi_n earlier in the
         # ring meshes' phase z_r (th_c - th_r): opposite senses (Parker & Lin)
         k_sp, rip_sp = mesh_stiffness_wave(s.k_sp, s.contact_ratio_sp if s.z_s else 0.0,
-                                           s.n_harmonics, s.z_s * psi)
+                                           s.n_harmonics, s.z_s * psi, s.overlap_sp)
         k_rp, rip_rp = mesh_stiffness_wave(s.k_rp, s.contact_ratio_rp if s.z_r else 0.0,
-                                           s.n_harmonics, -s.z_r * psi)
+                                           s.n_harmonics, -s.z_r * psi, s.overlap_rp)
         ph_sp = [(sun[2], float(s.z_s)), (th_c, -float(s.z_s))]
         ph_rp = [(th_c, float(s.z_r)), (ring[2], -float(s.z_r))]
         # TE: a sin(local mesh phase + phases)
