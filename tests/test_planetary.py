@@ -284,3 +284,30 @@ def test_sun_eccentricity_puts_the_sun_rotation_line_and_mesh_sidebands_in_the_h
     assert amp["eccentric"][1] > 100 * amp["exact"][1]
     assert amp["eccentric"][2] > 5 * amp["exact"][2]
     assert amp["eccentric"][0] < amp["eccentric"][3]          # a modulation, below the mesh line
+
+
+def test_bench_losses_take_their_power_and_load_the_gears_at_no_load():
+    """drag_in, drag_out (Coulomb) and churning (viscous, intermediate shaft)
+    at 1000 r/min, no brake, the output free: at the static equilibrium of the
+    rigid rotation the input source supplies exactly what the three losses
+    take, drag_in w_in + drag_out |w_out| + churning w_c1^2 (the Coulomb
+    tanh is saturated to 1e-9 here), and every mesh carries load, where the
+    lossless model's meshes carry none."""
+    from reducer_fmu.engine.simulate import assembled_state
+    w_in = 1000 * 2 * math.pi / 60
+    losses = {"drag_in": 0.2, "drag_out": 5.0, "churning": 1e-2}
+    for vals, loaded in ((losses, True), ({}, False)):
+        m = planetary.build(dict(vals, drive_mode=1, load_mode=1, te_scale=0.0))
+        st = assembled_state(m, 0.0, w_in / m.ratio)
+        if loaded:
+            static_equilibrium(m, st)
+        p = probe(m, st)
+        d1, d2 = m.layout
+        F = p.force[d1.meshes_sp + d1.meshes_rp + d2.meshes_sp + d2.meshes_rp]
+        if loaded:
+            w_out, w_c1 = w_in / m.ratio, st.y[m.n_dof + d1.carrier[2]]
+            P_in = p.reaction[m.ports["input"]] * w_in
+            assert P_in == pytest.approx(0.2 * w_in + 5.0 * abs(w_out) + 1e-2 * w_c1 ** 2, rel=1e-6)
+            assert np.all(F > 0.0)
+        else:
+            assert np.all(np.abs(F) < 1e-6)

@@ -121,6 +121,13 @@ PARAMS = (
     *(Param(f"ecc_{member}{k}_phase", 0.0, "rad", f"angle of the stage-{k} {member} eccentricity on the member",
             "chosen: 0", lo=-2 * math.pi, hi=2 * math.pi, display="deg")
       for k in (1, 2) for member in ("sun", "ring", "planet")),
+    Param("drag_in", 0.0, "N.m", "bench loss at the input shaft: bearing and seal drag (Coulomb, "
+          "regularised over 0.1 rad/s)", "chosen: 0 (lossless, as paper B's model); a calibration "
+          "parameter for the bench's no-load response", lo=0.0, hi=50.0),
+    Param("drag_out", 0.0, "N.m", "bench loss at the output shaft: bearing and seal drag (Coulomb)",
+          "chosen: 0; a calibration parameter", lo=0.0, hi=500.0),
+    Param("churning", 0.0, "N.m.s/rad", "oil churning loss on the intermediate shaft (stage-1 carrier "
+          "and stage-2 sun), viscous", "chosen: 0; a calibration parameter", lo=0.0, hi=10.0),
     Param("efficiency", 1.0, "1", "mesh efficiency of every mesh (1 = lossless)", "chosen: lossless; "
           "bench losses are not part of paper B's model", lo=0.5, hi=1.0, lo_open=False),
     Param("r_accel", 45e-3, "m", "radius of the housing accelerometer (on top of each stage's "
@@ -181,6 +188,13 @@ def build(values: dict | None = None, *, integrator: str = "radau"):
     I_carried = s2.I_s + s2.I_c / i2 ** 2
     b.element("coupling", [(d1.carrier[2], 1.0, True), (d2.sun[2], -1.0, False)], Curve.linear(p["k_coupling"]),
               damping=2 * p["zeta_coupling"] * math.sqrt(p["k_coupling"] * I_carried))
+    # bench losses against the housing: they load the gears at 0 N*m too
+    if p["drag_in"] > 0:
+        b.friction([(d1.sun[2], 1.0)], coulomb=p["drag_in"], speed_eps=0.1)
+    if p["drag_out"] > 0:
+        b.friction([(d2.carrier[2], 1.0)], coulomb=p["drag_out"], speed_eps=0.1)
+    if p["churning"] > 0:
+        b.friction([(d1.carrier[2], 1.0)], viscous=p["churning"])
     return b.compile(ports={"input": d1.sun[2], "flange": d2.carrier[2]}, ratio=ratio,
                      integrator=integrator, kinematics=_kinematics(b, s1, s2, d1, d2, ratio),
                      excitations=_orders(p, i1, i2), params=p, layout=(d1, d2))
