@@ -1,0 +1,84 @@
+"""PlanetaryReducer transmission error against load (500 r/min, 0-135 N*m)
+and against speed (500-2000 r/min, 30 N*m), in both definitions a bench may
+measure: output-referred (the contract's te = phi_out - phi_in/ratio) and
+input-referred (phi_in - ratio phi_out = -ratio te), each as its mean (the
+windup under load) and its peak-to-peak without the mean. Prints the table
+and the growth rate of TE p-p with load between successive loads, and says
+whether it falls with load (as Lin et al. 2025 report for their bench).
+
+    python benchmarks/planetary_te_study.py [--duration 0.3] [--json]
+
+Engine bench: speed source at the input, brake resisting the output, the
+contract's J_load, from the static equilibrium (loaded cases); statistics
+over the run after 0.1 s.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+
+import numpy as np
+
+from reducer_fmu import reducers, step
+from reducer_fmu.engine.equilibrium import static_equilibrium
+from reducer_fmu.engine.simulate import assembled_state, transmission_error
+from reducer_fmu.units import ARCMIN, RPM
+
+LOADS = (0.0, 30.0, 50.0, 80.0, 100.0, 135.0)
+SPEEDS = (500.0, 1000.0, 1500.0, 2000.0)
+
+
+def te_run(speed_rpm, load_nm, duration, transient=0.1, dt=1e-4):
+    spec = reducers.get("planetary")
+    m = spec.build({"drive_mode": 1, "load_mode": 1})
+    st = assembled_state(m, 0.0, speed_rpm * RPM / m.ratio)
+    st.u[m.ports["flange"]] = math.copysign(load_nm, -m.ratio)
+    if load_nm:
+        static_equilibrium(m, st)
+    te = []
+    for k in range(int(round(duration / dt))):
+        if step(m, st, dt, tol=spec.default_tol):
+            raise RuntimeError(f"diverged at {st.t} s ({speed_rpm} rpm, {load_nm} N*m)")
+        if (k + 1) * dt > transient:
+            te.append(transmission_error(m, st.y))
+    te = np.asarray(te)
+    r = abs(m.ratio)
+    return {"speed_rpm": speed_rpm, "load_Nm": load_nm,
+            "out_mean_arcmin": float(te.mean() / ARCMIN), "out_pp_arcmin": float(np.ptp(te) / ARCMIN),
+            "in_mean_arcmin": float(-m.ratio * te.mean() / ARCMIN), "in_pp_arcmin": float(r * np.ptp(te) / ARCMIN)}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--duration", type=float, default=0.3, help="simulated time per case [s] (> 0.15)")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    if not args.duration > 0.15:
+        ap.error(f"--duration {args.duration!r} must be > 0.15 s (0.1 s of transient is discarded)")
+    by_load = [te_run(500.0, ld, args.duration) for ld in LOADS]
+    by_speed = [te_run(sp, 30.0, args.duration) for sp in SPEEDS]
+    loaded = [r for r in by_load if r["load_Nm"] > 0]
+    rates = [(b["out_pp_arcmin"] - a["out_pp_arcmin"]) / (b["load_Nm"] - a["load_Nm"])
+             for a, b in zip(loaded, loaded[1:])]
+    falls = all(r2 < r1 for r1, r2 in zip(rates, rates[1:]))
+    report = {"by_load_500rpm": by_load, "by_speed_30Nm": by_speed,
+              "pp_growth_arcmin_per_Nm": rates, "growth_rate_falls_with_load": falls}
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return
+    head = (f"{'rpm':>6} {'N·m':>6} {'out mean′':>10} {'out p-p′':>9} {'in mean′':>10} {'in p-p′':>9}")
+    for title, rows in (("TE against load at 500 rpm", by_load), ("TE against speed at 30 N·m", by_speed)):
+        print(title + " (output-referred: phi_out - phi_in/ratio; input-referred: x |ratio|)")
+        print(head)
+        for r in rows:
+            print(f"{r['speed_rpm']:6.0f} {r['load_Nm']:6.0f} {r['out_mean_arcmin']:10.4f} {r['out_pp_arcmin']:9.4f} "
+                  f"{r['in_mean_arcmin']:10.3f} {r['in_pp_arcmin']:9.3f}")
+    print("growth of output TE p-p with load [arcmin per N·m] between successive loads: "
+          + ", ".join(f"{x:.2e}" for x in rates))
+    print(f"the growth rate {'falls' if falls else 'does not fall'} with load "
+          "(Lin et al. 2025 report it falling on their bench)")
+
+
+if __name__ == "__main__":
+    main()
