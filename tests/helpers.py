@@ -52,10 +52,22 @@ def speed_brake(model, w_in, tau_load, t_end, dt=1e-4, tol=1e-6, state=None):
 def fmpy_cli_bench(fmu, out_csv, *, stop_time, start_values):
     """Run ``fmpy simulate FMU --validate`` from the command line with the
     given start values (output interval 1e-4 s); returns the CSV as a
-    structured array (fmpy/numpy drop the dots of structured names)."""
+    structured array (fmpy/numpy drop the dots of structured names).
+
+    pythonfmu's export library sometimes aborts while the process unloads
+    it, after fmpy has written the complete result ("free(): corrupted ...",
+    SIGABRT; PythonFMU issue #228, the native FMUs of the C-core issue are
+    the fix): such an exit is accepted, with a warning, only when the CSV
+    reaches the stop time; any other failure fails."""
     sv = [str(x) for kv in start_values.items() for x in kv]
     cmd = [sys.executable, "-m", "fmpy.cli", "simulate", str(fmu), "--validate", "--start-values", *sv,
            "--stop-time", str(stop_time), "--output-interval", "1e-4", "--output-file", str(out_csv)]
     proc = subprocess.run(cmd, capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
+    if proc.returncode != 0:
+        teardown = proc.returncode in (-6, 134) and "corrupted" in proc.stderr
+        data = np.genfromtxt(out_csv, delimiter=",", names=True) if teardown else None
+        assert teardown and data["time"][-1] >= stop_time - 0.5e-4, (proc.returncode, proc.stderr)
+        import warnings
+        warnings.warn(f"fmpy exited {proc.returncode} at unload after a complete run: {proc.stderr.strip()}")
+        return data
     return np.genfromtxt(out_csv, delimiter=",", names=True)
