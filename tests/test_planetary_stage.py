@@ -291,3 +291,28 @@ def test_an_eccentricity_moves_every_mesh_of_the_member_as_shifting_it_would(mem
     got, want = deflections(me, st.y)[meshes], deflections(m0, y0)[meshes]
     assert np.max(np.abs(want)) > 0.5 * e
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * e)
+
+
+def test_a_carrier_eccentricity_is_every_pin_shifted_like_the_carrier_itself():
+    """A pin circle e off the carrier's axis at angle phi: every planet
+    bearing sees what it sees when the exact carrier is translated by
+    e (cos, sin) phi in its own frame (the pins go with it): the same bearing
+    deflections, and no mesh deflects (the planets have not moved)."""
+    from reducer_fmu.engine.kernel import EL_FX, EL_FY, N_EL_OUT, internal_forces_packed
+    e, phi = 8e-6, 1.1
+
+    def probe_el(model, y):
+        el = np.zeros((len(model.element_names), N_EL_OUT))
+        internal_forces_packed(*model.packed, y, np.zeros(model.n_dof), el)
+        return el
+
+    me, d = build(lin_parker(n_planets=3, ecc_carrier=e, ecc_carrier_phase=phi))
+    m0, _ = build(lin_parker(n_planets=3))
+    y0 = State.initial(m0).y
+    y0[d.carrier[0]], y0[d.carrier[1]] = e * math.cos(phi), e * math.sin(phi)
+    bearings = [me.element(f"s.planet{n}.bearing") for n in (1, 2, 3)]
+    el_e, el_0 = probe_el(me, State.initial(me).y), probe_el(m0, y0)
+    np.testing.assert_allclose(el_e[bearings][:, [EL_FX, EL_FY]], el_0[bearings][:, [EL_FX, EL_FY]],
+                               rtol=1e-12, atol=1e-9)
+    assert np.abs(el_e[bearings][:, EL_FX]).max() > 100.0
+    assert np.abs(probe(me, State.initial(me)).deflection[d.meshes_sp + d.meshes_rp]).max() < 1e-18

@@ -117,10 +117,11 @@ PARAMS = (
     *(Param(f"ecc_{member}{k}", 0.0, "m", f"stage-{k} {what} eccentricity: pitch circle off the rotation "
             "axis (a once-per-turn error of every mesh of it)", "chosen: 0 (a manufacturing-error study "
             "parameter)", lo=0.0, hi=1e-3, display="um")
-      for k in (1, 2) for member, what in (("sun", "sun"), ("ring", "ring"), ("planet", "planet (every planet)"))),
+      for k in (1, 2) for member, what in (("sun", "sun"), ("ring", "ring"), ("planet", "planet (every planet)"),
+                                           ("carrier", "carrier (pin circle off its axis; every pin alike)"))),
     *(Param(f"ecc_{member}{k}_phase", 0.0, "rad", f"angle of the stage-{k} {member} eccentricity on the member",
             "chosen: 0", lo=-2 * math.pi, hi=2 * math.pi, display="deg")
-      for k in (1, 2) for member in ("sun", "ring", "planet")),
+      for k in (1, 2) for member in ("sun", "ring", "planet", "carrier")),
     Param("drag_in", 0.0, "N.m", "bench loss at the input shaft: bearing and seal drag (Coulomb, "
           "regularised over 0.1 rad/s)", "chosen: 0 (lossless, as paper B's model); a calibration "
           "parameter for the bench's no-load response", lo=0.0, hi=50.0),
@@ -157,7 +158,8 @@ def _stage(p, k, prescribed_carrier):
         te_amp=p["te_amp"], te_gamma_sr=p["gamma_sr"], te_stage_phase=p["stage_phase"] if k == 2 else 0.0,
         ecc_sun=p[f"ecc_sun{k}"], ecc_sun_phase=p[f"ecc_sun{k}_phase"], ecc_ring=p[f"ecc_ring{k}"],
         ecc_ring_phase=p[f"ecc_ring{k}_phase"], ecc_planet=p[f"ecc_planet{k}"],
-        ecc_planet_phase=p[f"ecc_planet{k}_phase"],
+        ecc_planet_phase=p[f"ecc_planet{k}_phase"], ecc_carrier=p[f"ecc_carrier{k}"],
+        ecc_carrier_phase=p[f"ecc_carrier{k}_phase"],
         carrier_prescribed=prescribed_carrier)
     return spec, sp, rp
 

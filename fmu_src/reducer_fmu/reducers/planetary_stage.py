@@ -95,6 +95,8 @@ class StageSpec:
     ecc_ring_phase: float = 0.0
     ecc_planet: float = 0.0     # every planet alike, each at its own phase
     ecc_planet_phase: float = 0.0
+    ecc_carrier: float = 0.0    # pin circle off the carrier's axis: every pin shifted alike
+    ecc_carrier_phase: float = 0.0
     efficiency: float = 1.0
     sun_prescribed: bool = False
     carrier_prescribed: bool = False
@@ -185,6 +187,8 @@ def add_stage(b: ModelBuilder, prefix: str, s: StageSpec) -> StageDofs:
                          f"planets' orbit radius {R!r} m (need r_br - r_bp < R)")
     alpha_rp = math.acos((s.r_br - s.r_bp) / R)
     errs = list(s.pin_errors) or [(0.0, 0.0)] * N
+    cx, cy = s.ecc_carrier * math.cos(s.ecc_carrier_phase), s.ecc_carrier * math.sin(s.ecc_carrier_phase)
+    errs = [(ex + cx, ey + cy) for ex, ey in errs]
     dofs = StageDofs(sun, carrier, ring, planets)
     m_eq_sp = 1.0 / (s.r_bs ** 2 / s.I_s + s.r_bp ** 2 / s.I_p)
     m_eq_rp = s.I_p / s.r_bp ** 2
