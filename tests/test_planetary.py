@@ -311,3 +311,29 @@ def test_bench_losses_take_their_power_and_load_the_gears_at_no_load():
             assert np.all(F > 0.0)
         else:
             assert np.all(np.abs(F) < 1e-6)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3])
+def test_pin_errors_of_each_planet_in_its_own_radial_and_tangential_directions(n):
+    """pin_rKN / pin_tKN move planet N's pin of stage K along that planet's own
+    radius and tangent: at the undeflected assembly that planet's bearing
+    alone deflects, by minus the pin offset, the error vector turned to the
+    planet's position angle; no other bearing of either stage does."""
+    from reducer_fmu.engine.kernel import EL_DEFLECTION, EL_FX, EL_FY, N_EL_OUT, internal_forces_packed
+    e_r, e_t = 3e-6, -5e-6
+    m = planetary.build({f"pin_r2{n}": e_r, f"pin_t2{n}": e_t})
+    el = np.zeros((len(m.element_names), N_EL_OUT))
+    internal_forces_packed(*m.packed, State.initial(m).y, np.zeros(m.n_dof), el)
+    psi = 2 * math.pi * (n - 1) / 3
+    for j in (1, 2, 3):
+        e = m.element(f"stage2.planet{j}.bearing")
+        if j == n:
+            assert el[e, EL_DEFLECTION] == pytest.approx(math.hypot(e_r, e_t), rel=1e-12)
+            f = np.array([el[e, EL_FX], el[e, EL_FY]])
+            # the element's force k (planet - pin) points against the pin offset
+            d = -np.array([e_r * math.cos(psi) - e_t * math.sin(psi), e_r * math.sin(psi) + e_t * math.cos(psi)])
+            np.testing.assert_allclose(f / np.linalg.norm(f), d / np.linalg.norm(d), atol=1e-12)
+        else:
+            assert el[e, EL_DEFLECTION] == 0.0
+    for j in (1, 2, 3):
+        assert el[m.element(f"stage1.planet{j}.bearing"), EL_DEFLECTION] == 0.0

@@ -112,8 +112,10 @@ PARAMS = (
           "chosen: 0", lo=-2 * math.pi, hi=2 * math.pi),
     Param("n_harmonics", 6, "", "Fourier terms of the mesh-stiffness fluctuation (contact-line length)", "chosen", lo=0,
           hi=40, integer=True),
-    Param("pin_error", 0.0, "m", "tangential position error of stage-1 planet 1's pin", "chosen: 0",
-          lo=-1e-3, hi=1e-3),
+    *(Param(f"pin_{d}{k}{n}", 0.0, "m", f"{what} position error of stage-{k} planet {n}'s pin (positive "
+            f"{'outward' if d == 'r' else 'in the direction of rotation'})", "chosen: 0 (a manufacturing-"
+            "error study parameter)", lo=-1e-3, hi=1e-3, display="um")
+      for k in (1, 2) for n in (1, 2, 3) for d, what in (("r", "radial"), ("t", "tangential"))),
     *(Param(f"ecc_{member}{k}", 0.0, "m", f"stage-{k} {what} eccentricity: pitch circle off the rotation "
             "axis (a once-per-turn error of every mesh of it)", "chosen: 0 (a manufacturing-error study "
             "parameter)", lo=0.0, hi=1e-3, display="um")
@@ -154,7 +156,7 @@ def _stage(p, k, prescribed_carrier):
         contact_ratio_sp=sp.transverse_contact_ratio, contact_ratio_rp=rp.transverse_contact_ratio,
         overlap_sp=sp.overlap_ratio, overlap_rp=rp.overlap_ratio,
         n_harmonics=p["n_harmonics"], efficiency=p["efficiency"],
-        pin_errors=((0.0, p["pin_error"]), (0.0, 0.0), (0.0, 0.0)) if k == 1 else (),
+        pin_errors=_pin_errors(p, k),
         te_amp=p["te_amp"], te_gamma_sr=p["gamma_sr"], te_stage_phase=p["stage_phase"] if k == 2 else 0.0,
         ecc_sun=p[f"ecc_sun{k}"], ecc_sun_phase=p[f"ecc_sun{k}_phase"], ecc_ring=p[f"ecc_ring{k}"],
         ecc_ring_phase=p[f"ecc_ring{k}_phase"], ecc_planet=p[f"ecc_planet{k}"],
@@ -162,6 +164,17 @@ def _stage(p, k, prescribed_carrier):
         ecc_carrier_phase=p[f"ecc_carrier{k}_phase"],
         carrier_prescribed=prescribed_carrier)
     return spec, sp, rp
+
+
+def _pin_errors(p, k):
+    """(dx, dy) of each stage-k pin in the carrier frame from its radial and
+    tangential errors (three equally spaced planets, planet 1 on +x)."""
+    out = []
+    for n in (1, 2, 3):
+        psi = 2 * math.pi * (n - 1) / 3
+        r, t = p[f"pin_r{k}{n}"], p[f"pin_t{k}{n}"]
+        out.append((r * math.cos(psi) - t * math.sin(psi), r * math.sin(psi) + t * math.cos(psi)))
+    return tuple(out)
 
 
 def build(values: dict | None = None, *, integrator: str = "radau"):
