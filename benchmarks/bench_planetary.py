@@ -41,26 +41,17 @@ from scipy.integrate import solve_ivp
 sys.path.insert(0, str(Path(__file__).parent))
 from numpy_rhs import make_rhs, tighten_until_matched  # noqa: E402
 
-from reducer_fmu import State, reducers, step  # noqa: E402
-from reducer_fmu.engine.equilibrium import static_equilibrium  # noqa: E402
-from reducer_fmu.engine.simulate import assembled_state  # noqa: E402
+from reducer_fmu import reducers, step  # noqa: E402
+from reducer_fmu.bench import engine_bench  # noqa: E402
 from reducer_fmu.engine.kernel import N_EL_OUT, rhs_packed  # noqa: E402
 
-RPM = 2 * math.pi / 60
 DT = 1e-4
 
 
 def start(spec, integrator=None):
-    """The bench model (``integrator`` None: the reducer's own) at its rigid
-    speed, braked against the output's rotation, at the static equilibrium."""
-    values = {"drive_mode": 1, "load_mode": 1}
-    if spec.bench_J_load is not None:
-        values["J_load"] = spec.bench_J_load
-    m = spec.build(values) if integrator is None else spec.build(values, integrator=integrator)
-    st = assembled_state(m, 0.0, spec.default_speed_rpm * RPM / m.ratio)
-    st.u[m.ports["flange"]] = math.copysign(spec.default_load_nm, -m.ratio)
-    static_equilibrium(m, st)
-    return m, st
+    """The reducer's own bench (``integrator`` None: the reducer's own) at the
+    static equilibrium (reducer_fmu.bench.engine_bench)."""
+    return engine_bench(spec, spec.default_speed_rpm, spec.default_load_nm, integrator=integrator)
 
 
 def compiled_rhs(m, u):

@@ -16,14 +16,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 
 import numpy as np
 
 from reducer_fmu import reducers, step
-from reducer_fmu.engine.equilibrium import static_equilibrium
-from reducer_fmu.engine.simulate import assembled_state, transmission_error
-from reducer_fmu.units import ARCMIN, RPM
+from reducer_fmu.bench import engine_bench
+from reducer_fmu.engine.simulate import transmission_error
+from reducer_fmu.units import ARCMIN
 
 LOADS = (0.0, 30.0, 50.0, 80.0, 100.0, 135.0)
 SPEEDS = (500.0, 1000.0, 1500.0, 2000.0)
@@ -31,11 +30,7 @@ SPEEDS = (500.0, 1000.0, 1500.0, 2000.0)
 
 def te_run(speed_rpm, load_nm, duration, transient=0.1, dt=1e-4):
     spec = reducers.get("planetary")
-    m = spec.build({"drive_mode": 1, "load_mode": 1})
-    st = assembled_state(m, 0.0, speed_rpm * RPM / m.ratio)
-    st.u[m.ports["flange"]] = math.copysign(load_nm, -m.ratio)
-    if load_nm:
-        static_equilibrium(m, st)
+    m, st = engine_bench(spec, speed_rpm, load_nm)
     te = []
     for k in range(int(round(duration / dt))):
         if step(m, st, dt, tol=spec.default_tol):

@@ -37,16 +37,22 @@ def build(spec):
     return b.compile(ports={"input": d.sun[2], "flange": d.carrier[2]}, ratio=1 + spec.r_br / spec.r_bs), d
 
 
+def rigid_rotation(m, spec, d, w_sun):
+    """State of the stage turning rigidly with the ring held, sun at
+    ``w_sun`` [rad/s], at the assembly position; and the speeds by DOF."""
+    w = rigid_speeds(spec, d, w_sun)
+    v = np.zeros(m.n_dof)
+    for i, val in w.items():
+        v[i] = val
+    return State.initial(m, v0=v), w
+
+
 def test_rigid_kinematics_ratio_from_the_base_radii():
     """The rigid motion with w_s / w_c = 1 + r_br / r_bs (ring held, planets
     spinning at -(r_bs/r_bp)(w_s - w_c) relative to the carrier) deflects no mesh."""
     spec = lin_parker()
     m, d = build(spec)
-    w = rigid_speeds(spec, d, 100.0)
-    v = np.zeros(m.n_dof)
-    for i, val in w.items():
-        v[i] = val
-    st = State.initial(m, v0=v)
+    st, w = rigid_rotation(m, spec, d, 100.0)
     p = probe(m, st)
     # the rigid motion deflects no mesh
     np.testing.assert_allclose(p.deflection[d.meshes_sp + d.meshes_rp], 0.0, atol=1e-15)
@@ -186,11 +192,7 @@ def test_stage_efficiency_from_the_mesh_efficiencies_in_the_carrier_frame(eta):
     from reducer_fmu.engine.equilibrium import static_equilibrium
     spec = lin_parker(n_planets=3, efficiency=eta, sun_prescribed=True, carrier_prescribed=True)
     m, d = build(spec)
-    w = rigid_speeds(spec, d, 100.0)
-    v = np.zeros(m.n_dof)
-    for i, val in w.items():
-        v[i] = val
-    st = State.initial(m, v0=v)
+    st, w = rigid_rotation(m, spec, d, 100.0)
     st.y[d.carrier[2]] = -2e-5               # the output lags: forward power flow
     static_equilibrium(m, st)
     p = probe(m, st)

@@ -14,7 +14,7 @@ from reducer_fmu.engine.kernel import EL_FORCE
 from reducer_fmu.engine.simulate import assembled_state
 from reducer_fmu.reducers import ringplate as rp
 from reducer_fmu.reducers.ringplate_mechanism import dead_point_margin, phase_difference
-from reducer_fmu.units import DEG, RPM
+from reducer_fmu.units import RPM
 
 SPEC = reducers.get("ringplate")
 W_IN = 1500 * RPM

@@ -173,6 +173,35 @@ def excitations(spec, params: dict, speed_rpm: float) -> list:
     return [(e.label, e.order * f_in) for e in model.excitations if e.order > 0]
 
 
+def brake_torque(load_nm: float, speed_rpm: float, ratio: float) -> float:
+    """The contract's ``tau_load`` [N m] of a brake of ``load_nm`` that resists
+    the output's rotation at input speed ``speed_rpm`` (tau_load is positive
+    when it resists +phi_out; a negative ratio turns the output against the
+    input)."""
+    return math.copysign(load_nm, speed_rpm / ratio)
+
+
+def engine_bench(spec, speed_rpm: float, load_nm: float, values: dict | None = None, *, integrator=None):
+    """The reducer's bench on the engine itself, without the FMU: speed source
+    at the input (``speed_rpm``), brake ``load_nm`` resisting the output on the
+    reducer's bench flywheel (``spec.bench_J_load`` unless ``values`` sets
+    J_load), every DOF at its rigid speed and, under load, at the static
+    equilibrium (as the FMU's start_loaded = 1). ``integrator``: None for the
+    reducer's own. Returns (model, state); the state's inputs hold the brake."""
+    from .engine.equilibrium import static_equilibrium
+    from .engine.simulate import assembled_state
+    v = dict(values or {})
+    v.update(drive_mode=1, load_mode=1)
+    if spec.bench_J_load is not None:
+        v.setdefault("J_load", spec.bench_J_load)
+    m = spec.build(v) if integrator is None else spec.build(v, integrator=integrator)
+    st = assembled_state(m, 0.0, speed_rpm * RPM / m.ratio)
+    st.u[m.ports["flange"]] = -brake_torque(load_nm, speed_rpm, m.ratio)
+    if load_nm != 0.0:
+        static_equilibrium(m, st)
+    return m, st
+
+
 def testbench(fmu_path, *, speed_rpm: float | None = None, load_nm: float | None = None,
               duration: float, dt: float = 1e-4,
               transient: float | None = None, start_values: dict | None = None,
@@ -195,19 +224,16 @@ def testbench(fmu_path, *, speed_rpm: float | None = None, load_nm: float | None
     transient = 0.4 * duration if transient is None else transient
     if not 0.0 <= transient < duration - 10 * dt:
         raise ValueError(f"transient = {transient!r} must be in [0, duration - 10*dt)")
+    params = fmu_parameters(fmu_path)
     sv = {"start_loaded": 1}
     if spec is not None and spec.bench_J_load is not None:
         sv["J_load"] = spec.bench_J_load
     sv.update(start_values or {})
-    # the brake resists the output's rotation, which turns against the input
-    # for a negative ratio (tau_load is positive when it resists +phi_out)
-    ratio = fmu_parameters(fmu_path).get("ratio", 1.0)
     sv.update({"drive_mode": 1, "load_mode": 1, "w_in_ref": speed_rpm * RPM,
-               "tau_load": math.copysign(load_nm, speed_rpm / ratio)})
+               "tau_load": brake_torque(load_nm, speed_rpm, params.get("ratio", 1.0))})
     extra = tuple(spec.bench_outputs) if spec is not None else ()
     res = run_fmu(fmu_path, start_values=sv, stop_time=duration, dt=dt, outputs=BENCH_OUTPUTS + extra,
                   label=f"{Path(fmu_path).stem} {speed_rpm:g} rpm {load_nm:g} N·m", progress=progress)
-    params = fmu_parameters(fmu_path)
     params.update({k: v for k, v in sv.items() if k in params})
     ratio = params.get("ratio", float("nan"))
     t = res["time"]

@@ -23,7 +23,6 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from ..units import RPM
 
 STATS = ("pp", "rms")
 
@@ -88,19 +87,12 @@ def predict(bench: Bench, fitted: dict, condition: Condition) -> float:
     """The model's number for one condition with parameters ``fitted`` on top
     of ``bench.values`` (an engine bench run)."""
     from .. import reducers
-    from ..engine.equilibrium import static_equilibrium
-    from ..engine.simulate import assembled_state, step, transmission_error
+    from ..bench import engine_bench
+    from ..engine.simulate import step, transmission_error
     spec = reducers.get(bench.model)
     values = dict(bench.values)
     values.update(fitted)
-    values.update(drive_mode=1, load_mode=1)
-    if spec.bench_J_load is not None:
-        values.setdefault("J_load", spec.bench_J_load)
-    m = spec.build(values)
-    st = assembled_state(m, 0.0, condition.speed_rpm * RPM / m.ratio)
-    st.u[m.ports["flange"]] = math.copysign(condition.load_nm, -m.ratio)
-    if condition.load_nm != 0.0:
-        static_equilibrium(m, st)
+    m, st = engine_bench(spec, condition.speed_rpm, condition.load_nm, values)
     tol = bench.tol or spec.default_tol
     out = None
     if bench.quantity != "te":

@@ -201,9 +201,12 @@ def force_element(A, e, y, n, Q, el_out):
 @njit(inline="always")
 def _orbit_geometry(A, e, y, n):
     """Polar geometry of an orbit mesh's ring centre about its pinion centre:
-    (a, beta, a_dot, beta_dot, sin alpha(a), beta - theta_ref), beta unwrapped
-    next to the reference angle theta_ref (the crank angle plus the eccentric's
-    phase), so it turns continuously through any number of revolutions."""
+    (rx, ry, a, beta, a_dot, beta_dot, cos alpha(a), sin alpha(a),
+    beta - theta_ref), (rx, ry) the ring centre relative to the pinion centre,
+    beta unwrapped next to the reference angle theta_ref (the crank angle plus
+    the eccentric's phase), so it turns continuously through any number of
+    revolutions; sin alpha is NaN inside the base-radius difference (no
+    involute contact)."""
     rx, rxd = _combination(A, A.el_ref[e, 0], y, n)
     ry, ryd = _combination(A, A.el_ref[e, 1], y, n)
     ref, _ = _combination(A, A.el_ref[e, 2], y, n)
@@ -215,8 +218,8 @@ def _orbit_geometry(A, e, y, n):
     ad = (rx * rxd + ry * ryd) / a
     bd = (rx * ryd - ry * rxd) / a2
     ca = A.el_par[e, 0] / a
-    sa = math.sqrt(1.0 - ca * ca) if ca < 1.0 else math.nan   # no involute contact inside the base-radius difference
-    return rx, ry, a, beta, ad, bd, sa, rel
+    sa = math.sqrt(1.0 - ca * ca) if ca < 1.0 else math.nan
+    return rx, ry, a, beta, ad, bd, ca, sa, rel
 
 
 @njit(inline="always")
@@ -232,9 +235,12 @@ def _orbit_mesh(A, e, y, n, Q, el_out):
     their combinations plus z (beta - theta_ref). Returns (p_diss, p_par)."""
     c_rb = A.el_par[e, 0]
     zb = A.el_par[e, 2]
-    rx, ry, a, beta, ad, bd, sa, rel = _orbit_geometry(A, e, y, n)
-    ca = c_rb / a
-    w = c_rb * (math.tan(math.acos(ca)) - math.acos(ca) - A.el_par[e, 1]) if ca < 1.0 else math.nan
+    rx, ry, a, beta, ad, bd, ca, sa, rel = _orbit_geometry(A, e, y, n)
+    if ca < 1.0:
+        alpha = math.acos(ca)
+        w = c_rb * (math.tan(alpha) - alpha - A.el_par[e, 1])
+    else:
+        w = math.nan
     wd = sa * ad
     kscale = 1.0
     kdot = 0.0
@@ -607,7 +613,7 @@ def _orbit_stiffness(A, e, y, n, k, sign, K):
     gradient at y (TE gradients left out, as for every kind)."""
     if k == 0.0:
         return
-    rx, ry, a, _, _, _, sa, _ = _orbit_geometry(A, e, y, n)
+    rx, ry, a, _, _, _, _, sa, _ = _orbit_geometry(A, e, y, n)
     cb = A.el_par[e, 0] / (a * a)
     gx = -cb * ry + sign * sa * rx / a
     gy = cb * rx + sign * sa * ry / a

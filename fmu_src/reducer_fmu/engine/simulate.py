@@ -282,7 +282,6 @@ def assembled_state(model: Model, phi_out: float = 0.0, w_out: float = 0.0) -> S
     return st
 
 
-
 def rigid_move(model: Model, y, dq: float, dw: float) -> None:
     """Move state vector ``y`` rigidly (in place) by ``dq`` [rad] and ``dw``
     [rad/s] of flange angle and speed: every DOF by its kinematics, orbiting

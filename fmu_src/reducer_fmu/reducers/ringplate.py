@@ -264,13 +264,13 @@ def build(values: dict | None = None, *, integrator: str = "dopri5"):
             backlash=gp.backlash(e) + p["backlash_extra"], damping=2 * p["zeta_mesh"] * math.sqrt(k_mean * m_e),
             phase=phase_terms, order=float(p["z2"]), ripple=ripple, te=te, deflection_scale=1e-6))
     lay["meshes"] = tuple(meshes)
-    cws = []
-    if p["counterweights"]:
-        for cw in counterweight_set(p):
-            th, st = (th_in, st_in) if cw.crank == "input" else (th_s, st_s)
-            side = "a" if cw.plane == "I" else "b"
-            cws.append(b.unbalance(f"cw.{cw.crank}.{cw.plane}", th, cw.mass, cw.radius, phase=cw.phase + p["theta0"],
-                                   centre=(st["x" + side], st["y" + side])))
+    cws, cw_stations = [], []
+    for cw in counterweight_set(p) if p["counterweights"] else ():
+        th, st = (th_in, st_in) if cw.crank == "input" else (th_s, st_s)
+        side = "a" if cw.plane == "I" else "b"
+        cws.append(b.unbalance(f"cw.{cw.crank}.{cw.plane}", th, cw.mass, cw.radius, phase=cw.phase + p["theta0"],
+                               centre=(st["x" + side], st["y" + side])))
+        cw_stations.append((st["y" + side], cw.mass))
     lay["counterweights"] = tuple(cws)
     if p["gravity"]:
         for X, Y, gam in plates:
@@ -278,9 +278,8 @@ def build(values: dict | None = None, *, integrator: str = "dopri5"):
         for st, m in ((st_in, m_crank), (st_s, m_crank), (st_o, p["m_out"])):
             b.constant_force(st["ya"], -m * G / 2)
             b.constant_force(st["yb"], -m * G / 2)
-        for c in counterweight_set(p) if p["counterweights"] else ():     # on their stations
-            st = st_in if c.crank == "input" else st_s
-            b.constant_force(st["ya" if c.plane == "I" else "yb"], -c.mass * G)
+        for y_station, m in cw_stations:
+            b.constant_force(y_station, -m * G)
     N = gp.ratio
     kin = np.zeros(b.n_dof)
     kin[th_in] = kin[th_s] = N

@@ -46,27 +46,47 @@ def _series(res, name):
     return np.asarray(res.extra[name], dtype=float)
 
 
+def _last_two_revolutions(res, rev):
+    """Mask of the last two input revolutions of a bench result and the crank
+    angle over them [deg], unwrapped and started within the first turn."""
+    k = res.t >= res.t[-1] - 2 * rev
+    ang = np.degrees(np.unwrap(_series(res, "crank_angle")[k]))
+    return k, ang - 360.0 * math.floor(ang[0] / 360.0)
+
+
 def bench_report(fmu_path, res, out_dir, title: str) -> list:
     """Figures over the last two input revolutions of a bench result, plus a
     second bench run without counterweights for the shaking moments."""
     from ..analysis.plots import _plt
-    from ..bench import testbench
+    from ..bench import fmu_parameters, testbench
+    from .ringplate_mechanism import phase_difference
     plt = _plt()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     rev = 2 * math.pi / abs(res.w_in[-1]) if res.w_in[-1] else 0.0
-    k = res.t >= res.t[-1] - 2 * rev
-    ang = np.degrees(np.unwrap(_series(res, "crank_angle")[k]))
-    ang -= 360.0 * math.floor(ang[0] / 360.0)
+    k, ang = _last_two_revolutions(res, rev)
+    p = fmu_parameters(fmu_path)
+    phase2 = math.degrees(phase_difference(p["z2"], p["phase_teeth"]))
     files = []
 
-    def dead_lines(ax, phase2):
+    def dead_lines(ax):
+        """Plate 1's dead points (solid) and plate 2's (dashed)."""
         for a0 in np.arange(0.0, ang[-1] + 180.0, 180.0):
             for d, ls in ((a0, "-"), (a0 + 180.0 - phase2, "--")):
                 if ang[0] <= d <= ang[-1]:
                     ax.axvline(d, color="0.5", lw=0.6, ls=ls)
 
-    phase2 = 180.0 - 180.0 / 53.0
+    def save(fig, ax, name, marks=True):
+        for a in ax:
+            if marks:
+                dead_lines(a)
+            a.grid(alpha=0.3)
+        ax[-1].set_xlabel("input crank angle [deg]")
+        fig.tight_layout()
+        files.append(out / name)
+        fig.savefig(files[-1], dpi=110)
+        plt.close(fig)
+
     fig, ax = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
     for name, lab in (("mesh1.F", "plate 1"), ("mesh2.F", "plate 2")):
         ax[0].plot(ang, _series(res, name)[k] / 1e3, lw=0.7, label=lab)
@@ -75,14 +95,7 @@ def bench_report(fmu_path, res, out_dir, title: str) -> list:
     ax[0].set_title(f"{title}: mesh forces; dead points of plate 1 (solid) and plate 2 (dashed)")
     ax[1].plot(ang, _series(res, "load_sharing")[k], lw=0.7)
     ax[1].set_ylabel("load-sharing factor")
-    ax[1].set_xlabel("input crank angle [deg]")
-    for a in ax:
-        dead_lines(a, phase2)
-        a.grid(alpha=0.3)
-    fig.tight_layout()
-    files.append(out / "mesh_forces.png")
-    fig.savefig(files[-1], dpi=110)
-    plt.close(fig)
+    save(fig, ax, "mesh_forces.png")
 
     fig, ax = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
     for n in ("in1", "in2", "s1", "s2"):
@@ -95,32 +108,18 @@ def bench_report(fmu_path, res, out_dir, title: str) -> list:
         ax[1].plot(ang, _series(res, f"housing.{n}.F")[k] / 1e3, lw=0.7, label=n.replace("_", " "))
     ax[1].set_ylabel("housing bearing [kN]")
     ax[1].legend(loc="upper right", fontsize=8, ncol=3)
-    ax[1].set_xlabel("input crank angle [deg]")
-    for a in ax:
-        dead_lines(a, phase2)
-        a.grid(alpha=0.3)
-    fig.tight_layout()
-    files.append(out / "bearing_reactions.png")
-    fig.savefig(files[-1], dpi=110)
-    plt.close(fig)
+    save(fig, ax, "bearing_reactions.png")
 
     duration = float(res.t[-1] + res.dt)
     bare = testbench(fmu_path, speed_rpm=res.speed_rpm, load_nm=res.load_nm, duration=duration, dt=res.dt,
                      start_values={"counterweights": 0}, progress=False)
-    kb = bare.t >= bare.t[-1] - 2 * rev
-    ang_b = np.degrees(np.unwrap(_series(bare, "crank_angle")[kb]))
-    ang_b -= 360.0 * math.floor(ang_b[0] / 360.0)
+    kb, ang_b = _last_two_revolutions(bare, rev)
     fig, ax = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
     for a, comp in zip(ax, ("Mx", "My")):
         a.plot(ang, _series(res, f"shaking.{comp}")[k], lw=0.7, label="with counterweights")
         a.plot(ang_b, _series(bare, f"shaking.{comp}")[kb], lw=0.7, label="without")
         a.set_ylabel(f"shaking moment {comp} [N·m]")
-        a.grid(alpha=0.3)
     ax[0].legend(loc="upper right")
     ax[0].set_title(f"{title}: shaking moments on the housing")
-    ax[1].set_xlabel("input crank angle [deg]")
-    fig.tight_layout()
-    files.append(out / "shaking_moments.png")
-    fig.savefig(files[-1], dpi=110)
-    plt.close(fig)
+    save(fig, ax, "shaking_moments.png", marks=False)
     return files
