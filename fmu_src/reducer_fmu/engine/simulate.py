@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import radau, stepping
-from .kernel import (EL_DEFLECTION, EL_FORCE, EL_SIDE, EL_STIFFNESS, N_EL_OUT, energy_packed,
-                     internal_forces_packed)
+from .ccore import Workspace, core_of
+from .kernel import EL_DEFLECTION, EL_FORCE, EL_SIDE, EL_STIFFNESS, N_EL_OUT
 from .model import Model, State
 
 DEFAULT_TOL = 1e-6
@@ -53,9 +53,13 @@ def step(model: Model, state: State, h: float, *, tol: float = DEFAULT_TOL,
         status, t_reached, h_next, acc, rej = radau.advance_packed(
             F, I, state.y, state.u, state.t, state.t + h, tol, state.h, h_max, max_steps,
             state.Q, state.el, ws)
-    else:   # DOPRI5 and ROS2: the embedded-pair loop, by how the model was compiled
-        status, t_reached, h_next, acc, rej = stepping.advance_packed(
-            F, I, state.y, state.u, state.t, state.t + h, tol, state.h, h_max, max_steps,
+    else:   # DOPRI5 and ROS2: the C core's embedded-pair loop, by how the model was compiled
+        core = core_of(model)
+        ws = state.work.get("core")
+        if ws is None:
+            ws = state.work["core"] = Workspace(core)
+        status, t_reached, h_next, acc, rej = core.advance(
+            ws, state.y, state.u, state.t, state.t + h, tol, state.h, h_max, max_steps,
             state.Q, state.el)
     state.t = t_reached if status else state.t + h
     state.h = h_next
@@ -82,7 +86,7 @@ def probe(model: Model, state: State) -> Probe:
     A = model.arrays
     Q = np.zeros(model.n_dof)
     el = np.zeros((len(model.element_names), N_EL_OUT))
-    internal_forces_packed(*model.packed, state.y, Q, el)
+    core_of(model).internal_forces(state.y, Q, el)
     reaction = np.where(A.prescribed == 1, -(Q + state.u), 0.0)
     if A.mfull.shape[0] > 0:   # inertially coupled: prescribed sources also accelerate their partners
         free = A.prescribed == 0
@@ -95,7 +99,7 @@ def probe(model: Model, state: State) -> Probe:
 
 def total_energy(model: Model, state: State) -> float:
     """Kinetic + potential energy [J]."""
-    return float(energy_packed(*model.packed, state.y))
+    return float(core_of(model).energy(state.y))
 
 
 @dataclass
@@ -227,11 +231,10 @@ def simulate(model: Model, t_end: float, dt: float, *, forces=None, motion=None,
 def accelerations(model: Model, state: State) -> np.ndarray:
     """dv/dt at ``state`` with its current inputs (frame-relative for DOFs in
     rotating frames; 0 for prescribed DOFs)."""
-    from .kernel import rhs_packed
     dy = np.zeros(model.n_state)
     Q = np.zeros(model.n_dof)
     el = np.zeros((len(model.element_names), N_EL_OUT))
-    rhs_packed(*model.packed, state.y, state.u, dy, Q, el)
+    core_of(model).rhs(state.y, state.u, dy, Q, el)
     return dy[model.n_dof:2 * model.n_dof]
 
 

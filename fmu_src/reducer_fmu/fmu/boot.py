@@ -37,7 +37,8 @@ def sources_hash(package_dir) -> str:
     """The hash ``reducer_fmu.fmu.build.engine_hash`` writes into the FMU."""
     package_dir = Path(package_dir)
     h = hashlib.sha256()
-    for p in sorted(p for p in package_dir.rglob("*.py") if "__pycache__" not in p.parts):
+    files = [p for pat in ("*.py", "*.c", "*.h") for p in package_dir.rglob(pat)]
+    for p in sorted(p for p in files if "__pycache__" not in p.parts):
         h.update(str(p.relative_to(package_dir)).encode())
         h.update(p.read_bytes())
     return h.hexdigest()[:16]

@@ -3,9 +3,10 @@
 pythonfmu writes variables without units, so the build adds UnitDefinitions
 (SI base units with display units such as rpm, deg, arcmin, arcsec),
 unit/displayUnit/min/max on every Real, and the InitialUnknowns of the
-ModelStructure. The FMU carries the ``reducer_fmu`` sources in its resources
-with a ``requirements.txt`` of the third-party packages they need, so it runs
-in any Python environment that has those packages and an FMI importer.
+ModelStructure. The FMU carries the ``reducer_fmu`` sources and the C core
+library built from them in its resources, with a ``requirements.txt`` of the
+third-party packages they need, so it runs in any Python environment that has
+those packages and an FMI importer (on the platform it was built on).
 Each FMU is built in a subprocess because pythonfmu caches the slave module
 by name inside one interpreter.
 """
@@ -61,7 +62,12 @@ FmuBuilder.build_FMU(sys.argv[1], dest=sys.argv[2], project_files=sys.argv[3:],
 
 
 def engine_sources():
-    return sorted(p for p in PACKAGE_DIR.rglob("*.py") if "__pycache__" not in p.parts)
+    """What an FMU carries: the Python sources, the C core's sources and the
+    core library built from them (engine/ccore.py loads it)."""
+    from ..engine.ccore import library_path
+    files = [p for pat in ("*.py", "*.c", "*.h") for p in PACKAGE_DIR.rglob(pat)
+             if "__pycache__" not in p.parts]
+    return sorted(files) + [library_path()]
 
 
 def engine_hash() -> str:

@@ -42,7 +42,7 @@ from pythonfmu.variables import Integer, Real
 from ..engine import stepping
 from ..engine.checks import ParameterError
 from ..engine.model import State
-from ..engine.kernel import internal_forces_packed
+from ..engine.ccore import core_of
 from ..engine.equilibrium import NoEquilibrium, static_equilibrium
 from ..engine.simulate import (accelerations, assembled_state, coupled_force, flange_torque, rigid_move,
                                step, transmission_error)
@@ -231,7 +231,6 @@ class ReducerSlave(Fmi2Slave):
         m = self.model
         n = m.n_dof
         i_in, i_fl = m.ports["input"], m.ports["flange"]
-        ratio = m.ratio
         speed_source = self._par["drive_mode"] == 1
         sv = self  # the state object is replaced on restore; always read self.state
 
@@ -275,7 +274,7 @@ class ReducerSlave(Fmi2Slave):
         return float((out.rate_of(self.model, self.state) - self._rate_start[out.name]) / self._rate_h)
 
     def _refresh_derived(self):
-        internal_forces_packed(*self.model.packed, self.state.y, self.state.Q, self.state.el)
+        core_of(self.model).internal_forces(self.state.y, self.state.Q, self.state.el)
 
     def do_step(self, current_time, step_size):
         if self._errors:

@@ -1,0 +1,172 @@
+"""Python binding of the engine's C core (``engine/csrc``), through ctypes.
+
+The core is a plain C99 library (no Python API) that ``pip install`` builds
+into the package as ``_reducer_core*.so`` (setup.py); the native FMUs compile
+the same sources. It takes a model as the packed buffers of
+:func:`~reducer_fmu.engine.packing.pack` and gives the numba kernel's
+results bit for bit (tests/test_ccore.py).
+
+Covered so far: the kernel (forces, right-hand side, energy, elastic
+Jacobian) and the embedded-pair step loop (DOPRI5, ROS2) with event
+location. Radau IIA and the static equilibrium still run in numba only.
+"""
+from __future__ import annotations
+
+import ctypes
+import importlib.machinery
+import weakref
+from pathlib import Path
+
+import numpy as np
+
+_HERE = Path(__file__).resolve().parent
+SOURCES = tuple(_HERE / "csrc" / f for f in ("reducer_core.c", "reducer_step.c"))
+HEADER = _HERE / "csrc" / "reducer_core.h"
+
+_dp = ctypes.POINTER(ctypes.c_double)
+_ip = ctypes.POINTER(ctypes.c_int64)
+
+
+class CoreMissing(ImportError):
+    """The compiled core is not in the package (reinstall with ``pip install -e .``)."""
+
+
+def library_path() -> Path:
+    for suffix in importlib.machinery.EXTENSION_SUFFIXES:
+        p = _HERE / f"_reducer_core{suffix}"
+        if p.exists():
+            return p
+    raise CoreMissing(f"the C core _reducer_core*.so is not in {_HERE}: build it with "
+                      "`pip install -e .` (needs gcc)")
+
+
+class _Model(ctypes.Structure):
+    # rc_model: four counts, two flags, then one pointer per ModelArrays field (reducer_core.h)
+    _fields_ = ([("n", ctypes.c_int64), ("n_el", ctypes.c_int64), ("n_fr", ctypes.c_int64),
+                 ("n_fm", ctypes.c_int64), ("coupled", ctypes.c_int), ("stiff", ctypes.c_int)]
+                + [(f"p{k}", ctypes.c_void_p) for k in range(53)])
+
+
+_lib = None
+
+
+def lib():
+    """The loaded core, with its function signatures declared."""
+    global _lib
+    if _lib is None:
+        L = ctypes.CDLL(str(library_path()))
+        mp = ctypes.POINTER(_Model)
+        L.rc_unpack.argtypes = [_dp, ctypes.c_int64, _ip, ctypes.c_int64, mp]
+        L.rc_unpack.restype = ctypes.c_int
+        L.rc_internal_forces.argtypes = [mp, _dp, _dp, _dp, _dp]
+        L.rc_internal_forces.restype = None
+        L.rc_rhs.argtypes = [mp, _dp, _dp, _dp, _dp, _dp]
+        L.rc_rhs.restype = None
+        L.rc_energy.argtypes = [mp, _dp, _dp, _dp]
+        L.rc_energy.restype = ctypes.c_double
+        L.rc_elastic_stiffness.argtypes = [mp, _dp, _dp, _dp]
+        L.rc_elastic_stiffness.restype = None
+        L.rc_work_new.argtypes = [mp]
+        L.rc_work_new.restype = ctypes.c_void_p
+        L.rc_work_free.argtypes = [ctypes.c_void_p]
+        L.rc_work_free.restype = None
+        L.rc_advance.argtypes = [mp, ctypes.c_void_p, _dp, _dp, ctypes.c_double, ctypes.c_double,
+                                 ctypes.c_double, ctypes.c_double, ctypes.c_double, ctypes.c_int64,
+                                 _dp, _dp, _dp, _ip]
+        L.rc_advance.restype = ctypes.c_int
+        _lib = L
+    return _lib
+
+
+def _d(a: np.ndarray):
+    if a.dtype != np.float64 or not a.flags.c_contiguous:
+        raise TypeError("arrays passed to the C core must be contiguous float64")
+    return a.ctypes.data_as(_dp)
+
+
+class CoreModel:
+    """A model's packed buffers as the C core sees them (kept alive with it).
+    Stateless: the calls write only into the arrays they are given, so one
+    CoreModel serves every state and thread (ctypes releases the GIL)."""
+
+    def __init__(self, F: np.ndarray, I: np.ndarray, name: str = "model", method: str = "dopri5"):
+        self.F, self.I, self.name, self.method = F, I, name, method
+        self._m = _Model()
+        if lib().rc_unpack(F.ctypes.data_as(_dp), F.size, I.ctypes.data_as(_ip), I.size,
+                           ctypes.byref(self._m)) != 0:
+            raise ValueError(f"{name}: packed buffers do not match the C core's layout")
+        self.ref = ctypes.byref(self._m)
+        self.n_dof, self.n_el = int(self._m.n), int(self._m.n_el)
+
+    @classmethod
+    def of(cls, model) -> "CoreModel":
+        return cls(*model.packed, name=model.name, method=model.method)
+
+    def __reduce__(self):       # rebuilt from the buffers: pointers do not travel
+        return (CoreModel, (self.F, self.I, self.name, self.method))
+
+    def internal_forces(self, y, Q, el_out):
+        """As kernel.internal_forces: fills Q and el_out, returns (p_diss, p_par, p_frame)."""
+        p = np.zeros(3)
+        lib().rc_internal_forces(self.ref, _d(y), _d(Q), _d(el_out), _d(p))
+        return tuple(p)
+
+    def rhs(self, y, u, dy, Q, el_out):
+        """As kernel.rhs: dy = f(y) with external forces u."""
+        lib().rc_rhs(self.ref, _d(y), _d(u), _d(dy), _d(Q), _d(el_out))
+
+    def energy(self, y) -> float:
+        """As kernel.energy: kinetic plus potential energy [J]."""
+        Q = np.zeros(self.n_dof)
+        el = np.zeros((self.n_el, 11))
+        return lib().rc_energy(self.ref, _d(y), _d(Q), _d(el))
+
+    def elastic_stiffness(self, y, el_out, K):
+        """As kernel.elastic_stiffness: K = -dQ/dq from el_out's local stiffnesses."""
+        lib().rc_elastic_stiffness(self.ref, _d(y), _d(el_out), _d(K))
+
+    def advance(self, ws: "Workspace", y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
+        """As stepping.advance_packed (DOPRI5, or ROS2 for a stiff model):
+        (status, t_reached, h_next, n_accepted, n_rejected)."""
+        if self.method == "radau":
+            raise NotImplementedError(f"{self.name}: Radau IIA is not in the C core yet")
+        status = lib().rc_advance(self.ref, ws.ptr, _d(y), _d(u), t0, t1, tol, h, h_max,
+                                  int(max_steps), _d(Q), _d(el_out), _d(ws.out),
+                                  ws.counts.ctypes.data_as(_ip))
+        return (int(status), float(ws.out[0]), float(ws.out[1]), int(ws.counts[0]),
+                int(ws.counts[1]))
+
+
+class Workspace:
+    """Scratch of the C step loop for one state (rc_work), freed with it."""
+
+    def __init__(self, core: CoreModel):
+        self.core = core          # the model view must outlive the workspace
+        self.ptr = lib().rc_work_new(core.ref)
+        if not self.ptr:
+            raise MemoryError("rc_work_new failed")
+        self._free = lib().rc_work_free
+        self.out = np.zeros(2)
+        self.counts = np.zeros(2, dtype=np.int64)
+
+    def __del__(self):
+        if getattr(self, "ptr", None):
+            self._free(self.ptr)
+            self.ptr = None
+
+    def __reduce__(self):       # a fresh workspace: scratch does not travel
+        return (Workspace, (self.core,))
+
+
+_cores: dict = {}
+
+
+def core_of(model) -> CoreModel:
+    """The model's CoreModel, made once per model (dropped with the model)."""
+    key = id(model)
+    hit = _cores.get(key)
+    if hit is not None and hit[0]() is model:
+        return hit[1]
+    core = CoreModel.of(model)
+    _cores[key] = (weakref.ref(model, lambda _, k=key: _cores.pop(k, None)), core)
+    return core

@@ -1,0 +1,722 @@
+/* reducer_core: kernel and element laws (the C twin of engine/laws.py and
+ * engine/kernel.py; docs/engine.md has the equations and sign conventions:
+ * an element's positive force pushes its driven side forward, the
+ * generalised force on DOF j is -F dd/dq_j). The operations are written in
+ * the order of the Python sources so both give the same floating-point results. */
+#include "reducer_core.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define RC_PI 3.141592653589793   /* math.pi */
+#define ELO(e, c) el_out[(e) * RC_N_EL_OUT + (c)]
+
+/* ---- packed buffers ---------------------------------------------------- */
+
+int rc_unpack(const double *F, int64_t nF, const int64_t *I, int64_t nI, rc_model *A)
+{
+    const void *p[RC_N_FIELDS];
+    int64_t len[RC_N_FIELDS];
+    if (nI < 3 * RC_N_FIELDS)
+        return -1;
+    for (int k = 0; k < RC_N_FIELDS; k++) {
+        int64_t off = I[3 * k], l = I[3 * k + 1], buf = I[3 * k + 2];
+        if (off < 0 || l < 0 || (buf == 0 ? off + l > nF : off + l > nI))
+            return -1;
+        p[k] = buf == 0 ? (const void *)(F + off) : (const void *)(I + off);
+        len[k] = l;
+    }
+    memset(A, 0, sizeof *A);
+#define FLD(name, k) A->name = p[k]
+    FLD(mass, 0); FLD(mfull, 1); FLD(minv, 2); FLD(lin_K, 3); FLD(lin_C, 4); FLD(prescribed, 5);
+    FLD(pos_scale, 6); FLD(vel_scale, 7); FLD(cmb_ptr, 8); FLD(cmb_dof, 9); FLD(cmb_coef, 10);
+    FLD(cmb_off, 11); FLD(el_ptr, 12); FLD(el_dof, 13); FLD(el_coef, 14); FLD(el_drive, 15);
+    FLD(el_k, 16); FLD(el_s, 17); FLD(el_gap, 18); FLD(el_damp, 19); FLD(el_e0, 20); FLD(el_eta, 21);
+    FLD(el_feps, 22); FLD(el_veps, 23); FLD(el_phase, 24); FLD(el_rp_ptr, 25); FLD(el_te_ptr, 26);
+    FLD(el_ycmb, 27); FLD(rp_el, 28); FLD(rp_order, 29); FLD(rp_amp, 30); FLD(rp_ph, 31);
+    FLD(te_el, 32); FLD(te_cmb, 33); FLD(te_order, 34); FLD(te_amp, 35); FLD(te_ph, 36);
+    FLD(fr_ptr, 37); FLD(fr_dof, 38); FLD(fr_coef, 39); FLD(fr_cv, 40); FLD(fr_tc, 41);
+    FLD(fr_ueps, 42); FLD(fm_x, 43); FLD(fm_y, 44); FLD(fm_mass, 45); FLD(fm_ox, 46); FLD(fm_oy, 47);
+    FLD(fm_cmb, 48); FLD(el_kind, 49); FLD(el_par, 50); FLD(el_ref, 51); FLD(bias, 52);
+#undef FLD
+    A->n = len[0];
+    A->n_el = len[21];
+    A->n_fr = len[40];
+    A->n_fm = len[43];
+    A->coupled = len[1] > 0;
+    A->stiff = len[3] > 0;
+    if (len[1] != 0 && len[1] != A->n * A->n)
+        return -1;
+    if (len[16] != 3 * A->n_el || len[50] != 3 * A->n_el || len[51] != 3 * A->n_el)
+        return -1;
+    return 0;
+}
+
+/* ---- laws (engine/laws.py) --------------------------------------------- */
+
+static double curve_force(double s, double k1, double k2, double k3, double s1, double s2)
+{
+    double a = fabs(s), f;
+    if (a <= s1)
+        f = k1 * a;
+    else if (a <= s2)
+        f = k1 * s1 + k2 * (a - s1);
+    else
+        f = k1 * s1 + k2 * (s2 - s1) + k3 * (a - s2);
+    return s >= 0.0 ? f : -f;
+}
+
+static double curve_energy(double s, double k1, double k2, double k3, double s1, double s2)
+{
+    double a = fabs(s);
+    if (a <= s1)
+        return 0.5 * k1 * a * a;
+    double e1 = 0.5 * k1 * s1 * s1, f1 = k1 * s1;
+    if (a <= s2) {
+        double x = a - s1;
+        return e1 + f1 * x + 0.5 * k2 * x * x;
+    }
+    double x2 = s2 - s1;
+    double e2 = e1 + f1 * x2 + 0.5 * k2 * x2 * x2;
+    double f2 = f1 + k2 * x2;
+    double x = a - s2;
+    return e2 + f2 * x + 0.5 * k3 * x * x;
+}
+
+static double curve_slope(double s, double k1, double k2, double k3, double s1, double s2)
+{
+    double a = fabs(s);
+    if (a <= s1)
+        return k1;
+    if (a <= s2)
+        return k2;
+    return k3;
+}
+
+static double dead_zone(double d, double gap, int *side)
+{
+    if (d > gap) { *side = 1; return d - gap; }
+    if (d < -gap) { *side = -1; return d + gap; }
+    *side = 0;
+    return 0.0;
+}
+
+static double contact_force(double fc, double fd, int side, int has_gap)
+{
+    if (!has_gap)
+        return fc + fd;
+    if (side > 0) {
+        if (fc + fd <= 0.0)
+            return 0.0;
+        return fc + fmin(fc, fd);
+    }
+    if (side < 0) {
+        if (fc + fd >= 0.0)
+            return 0.0;
+        return fc + fmax(fc, fd);
+    }
+    return 0.0;
+}
+
+static double loss_factor(double force, double drive_speed, double eta, double feps, double veps)
+{
+    if (eta == 1.0)
+        return 1.0;
+    double sigma = tanh(force / feps) * tanh(drive_speed / veps);
+    double inv = 1.0 / eta;
+    return 0.5 * (inv + eta) + 0.5 * sigma * (inv - eta);
+}
+
+static double friction_force(double u, double cv, double tc, double ueps)
+{
+    return cv * u + tc * tanh(u / ueps);
+}
+
+static int law_region(double s, int side, double fc, double fd, int has_gap, double s1, double s2)
+{
+    double a = fabs(s);
+    int seg = a <= s1 ? 0 : (a <= s2 ? 1 : 2);
+    if (!has_gap)
+        return seg;
+    int mode = 0;
+    if (side > 0)
+        mode = fc + fd <= 0.0 ? 0 : (fd < fc ? 1 : 2);
+    else if (side < 0)
+        mode = fc + fd >= 0.0 ? 0 : (fd > fc ? 1 : 2);
+    return 9 * (side + 1) + 3 * mode + seg;
+}
+
+/* ---- kernel (engine/kernel.py) ----------------------------------------- */
+
+static inline void combination(const rc_model *A, int64_t c, const double *y, int64_t n,
+                               double *val, double *rate)
+{
+    double v = A->cmb_off[c], r = 0.0;
+    for (int64_t j = A->cmb_ptr[c]; j < A->cmb_ptr[c + 1]; j++) {
+        int64_t d = A->cmb_dof[j];
+        v += A->cmb_coef[j] * y[d];
+        r += A->cmb_coef[j] * y[n + d];
+    }
+    *val = v;
+    *rate = r;
+}
+
+static void radial_bearing(const rc_model *A, int64_t e, const double *y, int64_t n, double *Q,
+                           double *el_out, double *pd, double *pp)
+{
+    double dx = A->el_e0[e], dxd = 0.0, dy, dyd;
+    for (int64_t j = A->el_ptr[e]; j < A->el_ptr[e + 1]; j++) {
+        dx += A->el_coef[j] * y[A->el_dof[j]];
+        dxd += A->el_coef[j] * y[n + A->el_dof[j]];
+    }
+    int64_t c = A->el_ycmb[e];
+    combination(A, c, y, n, &dy, &dyd);
+    int64_t crank = -1;
+    double gxc = 0.0, gyc = 0.0;
+    int64_t kind = A->el_kind[e];
+    if (kind == RC_KIND_ECCENTRIC) {
+        crank = A->el_ref[3 * e];
+        double ecc = A->el_par[3 * e];
+        double ang = y[crank] + A->el_par[3 * e + 1];
+        double ca = cos(ang), sa = sin(ang);
+        gxc = ecc * sa;
+        gyc = -ecc * ca;
+        dx -= ecc * ca;
+        dy -= ecc * sa;
+        dxd += gxc * y[n + crank];
+        dyd += gyc * y[n + crank];
+    }
+    int64_t frame = kind == RC_KIND_RADIAL ? A->el_ref[3 * e] : -1;
+    if (frame >= 0) {
+        double th, om;
+        combination(A, frame, y, n, &th, &om);
+        dxd -= om * dy;
+        dyd += om * dx;
+    }
+    double r = sqrt(dx * dx + dy * dy);
+    double gap = A->el_gap[e], k = A->el_k[3 * e], damp = A->el_damp[e];
+    double rd = r > 0.0 ? (dx * dxd + dy * dyd) / r : 0.0;
+    double fx, fy, f, s, p_diss;
+    int side, region;
+    if (gap > 0.0) {
+        s = dead_zone(r, gap, &side);
+        double fc = k * s;
+        double fd = side == 0 ? 0.0 : damp * rd;
+        f = contact_force(fc, fd, side, 1);
+        fx = side != 0 ? f * dx / r : 0.0;
+        fy = side != 0 ? f * dy / r : 0.0;
+        p_diss = (f - fc) * rd;
+        region = law_region(s, side, fc, fd, 1, INFINITY, INFINITY);
+    } else {
+        side = 1;
+        s = r;
+        fx = k * dx + damp * dxd;
+        fy = k * dy + damp * dyd;
+        f = sqrt(fx * fx + fy * fy);
+        p_diss = damp * (dxd * dxd + dyd * dyd);
+        region = 0;
+    }
+    for (int64_t j = A->el_ptr[e]; j < A->el_ptr[e + 1]; j++)
+        Q[A->el_dof[j]] -= fx * A->el_coef[j];
+    for (int64_t j = A->cmb_ptr[c]; j < A->cmb_ptr[c + 1]; j++)
+        Q[A->cmb_dof[j]] -= fy * A->cmb_coef[j];
+    if (crank >= 0)
+        Q[crank] -= fx * gxc + fy * gyc;
+    if (frame >= 0) {
+        double tq = dx * fy - dy * fx;
+        for (int64_t j = A->cmb_ptr[frame]; j < A->cmb_ptr[frame + 1]; j++)
+            Q[A->cmb_dof[j]] -= tq * A->cmb_coef[j];
+    }
+    ELO(e, RC_EL_FX) = fx;
+    ELO(e, RC_EL_FY) = fy;
+    ELO(e, RC_EL_DEFLECTION) = r;
+    ELO(e, RC_EL_FORCE) = f;
+    ELO(e, RC_EL_SIDE) = side;
+    ELO(e, RC_EL_KSCALE) = 1.0;
+    ELO(e, RC_EL_RATE) = rd;
+    ELO(e, RC_EL_STIFFNESS) = side == 0 ? 0.0 : k;
+    ELO(e, RC_EL_REGION) = region;
+    *pd = p_diss;
+    *pp = 0.0;
+}
+
+static void unbalance(const rc_model *A, int64_t e, const double *y, int64_t n, double *Q,
+                      double *el_out, const double *acc, int with_acc)
+{
+    int64_t th = A->el_ref[3 * e], cx = A->el_ref[3 * e + 1], cy = A->el_ref[3 * e + 2];
+    double mr = A->el_par[3 * e];
+    double ang = y[th] + A->el_par[3 * e + 1];
+    double ca = cos(ang), sa = sin(ang);
+    double w = y[n + th];
+    double fx = mr * w * w * ca;
+    double fy = mr * w * w * sa;
+    if (with_acc) {
+        double al = acc[th];
+        fx += mr * al * sa;
+        fy -= mr * al * ca;
+    }
+    if (cx >= 0) {
+        Q[cx] += fx;
+        Q[cy] += fy;
+        if (with_acc)
+            Q[th] += mr * (acc[cx] * sa - acc[cy] * ca);
+    }
+    ELO(e, RC_EL_FX) = fx;
+    ELO(e, RC_EL_FY) = fy;
+    ELO(e, RC_EL_DEFLECTION) = 0.0;
+    ELO(e, RC_EL_FORCE) = sqrt(fx * fx + fy * fy);
+    ELO(e, RC_EL_SIDE) = 1;
+    ELO(e, RC_EL_KSCALE) = 1.0;
+    ELO(e, RC_EL_RATE) = 0.0;
+    ELO(e, RC_EL_STIFFNESS) = 0.0;
+    ELO(e, RC_EL_REGION) = 0;
+}
+
+typedef struct { double rx, ry, a, beta, ad, bd, ca, sa, rel; } orbit_geo;
+
+static orbit_geo orbit_geometry(const rc_model *A, int64_t e, const double *y, int64_t n)
+{
+    orbit_geo g;
+    double rxd, ryd, ref, refd;
+    combination(A, A->el_ref[3 * e], y, n, &g.rx, &rxd);
+    combination(A, A->el_ref[3 * e + 1], y, n, &g.ry, &ryd);
+    combination(A, A->el_ref[3 * e + 2], y, n, &ref, &refd);
+    double a2 = g.rx * g.rx + g.ry * g.ry;
+    g.a = sqrt(a2);
+    double rel = atan2(g.ry, g.rx) - ref;
+    rel -= 2.0 * RC_PI * floor(rel / (2.0 * RC_PI) + 0.5);
+    g.beta = ref + rel;
+    g.ad = (g.rx * rxd + g.ry * ryd) / g.a;
+    g.bd = (g.rx * ryd - g.ry * rxd) / a2;
+    g.ca = A->el_par[3 * e] / g.a;
+    g.sa = g.ca < 1.0 ? sqrt(1.0 - g.ca * g.ca) : NAN;
+    g.rel = rel;
+    return g;
+}
+
+static void orbit_mesh(const rc_model *A, int64_t e, const double *y, int64_t n, double *Q,
+                       double *el_out, double *pd, double *pp)
+{
+    double c_rb = A->el_par[3 * e], zb = A->el_par[3 * e + 2];
+    orbit_geo g = orbit_geometry(A, e, y, n);
+    double w;
+    if (g.ca < 1.0) {
+        double alpha = acos(g.ca);
+        w = c_rb * (tan(alpha) - alpha - A->el_par[3 * e + 1]);
+    } else {
+        w = NAN;
+    }
+    double wd = g.sa * g.ad;
+    double kscale = 1.0, kdot = 0.0;
+    if (A->el_rp_ptr[e + 1] > A->el_rp_ptr[e]) {
+        double psi, psid;
+        combination(A, A->el_phase[e], y, n, &psi, &psid);
+        psi += zb * g.rel;
+        for (int64_t r = A->el_rp_ptr[e]; r < A->el_rp_ptr[e + 1]; r++) {
+            double arg = A->rp_order[r] * psi + A->rp_ph[r];
+            kscale += A->rp_amp[r] * cos(arg);
+            kdot -= A->rp_amp[r] * A->rp_order[r] * sin(arg) * psid;
+        }
+    }
+    double d = A->el_e0[e] + c_rb * g.beta;
+    double dd = c_rb * g.bd;
+    double te_b = 0.0;
+    for (int64_t r = A->el_te_ptr[e]; r < A->el_te_ptr[e + 1]; r++) {
+        double psi, psid;
+        combination(A, A->te_cmb[r], y, n, &psi, &psid);
+        double arg = A->te_order[r] * (psi + zb * g.rel) + A->te_ph[r];
+        double gr = A->te_amp[r] * A->te_order[r] * cos(arg);
+        d += A->te_amp[r] * sin(arg);
+        dd += gr * (psid + zb * g.bd);
+        te_b += gr * zb;
+    }
+    for (int64_t j = A->el_ptr[e]; j < A->el_ptr[e + 1]; j++) {
+        d += A->el_coef[j] * y[A->el_dof[j]];
+        dd += A->el_coef[j] * y[n + A->el_dof[j]];
+    }
+    double gap = A->el_gap[e];
+    double k1 = A->el_k[3 * e] * kscale, k2 = A->el_k[3 * e + 1] * kscale, k3 = A->el_k[3 * e + 2] * kscale;
+    double s1 = A->el_s[2 * e], s2 = A->el_s[2 * e + 1];
+    double damp = A->el_damp[e];
+    double dp = d + w, dm = d - w;
+    double sp = dp > gap ? dp - gap : 0.0;
+    double sm = dm < -gap ? dm + gap : 0.0;
+    int side_p = dp > gap ? 1 : 0;
+    int side_m = dm < -gap ? -1 : 0;
+    double fcp = curve_force(sp, k1, k2, k3, s1, s2);
+    double fcm = curve_force(sm, k1, k2, k3, s1, s2);
+    double fdp = side_p != 0 ? damp * (dd + wd) : 0.0;
+    double fdm = side_m != 0 ? damp * (dd - wd) : 0.0;
+    double fp = contact_force(fcp, fdp, side_p, 1);
+    double fm = contact_force(fcm, fdm, side_m, 1);
+    double f = fp + fm;
+    double cb = (c_rb + te_b) / (g.a * g.a);
+    double frx = f * cb * (-g.ry) + (fp - fm) * g.sa * g.rx / g.a;
+    double fry = f * cb * g.rx + (fp - fm) * g.sa * g.ry / g.a;
+    int64_t cx = A->el_ref[3 * e], cy = A->el_ref[3 * e + 1], cr = A->el_ref[3 * e + 2];
+    for (int64_t j = A->cmb_ptr[cx]; j < A->cmb_ptr[cx + 1]; j++)
+        Q[A->cmb_dof[j]] -= frx * A->cmb_coef[j];
+    for (int64_t j = A->cmb_ptr[cy]; j < A->cmb_ptr[cy + 1]; j++)
+        Q[A->cmb_dof[j]] -= fry * A->cmb_coef[j];
+    for (int64_t j = A->el_ptr[e]; j < A->el_ptr[e + 1]; j++)
+        Q[A->el_dof[j]] -= f * A->el_coef[j];
+    for (int64_t r = A->el_te_ptr[e]; r < A->el_te_ptr[e + 1]; r++) {
+        int64_t c = A->te_cmb[r];
+        double psi, psid;
+        combination(A, c, y, n, &psi, &psid);
+        double gr = A->te_amp[r] * A->te_order[r] * cos(A->te_order[r] * (psi + zb * g.rel) + A->te_ph[r]);
+        for (int64_t j = A->cmb_ptr[c]; j < A->cmb_ptr[c + 1]; j++)
+            Q[A->cmb_dof[j]] -= f * gr * A->cmb_coef[j];
+        for (int64_t j = A->cmb_ptr[cr]; j < A->cmb_ptr[cr + 1]; j++)
+            Q[A->cmb_dof[j]] += f * gr * zb * A->cmb_coef[j];
+    }
+    *pd = (fp - fcp) * (dd + wd) + (fm - fcm) * (dd - wd);
+    *pp = 0.0;
+    if (kdot != 0.0)
+        *pp = kdot / kscale * (curve_energy(sp, k1, k2, k3, s1, s2) + curve_energy(sm, k1, k2, k3, s1, s2));
+    ELO(e, RC_EL_DEFLECTION) = d;
+    ELO(e, RC_EL_FORCE) = f;
+    ELO(e, RC_EL_SIDE) = side_p != 0 ? side_p : side_m;
+    ELO(e, RC_EL_KSCALE) = kscale;
+    ELO(e, RC_EL_RATE) = dd;
+    ELO(e, RC_EL_STIFFNESS) = side_p != 0 ? curve_slope(sp, k1, k2, k3, s1, s2) : 0.0;
+    ELO(e, RC_EL_STIFFNESS_NEG) = side_m != 0 ? curve_slope(sm, k1, k2, k3, s1, s2) : 0.0;
+    ELO(e, RC_EL_DEPTH) = w;
+    ELO(e, RC_EL_REGION) = 32 * law_region(sp, side_p, fcp, fdp, 1, s1, s2) +
+        law_region(sm, side_m, fcm, fdm, 1, s1, s2);
+    ELO(e, RC_EL_FX) = frx;
+    ELO(e, RC_EL_FY) = fry;
+}
+
+static void linear_element(const rc_model *A, int64_t e, const double *y, int64_t n, double *Q,
+                           double *el_out, double *pd, double *pp)
+{
+    double kscale = 1.0, kdot = 0.0;
+    if (A->el_rp_ptr[e + 1] > A->el_rp_ptr[e]) {
+        double psi, psid;
+        combination(A, A->el_phase[e], y, n, &psi, &psid);
+        for (int64_t r = A->el_rp_ptr[e]; r < A->el_rp_ptr[e + 1]; r++) {
+            double arg = A->rp_order[r] * psi + A->rp_ph[r];
+            kscale += A->rp_amp[r] * cos(arg);
+            kdot -= A->rp_amp[r] * A->rp_order[r] * sin(arg) * psid;
+        }
+    }
+    double d = A->el_e0[e], dd = 0.0;
+    for (int64_t r = A->el_te_ptr[e]; r < A->el_te_ptr[e + 1]; r++) {
+        double psi, psid;
+        combination(A, A->te_cmb[r], y, n, &psi, &psid);
+        double arg = A->te_order[r] * psi + A->te_ph[r];
+        d += A->te_amp[r] * sin(arg);
+        dd += A->te_amp[r] * A->te_order[r] * cos(arg) * psid;
+    }
+    double wdrive = 0.0;
+    for (int64_t j = A->el_ptr[e]; j < A->el_ptr[e + 1]; j++) {
+        int64_t k = A->el_dof[j];
+        d += A->el_coef[j] * y[k];
+        dd += A->el_coef[j] * y[n + k];
+        if (A->el_drive[j])
+            wdrive += A->el_coef[j] * y[n + k];
+    }
+    double gap = A->el_gap[e];
+    int has_gap = gap > 0.0, side;
+    double s = dead_zone(d, gap, &side);
+    if (!has_gap)
+        side = d >= 0.0 ? 1 : -1;
+    double k1 = A->el_k[3 * e] * kscale, k2 = A->el_k[3 * e + 1] * kscale, k3 = A->el_k[3 * e + 2] * kscale;
+    double s1 = A->el_s[2 * e], s2 = A->el_s[2 * e + 1];
+    double fc = curve_force(s, k1, k2, k3, s1, s2);
+    double fd = (has_gap && side == 0) ? 0.0 : A->el_damp[e] * dd;
+    double f = contact_force(fc, fd, side, has_gap);
+    double g = loss_factor(f, wdrive, A->el_eta[e], A->el_feps[e], A->el_veps[e]);
+    for (int64_t j = A->el_ptr[e]; j < A->el_ptr[e + 1]; j++) {
+        int64_t k = A->el_dof[j];
+        if (A->el_drive[j])
+            Q[k] -= f * g * A->el_coef[j];
+        else
+            Q[k] -= f * A->el_coef[j];
+    }
+    for (int64_t r = A->el_te_ptr[e]; r < A->el_te_ptr[e + 1]; r++) {
+        int64_t c = A->te_cmb[r];
+        double psi, psid;
+        combination(A, c, y, n, &psi, &psid);
+        double grad = A->te_amp[r] * A->te_order[r] * cos(A->te_order[r] * psi + A->te_ph[r]);
+        for (int64_t j = A->cmb_ptr[c]; j < A->cmb_ptr[c + 1]; j++)
+            Q[A->cmb_dof[j]] -= f * grad * A->cmb_coef[j];
+    }
+    *pd = (f - fc) * dd + (g - 1.0) * f * wdrive;
+    *pp = kdot != 0.0 ? kdot / kscale * curve_energy(s, k1, k2, k3, s1, s2) : 0.0;
+    ELO(e, RC_EL_DEFLECTION) = d;
+    ELO(e, RC_EL_FORCE) = f;
+    ELO(e, RC_EL_SIDE) = side;
+    ELO(e, RC_EL_KSCALE) = kscale;
+    ELO(e, RC_EL_RATE) = dd;
+    ELO(e, RC_EL_STIFFNESS) = (has_gap && side == 0) ? 0.0 : curve_slope(s, k1, k2, k3, s1, s2);
+    ELO(e, RC_EL_REGION) = law_region(s, side, fc, fd, has_gap, s1, s2);
+    ELO(e, RC_EL_FX) = f;
+    ELO(e, RC_EL_FY) = 0.0;
+}
+
+static void force_element(const rc_model *A, int64_t e, const double *y, int64_t n, double *Q,
+                          double *el_out, double *pd, double *pp)
+{
+    int64_t kind = A->el_kind[e];
+    if (kind == RC_KIND_RADIAL || kind == RC_KIND_ECCENTRIC)
+        radial_bearing(A, e, y, n, Q, el_out, pd, pp);
+    else if (kind == RC_KIND_UNBALANCE) {
+        unbalance(A, e, y, n, Q, el_out, y, 0);
+        *pd = 0.0;
+        *pp = 0.0;
+    } else if (kind == RC_KIND_ORBIT_MESH)
+        orbit_mesh(A, e, y, n, Q, el_out, pd, pp);
+    else
+        linear_element(A, e, y, n, Q, el_out, pd, pp);
+}
+
+void rc_internal_forces(const rc_model *A, const double *y, double *Q, double *el_out, double *p)
+{
+    int64_t n = A->n;
+    for (int64_t i = 0; i < n; i++)
+        Q[i] = A->bias[i];
+    double p_diss = 0.0, p_par = 0.0;
+    for (int64_t e = 0; e < A->n_el; e++) {
+        double pd, pp;
+        force_element(A, e, y, n, Q, el_out, &pd, &pp);
+        p_diss += pd;
+        p_par += pp;
+    }
+    for (int64_t r = 0; r < A->n_fr; r++) {
+        double w = 0.0;
+        for (int64_t j = A->fr_ptr[r]; j < A->fr_ptr[r + 1]; j++)
+            w += A->fr_coef[j] * y[n + A->fr_dof[j]];
+        double tau = friction_force(w, A->fr_cv[r], A->fr_tc[r], A->fr_ueps[r]);
+        for (int64_t j = A->fr_ptr[r]; j < A->fr_ptr[r + 1]; j++)
+            Q[A->fr_dof[j]] -= tau * A->fr_coef[j];
+        p_diss += tau * w;
+    }
+    /* rotating frames: Coriolis and centrifugal forces from the frame's actual
+     * speed, and the reaction -2 m W r.v_rel on the frame's rotation */
+    double p_frame = 0.0;
+    for (int64_t r = 0; r < A->n_fm; r++) {
+        int64_t c = A->fm_cmb[r];
+        double th, om;
+        combination(A, c, y, n, &th, &om);
+        int64_t ix = A->fm_x[r], iy = A->fm_y[r];
+        double px = y[ix] + A->fm_ox[r], py = y[iy] + A->fm_oy[r];
+        double vx = y[n + ix], vy = y[n + iy];
+        double m = A->fm_mass[r];
+        double fx = m * (2.0 * om * vy + om * om * px);
+        double fy = m * (-2.0 * om * vx + om * om * py);
+        Q[ix] += fx;
+        Q[iy] += fy;
+        double tau = -2.0 * m * om * (px * vx + py * vy);
+        for (int64_t j = A->cmb_ptr[c]; j < A->cmb_ptr[c + 1]; j++)
+            Q[A->cmb_dof[j]] += tau * A->cmb_coef[j];
+        p_frame += fx * vx + fy * vy + tau * om;
+    }
+    p[0] = p_diss;
+    p[1] = p_par;
+    p[2] = p_frame;
+}
+
+static void coupled_accelerations(const rc_model *A, const double *y, const double *u,
+                                  const double *Q, double *dy)
+{
+    int64_t n = A->n;
+    for (int64_t i = 0; i < n; i++) {
+        dy[i] = y[n + i];
+        if (A->prescribed[i]) {
+            dy[n + i] = 0.0;
+            continue;
+        }
+        double acc = 0.0;
+        for (int64_t j = 0; j < n; j++)
+            if (!A->prescribed[j])
+                acc += A->minv[i * n + j] * (Q[j] + u[j]);
+        dy[n + i] = acc;
+    }
+    for (int64_t i = 0; i < n; i++) {
+        double v = y[n + i];
+        if (A->prescribed[i]) {
+            double ma = 0.0;
+            for (int64_t j = 0; j < n; j++)
+                ma += A->mfull[i * n + j] * dy[n + j];
+            dy[2 * n + i] = (ma - Q[i]) * v;
+        } else {
+            dy[2 * n + i] = u[i] * v;
+        }
+    }
+}
+
+static void accelerations(const rc_model *A, const double *y, const double *u, const double *Q, double *dy)
+{
+    int64_t n = A->n;
+    if (A->coupled) {
+        coupled_accelerations(A, y, u, Q, dy);
+        return;
+    }
+    for (int64_t i = 0; i < n; i++) {
+        double v = y[n + i];
+        dy[i] = v;
+        if (A->prescribed[i]) {
+            dy[n + i] = 0.0;
+            dy[2 * n + i] = -Q[i] * v;
+        } else {
+            dy[n + i] = (Q[i] + u[i]) / A->mass[i];
+            dy[2 * n + i] = u[i] * v;
+        }
+    }
+}
+
+void rc_rhs(const rc_model *A, const double *y, const double *u, double *dy, double *Q, double *el_out)
+{
+    int64_t n = A->n;
+    double p[3];
+    rc_internal_forces(A, y, Q, el_out, p);
+    dy[3 * n] = p[0];
+    dy[3 * n + 1] = p[1];
+    dy[3 * n + 2] = p[2];
+    accelerations(A, y, u, Q, dy);
+    /* unbalances: their acceleration terms from the first pass's accelerations
+     * (dy[n:2n] is not written until the second pass) */
+    int again = 0;
+    for (int64_t e = 0; e < A->n_el; e++) {
+        if (A->el_kind[e] != RC_KIND_UNBALANCE)
+            continue;
+        int64_t th = A->el_ref[3 * e], cx = A->el_ref[3 * e + 1], cy = A->el_ref[3 * e + 2];
+        double mr = A->el_par[3 * e], ang = y[th] + A->el_par[3 * e + 1];
+        if (cx >= 0) {
+            double w = y[n + th];
+            Q[cx] -= mr * w * w * cos(ang);
+            Q[cy] -= mr * w * w * sin(ang);
+        }
+        unbalance(A, e, y, n, Q, el_out, dy + n, 1);
+        again = again || cx >= 0;
+    }
+    if (again)
+        accelerations(A, y, u, Q, dy);
+}
+
+double rc_energy(const rc_model *A, const double *y, double *Q, double *el_out)
+{
+    int64_t n = A->n, n_el = A->n_el;
+    double p[3];
+    rc_internal_forces(A, y, Q, el_out, p);
+    double t_kin = 0.0;
+    if (A->coupled) {
+        for (int64_t i = 0; i < n; i++)
+            for (int64_t j = 0; j < n; j++)
+                t_kin += 0.5 * y[n + i] * A->mfull[i * n + j] * y[n + j];
+    } else {
+        for (int64_t i = 0; i < n; i++)
+            t_kin += 0.5 * A->mass[i] * (y[n + i] * y[n + i]);
+    }
+    for (int64_t e = 0; e < n_el; e++) {
+        if (A->el_kind[e] == RC_KIND_UNBALANCE && A->el_ref[3 * e + 1] >= 0) {
+            int64_t th = A->el_ref[3 * e], cx = A->el_ref[3 * e + 1], cy = A->el_ref[3 * e + 2];
+            double ang = y[th] + A->el_par[3 * e + 1];
+            t_kin += A->el_par[3 * e] * y[n + th] * (y[n + cy] * cos(ang) - y[n + cx] * sin(ang));
+        }
+    }
+    double v_pot = 0.0;
+    for (int64_t i = 0; i < n; i++)
+        v_pot -= A->bias[i] * y[i];
+    for (int64_t e = 0; e < n_el; e++) {
+        double ks = ELO(e, RC_EL_KSCALE);
+        double k1 = A->el_k[3 * e] * ks, k2 = A->el_k[3 * e + 1] * ks, k3 = A->el_k[3 * e + 2] * ks;
+        double s1 = A->el_s[2 * e], s2 = A->el_s[2 * e + 1];
+        if (A->el_kind[e] == RC_KIND_ORBIT_MESH) {
+            double d = ELO(e, RC_EL_DEFLECTION), w = ELO(e, RC_EL_DEPTH), gap = A->el_gap[e];
+            double sp = d + w > gap ? d + w - gap : 0.0;
+            double sm = d - w < -gap ? d - w + gap : 0.0;
+            v_pot += curve_energy(sp, k1, k2, k3, s1, s2);
+            v_pot += curve_energy(sm, k1, k2, k3, s1, s2);
+            continue;
+        }
+        int side;
+        double s = dead_zone(ELO(e, RC_EL_DEFLECTION), A->el_gap[e], &side);
+        v_pot += curve_energy(s, k1, k2, k3, s1, s2);
+    }
+    return t_kin + v_pot;
+}
+
+/* k g g^T of one flank of an orbit mesh (TE gradients left out). Parts of
+ * the gradient: 0 the element's own terms (weight 1), 1 the x combination
+ * (gx), 2 the y combination (gy). */
+static void orbit_stiffness(const rc_model *A, int64_t e, const double *y, int64_t n, double k,
+                            double sign, double *K)
+{
+    if (k == 0.0)
+        return;
+    orbit_geo g = orbit_geometry(A, e, y, n);
+    double cb = A->el_par[3 * e] / (g.a * g.a);
+    double gx = -cb * g.ry + sign * g.sa * g.rx / g.a;
+    double gy = cb * g.rx + sign * g.sa * g.ry / g.a;
+    int64_t lo[3], hi[3];
+    double wt[3] = {1.0, gx, gy};
+    const int64_t *dof[3];
+    const double *coef[3];
+    lo[0] = A->el_ptr[e]; hi[0] = A->el_ptr[e + 1]; dof[0] = A->el_dof; coef[0] = A->el_coef;
+    for (int p = 1; p < 3; p++) {
+        int64_t c = A->el_ref[3 * e + p - 1];
+        lo[p] = A->cmb_ptr[c]; hi[p] = A->cmb_ptr[c + 1]; dof[p] = A->cmb_dof; coef[p] = A->cmb_coef;
+    }
+    for (int p = 0; p < 3; p++)
+        for (int64_t ja = lo[p]; ja < hi[p]; ja++)
+            for (int q = 0; q < 3; q++)
+                for (int64_t jb = lo[q]; jb < hi[q]; jb++)
+                    K[dof[p][ja] * n + dof[q][jb]] += k * wt[p] * coef[p][ja] * wt[q] * coef[q][jb];
+}
+
+void rc_elastic_stiffness(const rc_model *A, const double *y, const double *el_out, double *K)
+{
+    int64_t n = A->n;
+    for (int64_t i = 0; i < n * n; i++)
+        K[i] = 0.0;
+    for (int64_t e = 0; e < A->n_el; e++) {
+        double k = ELO(e, RC_EL_STIFFNESS);
+        int64_t kind = A->el_kind[e];
+        if (kind == RC_KIND_ORBIT_MESH) {
+            orbit_stiffness(A, e, y, n, k, 1.0, K);
+            orbit_stiffness(A, e, y, n, ELO(e, RC_EL_STIFFNESS_NEG), -1.0, K);
+            continue;
+        }
+        if (k == 0.0 || kind == RC_KIND_UNBALANCE)
+            continue;
+        for (int64_t a = A->el_ptr[e]; a < A->el_ptr[e + 1]; a++)
+            for (int64_t b = A->el_ptr[e]; b < A->el_ptr[e + 1]; b++)
+                K[A->el_dof[a] * n + A->el_dof[b]] += k * A->el_coef[a] * A->el_coef[b];
+        int64_t c = A->el_ycmb[e];
+        if (kind == RC_KIND_RADIAL || kind == RC_KIND_ECCENTRIC)
+            for (int64_t a = A->cmb_ptr[c]; a < A->cmb_ptr[c + 1]; a++)
+                for (int64_t b = A->cmb_ptr[c]; b < A->cmb_ptr[c + 1]; b++)
+                    K[A->cmb_dof[a] * n + A->cmb_dof[b]] += k * A->cmb_coef[a] * A->cmb_coef[b];
+        if (kind == RC_KIND_ECCENTRIC) {
+            int64_t cr = A->el_ref[3 * e];
+            double ang = y[cr] + A->el_par[3 * e + 1];
+            double gx = A->el_par[3 * e] * sin(ang);
+            double gy = -A->el_par[3 * e] * cos(ang);
+            for (int64_t a = A->el_ptr[e]; a < A->el_ptr[e + 1]; a++) {
+                K[A->el_dof[a] * n + cr] += k * A->el_coef[a] * gx;
+                K[cr * n + A->el_dof[a]] += k * A->el_coef[a] * gx;
+            }
+            for (int64_t a = A->cmb_ptr[c]; a < A->cmb_ptr[c + 1]; a++) {
+                K[A->cmb_dof[a] * n + cr] += k * A->cmb_coef[a] * gy;
+                K[cr * n + A->cmb_dof[a]] += k * A->cmb_coef[a] * gy;
+            }
+            K[cr * n + cr] += k * (gx * gx + gy * gy);
+        }
+    }
+}
+
+/* Branch index of the listed elements at y into out[e] (Q, el_out scratch). */
+void rc_regions(const rc_model *A, const double *y, const int64_t *elements, int64_t n_elements,
+                int64_t *out, double *Q, double *el_out)
+{
+    for (int64_t k = 0; k < n_elements; k++) {
+        int64_t e = elements[k];
+        double pd, pp;
+        force_element(A, e, y, A->n, Q, el_out, &pd, &pp);
+        out[e] = (int64_t)ELO(e, RC_EL_REGION);
+    }
+}

@@ -1,0 +1,79 @@
+/* reducer_core: the engine's C99 core (kernel, element laws, DOPRI5 and ROS2
+ * with event location). No dependencies beyond libc and libm.
+ *
+ * A model is the pair of packed buffers written by engine/packing.py: F
+ * (float64) and I (int64), I[3k:3k+3] = (offset, length, buffer 0 = F, 1 = I)
+ * of field k in the order of ModelArrays (engine/model.py). rc_model holds
+ * pointers into them; it owns nothing.
+ *
+ * State vector y (length 3n + 3): q[0:n], v[n:2n], the work done on each DOF
+ * [2n:3n], W_diss, W_par, W_frame (see engine/model.py). SI units throughout.
+ */
+#ifndef REDUCER_CORE_H
+#define REDUCER_CORE_H
+
+#include <stdint.h>
+
+#define RC_N_EL_OUT 11
+enum { RC_EL_DEFLECTION, RC_EL_FORCE, RC_EL_SIDE, RC_EL_KSCALE, RC_EL_RATE, RC_EL_STIFFNESS,
+       RC_EL_REGION, RC_EL_FX, RC_EL_FY, RC_EL_DEPTH, RC_EL_STIFFNESS_NEG };
+enum { RC_KIND_LINEAR, RC_KIND_RADIAL, RC_KIND_ECCENTRIC, RC_KIND_UNBALANCE, RC_KIND_ORBIT_MESH };
+enum { RC_OK, RC_NONFINITE, RC_STEP_UNDERFLOW, RC_TOO_MANY_STEPS };
+#define RC_N_FIELDS 53
+
+typedef struct {
+    int64_t n, n_el, n_fr, n_fm;
+    int coupled;      /* full mass matrix present */
+    int stiff;        /* compiled for ROS2 (lin_K present) */
+    const double *mass, *mfull, *minv, *lin_K, *lin_C;
+    const int64_t *prescribed;
+    const double *pos_scale, *vel_scale;
+    const int64_t *cmb_ptr, *cmb_dof;
+    const double *cmb_coef, *cmb_off;
+    const int64_t *el_ptr, *el_dof;
+    const double *el_coef;
+    const int64_t *el_drive;
+    const double *el_k, *el_s, *el_gap, *el_damp, *el_e0, *el_eta, *el_feps, *el_veps;
+    const int64_t *el_phase, *el_rp_ptr, *el_te_ptr, *el_ycmb, *rp_el;
+    const double *rp_order, *rp_amp, *rp_ph;
+    const int64_t *te_el, *te_cmb;
+    const double *te_order, *te_amp, *te_ph;
+    const int64_t *fr_ptr, *fr_dof;
+    const double *fr_coef, *fr_cv, *fr_tc, *fr_ueps;
+    const int64_t *fm_x, *fm_y;
+    const double *fm_mass, *fm_ox, *fm_oy;
+    const int64_t *fm_cmb, *el_kind;
+    const double *el_par;
+    const int64_t *el_ref;
+    const double *bias;
+} rc_model;
+
+/* Scratch of the step loop, sized for one model (rc_work_new / rc_work_free). */
+typedef struct rc_work rc_work;
+
+/* Fill A from the packed buffers; 0 on success, -1 if the header is inconsistent. */
+int rc_unpack(const double *F, int64_t nF, const int64_t *I, int64_t nI, rc_model *A);
+
+/* Generalised forces Q [n] and element quantities el_out [n_el][11] at y;
+ * p[0..2] = dissipated power, parametric power, frame power. */
+void rc_internal_forces(const rc_model *A, const double *y, double *Q, double *el_out, double *p);
+/* dy = f(y) for external forces u [n]; Q and el_out are left at y. */
+void rc_rhs(const rc_model *A, const double *y, const double *u, double *dy, double *Q, double *el_out);
+/* Kinetic plus potential energy [J]; Q [n] and el_out are scratch. */
+double rc_energy(const rc_model *A, const double *y, double *Q, double *el_out);
+/* Elastic Jacobian -dQ/dq [n][n] from the current local stiffnesses in el_out. */
+void rc_elastic_stiffness(const rc_model *A, const double *y, const double *el_out, double *K);
+
+rc_work *rc_work_new(const rc_model *A);
+void rc_work_free(rc_work *w);
+
+/* Integrate y in place from t0 to t1 (DOPRI5, or ROS2 if the model is stiff).
+ * h: proposed first step (<= 0: from h_max). On return out[0] = t reached,
+ * out[1] = next step proposal, counts[0..1] = accepted, rejected steps.
+ * Returns an RC_* status; on failure y holds the last accepted state and Q,
+ * el_out describe it. w may be NULL (allocated for the call). */
+int rc_advance(const rc_model *A, rc_work *w, double *y, const double *u, double t0, double t1,
+               double tol, double h, double h_max, int64_t max_steps, double *Q, double *el_out,
+               double *out, int64_t *counts);
+
+#endif

@@ -1,0 +1,379 @@
+/* reducer_core: the embedded-pair step loop (the C twin of engine/stepping.py,
+ * engine/dopri5.py and engine/ros2.py): DOPRI5, or ROS2 for a model compiled
+ * stiff, with error control on deflection scales, step clipping and law-branch
+ * switches located on the step's cubic Hermite interpolant. */
+#include "reducer_core.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+void rc_regions(const rc_model *A, const double *y, const int64_t *elements, int64_t n_elements,
+                int64_t *out, double *Q, double *el_out);
+
+struct rc_work {
+    int64_t n, m, ne;
+    double *k[7], *yt, *yn, *yh, *L, *Kc, *wscr, *Qs, *els, *el_out0;
+    int64_t *reg0, *reg1, *changed;
+    double *block;
+    int64_t *iblock;
+};
+
+rc_work *rc_work_new(const rc_model *A)
+{
+    rc_work *w = calloc(1, sizeof *w);
+    if (!w)
+        return NULL;
+    int64_t n = A->n, m = 3 * n + 3, ne = A->n_el;
+    w->n = n; w->m = m; w->ne = ne;
+    size_t nd = 10 * (size_t)m + 2 * (size_t)(n * n) + 2 * (size_t)n + 2 * (size_t)(ne * RC_N_EL_OUT) + 1;
+    w->block = malloc(nd * sizeof(double));
+    w->iblock = malloc((3 * (size_t)ne + 1) * sizeof(int64_t));
+    if (!w->block || !w->iblock) {
+        rc_work_free(w);
+        return NULL;
+    }
+    double *p = w->block;
+    for (int i = 0; i < 7; i++) { w->k[i] = p; p += m; }
+    w->yt = p; p += m;
+    w->yn = p; p += m;
+    w->yh = p; p += m;
+    w->L = p; p += n * n;
+    w->Kc = p; p += n * n;
+    w->wscr = p; p += n;
+    w->Qs = p; p += n;
+    w->els = p; p += ne * RC_N_EL_OUT;
+    w->el_out0 = p;
+    w->reg0 = w->iblock;
+    w->reg1 = w->iblock + ne;
+    w->changed = w->iblock + 2 * ne;
+    return w;
+}
+
+void rc_work_free(rc_work *w)
+{
+    if (!w)
+        return;
+    free(w->block);
+    free(w->iblock);
+    free(w);
+}
+
+/* ---- DOPRI5 ------------------------------------------------------------- */
+
+static const double A21 = 1.0 / 5.0;
+static const double A31 = 3.0 / 40.0, A32 = 9.0 / 40.0;
+static const double A41 = 44.0 / 45.0, A42 = -56.0 / 15.0, A43 = 32.0 / 9.0;
+static const double A51 = 19372.0 / 6561.0, A52 = -25360.0 / 2187.0, A53 = 64448.0 / 6561.0,
+                    A54 = -212.0 / 729.0;
+static const double A61 = 9017.0 / 3168.0, A62 = -355.0 / 33.0, A63 = 46732.0 / 5247.0,
+                    A64 = 49.0 / 176.0, A65 = -5103.0 / 18656.0;
+static const double B1 = 35.0 / 384.0, B3 = 500.0 / 1113.0, B4 = 125.0 / 192.0,
+                    B5 = -2187.0 / 6784.0, B6 = 11.0 / 84.0;
+static const double E1 = 71.0 / 57600.0, E3 = -71.0 / 16695.0, E4 = 71.0 / 1920.0,
+                    E5 = -17253.0 / 339200.0, E6 = 22.0 / 525.0, E7 = -1.0 / 40.0;
+
+static void dopri5_trial(const rc_model *A, const double *y, const double *u, double h, rc_work *w,
+                         double *Q, double *el_out, int64_t nc)
+{
+    int64_t m = w->m;
+    double *k1 = w->k[0], *k2 = w->k[1], *k3 = w->k[2], *k4 = w->k[3], *k5 = w->k[4],
+           *k6 = w->k[5], *k7 = w->k[6], *yt = w->yt, *yn = w->yn;
+    for (int64_t i = 0; i < m; i++)
+        yt[i] = y[i] + h * A21 * k1[i];
+    rc_rhs(A, yt, u, k2, Q, el_out);
+    for (int64_t i = 0; i < m; i++)
+        yt[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i]);
+    rc_rhs(A, yt, u, k3, Q, el_out);
+    for (int64_t i = 0; i < m; i++)
+        yt[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
+    rc_rhs(A, yt, u, k4, Q, el_out);
+    for (int64_t i = 0; i < m; i++)
+        yt[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
+    rc_rhs(A, yt, u, k5, Q, el_out);
+    for (int64_t i = 0; i < m; i++)
+        yt[i] = y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
+    rc_rhs(A, yt, u, k6, Q, el_out);
+    for (int64_t i = 0; i < m; i++)
+        yn[i] = y[i] + h * (B1 * k1[i] + B3 * k3[i] + B4 * k4[i] + B5 * k5[i] + B6 * k6[i]);
+    rc_rhs(A, yn, u, k7, Q, el_out);
+    for (int64_t i = 0; i < nc; i++)
+        k6[i] = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
+}
+
+/* ---- ROS2 (Verwer et al. 1999) ------------------------------------------ */
+
+#define ROS_G (1.0 + 1.0 / sqrt(2.0))
+
+static void ros2_factor(const rc_model *A, double gh, double *L, const double *K)
+{
+    int64_t n = A->n;
+    for (int64_t i = 0; i < n * n; i++)
+        L[i] = 0.0;
+    for (int64_t i = 0; i < n; i++) {
+        if (A->prescribed[i]) {
+            L[i * n + i] = 1.0;
+            continue;
+        }
+        for (int64_t j = 0; j <= i; j++) {
+            if (A->prescribed[j])
+                continue;
+            double mij = A->coupled ? A->mfull[i * n + j] : (i == j ? A->mass[i] : 0.0);
+            double sij = mij + gh * A->lin_C[i * n + j] + gh * gh * K[i * n + j];
+            for (int64_t k = 0; k < j; k++)
+                sij -= L[i * n + k] * L[j * n + k];
+            if (i == j)
+                L[i * n + i] = sqrt(sij);
+            else
+                L[i * n + j] = sij / L[j * n + j];
+        }
+    }
+}
+
+static void ros2_w_solve(const rc_model *A, const double *L, const double *K, double gh,
+                         const double *f, double *out, double *r, int64_t m)
+{
+    int64_t n = A->n;
+    for (int64_t i = 0; i < m; i++)
+        out[i] = f[i];
+    for (int64_t i = 0; i < n; i++) {
+        if (A->prescribed[i])
+            continue;
+        double acc = 0.0;
+        for (int64_t j = 0; j < n; j++) {
+            acc -= gh * K[i * n + j] * f[j];
+            if (!A->prescribed[j]) {
+                double mij = A->coupled ? A->mfull[i * n + j] : (i == j ? A->mass[i] : 0.0);
+                acc += mij * f[n + j];
+            }
+        }
+        r[i] = acc;
+    }
+    for (int64_t i = 0; i < n; i++) {
+        if (A->prescribed[i]) {
+            r[i] = 0.0;
+            continue;
+        }
+        double acc = r[i];
+        for (int64_t k = 0; k < i; k++)
+            acc -= L[i * n + k] * r[k];
+        r[i] = acc / L[i * n + i];
+    }
+    for (int64_t i = n - 1; i >= 0; i--) {
+        if (A->prescribed[i])
+            continue;
+        double acc = r[i];
+        for (int64_t k = i + 1; k < n; k++)
+            acc -= L[k * n + i] * r[k];
+        r[i] = acc / L[i * n + i];
+    }
+    for (int64_t i = 0; i < n; i++) {
+        if (!A->prescribed[i]) {
+            out[n + i] = r[i];
+            out[i] = f[i] + gh * r[i];
+        }
+    }
+}
+
+static void ros2_trial(const rc_model *A, const double *y, const double *u, double h, rc_work *w,
+                       double *Q, double *el_out)
+{
+    int64_t m = w->m, n = A->n;
+    double *k1 = w->k[0], *k2 = w->k[1], *k3 = w->k[2], *k4 = w->k[3], *k6 = w->k[5],
+           *k7 = w->k[6], *yt = w->yt, *yn = w->yn;
+    rc_elastic_stiffness(A, y, w->el_out0, w->Kc);
+    ros2_factor(A, h * ROS_G, w->L, w->Kc);
+    ros2_w_solve(A, w->L, w->Kc, h * ROS_G, k1, k2, w->wscr, m);
+    for (int64_t i = 0; i < m; i++)
+        yt[i] = y[i] + h * k2[i];
+    rc_rhs(A, yt, u, k3, Q, el_out);
+    for (int64_t i = 0; i < m; i++)
+        k3[i] -= 2.0 * k2[i];
+    ros2_w_solve(A, w->L, w->Kc, h * ROS_G, k3, k4, w->wscr, m);
+    for (int64_t i = 0; i < m; i++) {
+        yn[i] = y[i] + 1.5 * h * k2[i] + 0.5 * h * k4[i];
+        k6[i] = 0.5 * h * (k2[i] + k4[i]);
+    }
+    rc_rhs(A, yn, u, k7, Q, el_out);
+    for (int64_t i = 2 * n; i < m; i++)
+        yn[i] = y[i] + 0.5 * h * (k1[i] + k7[i]);
+}
+
+/* ---- shared stepping ---------------------------------------------------- */
+
+static int clip_step(double t, double t1, double *h, double h_max, double *h_prop, int *last)
+{
+    *h_prop = fmin(*h, h_max);
+    *h = *h_prop;
+    *last = 0;
+    if (t + *h >= t1 - 1e-15 * fmax(1.0, fabs(t1))) {
+        *h = t1 - t;
+        *last = 1;
+    }
+    if (*h < 1e-14)
+        return *last ? 1 : 2;
+    return 0;
+}
+
+static void hermite(double th, double h, const double *a0, const double *a1, const double *a2,
+                    const double *a3, double *out, int64_t k_end)
+{
+    double h00 = (1 + 2 * th) * ((1 - th) * (1 - th));
+    double h10 = th * ((1 - th) * (1 - th));
+    double h01 = th * th * (3 - 2 * th);
+    double h11 = th * th * (th - 1);
+    for (int64_t i = 0; i < k_end; i++)
+        out[i] = h00 * a0[i] + h10 * h * a1[i] + h01 * a2[i] + h11 * h * a3[i];
+}
+
+static double locate_switch(const rc_model *A, double h, const double *a0, const double *a1,
+                            const double *a2, const double *a3, rc_work *w, int64_t n_changed)
+{
+    double lo = 0.0, hi = 1.0;
+    while (hi - lo > 1e-12) {
+        double th = 0.5 * (lo + hi);
+        hermite(th, h, a0, a1, a2, a3, w->yh, 2 * A->n);
+        rc_regions(A, w->yh, w->changed, n_changed, w->reg1, w->Qs, w->els);
+        int same = 1;
+        for (int64_t k = 0; k < n_changed; k++) {
+            int64_t e = w->changed[k];
+            if (w->reg1[e] != w->reg0[e])
+                same = 0;
+        }
+        if (same)
+            lo = th;
+        else
+            hi = th;
+    }
+    return hi;
+}
+
+int rc_advance(const rc_model *A, rc_work *w_in, double *y, const double *u, double t0, double t1,
+               double tol, double h, double h_max, int64_t max_steps, double *Q, double *el_out,
+               double *out, int64_t *counts)
+{
+    rc_work *w = w_in ? w_in : rc_work_new(A);
+    if (!w)
+        return RC_NONFINITE;
+    int64_t n = A->n, m = w->m, nc = 2 * n, ne = A->n_el;
+    int stiff = A->stiff;
+    double expo = stiff ? 0.5 : 0.2;
+    double *k1 = w->k[0], *k6 = w->k[5], *k7 = w->k[6], *yn = w->yn;
+    int64_t *reg0 = w->reg0, *reg1 = w->reg1;
+    int retry_event = 0, fresh = 1, status = RC_OK;
+    double h_resume = 0.0;
+    if (h <= 0.0)
+        h = 0.1 * h_max;
+    double t = t0;
+    int64_t acc = 0, rej = 0;
+    double h_next = h;
+    rc_rhs(A, y, u, k1, Q, el_out);
+    memcpy(w->el_out0, el_out, (size_t)(ne * RC_N_EL_OUT) * sizeof(double));
+    for (int64_t e = 0; e < ne; e++)
+        reg0[e] = (int64_t)el_out[e * RC_N_EL_OUT + RC_EL_REGION];
+    while (t < t1) {
+        if (acc + rej >= max_steps) {
+            status = RC_TOO_MANY_STEPS;
+            break;
+        }
+        double h_prop;
+        int last;
+        int code = clip_step(t, t1, &h, h_max, &h_prop, &last);
+        if (code == 1) {
+            t = t1;
+            break;
+        }
+        if (code == 2) {
+            status = RC_STEP_UNDERFLOW;
+            h_next = h;
+            break;
+        }
+        if (stiff)
+            ros2_trial(A, y, u, h, w, Q, el_out);
+        else
+            dopri5_trial(A, y, u, h, w, Q, el_out, nc);
+        double err = 0.0;
+        int finite = 1;
+        for (int64_t i = 0; i < nc; i++) {
+            double sc = i < n ? tol * A->pos_scale[i] : tol * A->vel_scale[i - n];
+            double r = k6[i] / sc;
+            err += r * r;
+            if (!isfinite(yn[i]))
+                finite = 0;
+        }
+        err = sqrt(err / (double)nc);
+        if (!finite || !isfinite(err)) {
+            if (h < 1e-12) {
+                status = RC_NONFINITE;
+                h_next = h;
+                break;
+            }
+            h *= 0.1;
+            rej++;
+            fresh = 0;
+            continue;
+        }
+        if (err <= 1.0) {
+            int64_t n_changed = 0;
+            for (int64_t e = 0; e < ne; e++) {
+                reg1[e] = (int64_t)el_out[e * RC_N_EL_OUT + RC_EL_REGION];
+                if (reg1[e] != reg0[e])
+                    w->changed[n_changed++] = e;
+            }
+            if (n_changed > 0) {
+                double hi = locate_switch(A, h, y, k1, yn, k7, w, n_changed);
+                if (hi * h > 1e-12 && (1.0 - hi) * h > 1e-12) {
+                    if (!retry_event)
+                        h_resume = h_prop;
+                    retry_event = 1;
+                    h = hi * h;
+                    rej++;
+                    fresh = 0;
+                    continue;
+                }
+            }
+        }
+        if (err <= 1.0) {
+            t = last ? t1 : t + h;
+            memcpy(y, yn, (size_t)m * sizeof(double));
+            memcpy(k1, k7, (size_t)m * sizeof(double));
+            acc++;
+            fresh = 1;
+            for (int64_t e = 0; e < ne; e++)
+                reg0[e] = (int64_t)el_out[e * RC_N_EL_OUT + RC_EL_REGION];
+            if (stiff)
+                memcpy(w->el_out0, el_out, (size_t)(ne * RC_N_EL_OUT) * sizeof(double));
+            double fac = err == 0.0 ? 5.0 : fmin(5.0, fmax(0.2, 0.9 * pow(err, -expo)));
+            if (retry_event) {
+                retry_event = 0;
+                h = h_resume;
+                h_next = h;
+                if (last)
+                    break;
+                continue;
+            }
+            if (last) {
+                h_next = fmax(h_prop, h * fac);
+                break;
+            }
+            h = h * fac;
+            h_next = h;
+        } else {
+            h = h * fmax(0.2, 0.9 * pow(err, -expo));
+            retry_event = 0;
+            rej++;
+            fresh = 0;
+        }
+    }
+    if (!fresh || status != RC_OK) {
+        double p[3];
+        rc_internal_forces(A, y, Q, el_out, p);
+    }
+    out[0] = t;
+    out[1] = h_next;
+    counts[0] = acc;
+    counts[1] = rej;
+    if (!w_in)
+        rc_work_free(w);
+    return status;
+}

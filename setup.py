@@ -1,0 +1,25 @@
+"""Builds the engine's C core (fmu_src/reducer_fmu/engine/csrc) into the package
+as a plain shared library that engine/ccore.py loads with ctypes; everything
+else is declared in pyproject.toml."""
+from setuptools import Extension, setup
+from setuptools.command.build_ext import build_ext
+
+
+class BuildCore(build_ext):
+    """The core has no Python module init: it is a C library, not an extension."""
+
+    def get_export_symbols(self, ext):
+        return []
+
+
+CORE = Extension(
+    "reducer_fmu.engine._reducer_core",
+    sources=["fmu_src/reducer_fmu/engine/csrc/reducer_core.c",
+             "fmu_src/reducer_fmu/engine/csrc/reducer_step.c"],
+    depends=["fmu_src/reducer_fmu/engine/csrc/reducer_core.h"],
+    # no FMA contraction: the core gives the numba kernel's results bit for bit
+    extra_compile_args=["-std=c99", "-O2", "-ffp-contract=off"],
+    libraries=["m"],
+)
+
+setup(ext_modules=[CORE], cmdclass={"build_ext": BuildCore})
