@@ -1,9 +1,16 @@
-"""Bench helpers for the physics tests: drive a compact reducer model through
-the engine API exactly as a test stand would."""
+"""Bench helpers for the physics tests (drive a compact reducer model through
+the engine API exactly as a test stand would) and for the FMU tests (an fmpy
+instance with a log-capturing callback, the bad-input checks)."""
+import math
 import subprocess
 import sys
 
 import numpy as np
+import pytest
+from fmpy import read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
 from reducer_fmu import State, reducers, simulate
 
@@ -71,3 +78,113 @@ def fmpy_cli_bench(fmu, out_csv, *, stop_time, start_values):
         warnings.warn(f"fmpy exited {proc.returncode} at unload after a complete run: {proc.stderr.strip()}")
         return data
     return np.genfromtxt(out_csv, delimiter=",", names=True)
+
+
+class Instance:
+    """An fmpy FMU2Slave with a log-capturing callback."""
+
+    def __init__(self, path, unzipdir):
+        self.md = read_model_description(str(path))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.types = {v.name: v.type for v in self.md.modelVariables}
+        self.log = []
+        self.dir = unzipdir
+        self.native = self.md.generationTool == "reducer-fmu native"
+
+        def logger(env, name, status, category, message):
+            self.log.append((status, message.decode() if message else ""))
+
+        from fmpy.fmi2 import calloc, free
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self._cb = cb
+        self.s = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
+                           modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="t")
+        self.s.instantiate(callbacks=cb, loggingOn=True)
+
+    def set(self, **kw):
+        for k, v in kw.items():
+            if self.types[k] == "Integer":
+                self.s.setInteger([self.vr[k]], [int(v)])
+            else:
+                self.s.setReal([self.vr[k]], [float(v)])
+
+    def get(self, *names):
+        return [self.s.getInteger([self.vr[n]])[0] if self.types[n] == "Integer"
+                else self.s.getReal([self.vr[n]])[0] for n in names]
+
+    def init(self, inputs=None, **params):
+        self.s.setupExperiment(startTime=0.0)
+        self.set(**(inputs or {}))
+        self.set(**params)
+        self.s.enterInitializationMode()
+        self.s.exitInitializationMode()
+
+    def close(self):
+        # free the instance but keep the library loaded: unloading pythonfmu's
+        # export library while its Python interpreter state lives on crashes
+        # the next load in the same process
+        self.s.fmi2FreeInstance(self.s.component)
+
+
+def assert_error_logged(inst, name):
+    errors = [msg for status, msg in inst.log if status == 3]   # fmi2Error lines
+    assert any(name in msg and "allowed range" in msg for msg in errors), inst.log
+
+
+def assert_step_refused(inst, name):
+    inst.log.clear()
+    with pytest.raises(FMICallException, match="discard"):
+        inst.s.doStep(currentCommunicationPoint=0.0, communicationStepSize=1e-3)
+    assert any(name in msg for _, msg in inst.log)
+
+
+def reset_and_reuse(inst):
+    inst.s.reset()
+    inst.log.clear()
+    inst.init()
+    inst.set(tau_in=1.0)
+    inst.s.doStep(currentCommunicationPoint=0.0, communicationStepSize=1e-3)
+    phi_in, tau_out = inst.get("phi_in", "tau_out")
+    assert phi_in > 0.0 and math.isfinite(tau_out)   # the reset instance runs again
+
+
+def set_rejected(inst, **kw):
+    """Set a value that must be refused: the native FMU's setter returns
+    fmi2Error (fmpy raises); pythonfmu's cannot return a status, so its
+    refusal shows only in the log and the unchanged value."""
+    if inst.native:
+        with pytest.raises(FMICallException):
+            inst.set(**kw)
+    else:
+        inst.set(**kw)
+
+
+def check_non_finite_input(inst, name, bad):
+    """The value is not applied, an fmi2Error log line names the variable and
+    its range, and the instance refuses to step (fmi2Discard) until reset."""
+    inst.init()
+    before = inst.get(name)[0]
+    set_rejected(inst, **{name: bad})
+    assert inst.get(name)[0] == before
+    assert_error_logged(inst, name)
+    assert_step_refused(inst, name)
+    reset_and_reuse(inst)
+
+
+def check_bad_step_size(inst, h):
+    inst.init()
+    with pytest.raises(FMICallException, match="discard"):
+        inst.s.doStep(currentCommunicationPoint=0.0, communicationStepSize=h)
+    assert any("communicationStepSize" in msg for _, msg in inst.log)
+    reset_and_reuse(inst)
+
+
+def check_backwards_communication_point(inst):
+    inst.init()
+    inst.s.doStep(currentCommunicationPoint=0.0, communicationStepSize=1e-3)
+    with pytest.raises(FMICallException, match="discard"):
+        inst.s.doStep(currentCommunicationPoint=0.5e-3, communicationStepSize=1e-3)
+    assert any("currentCommunicationPoint" in msg for _, msg in inst.log)

@@ -7,11 +7,10 @@ import math
 import numpy as np
 import pytest
 from fmpy import extract, read_model_description
-from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, \
-    fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
 
-from helpers import fmpy_cli_bench
+from helpers import (Instance, assert_error_logged as _assert_error_logged, assert_step_refused as
+                     _assert_step_refused, check_backwards_communication_point, check_bad_step_size,
+                     check_non_finite_input, fmpy_cli_bench, reset_and_reuse as _reset_and_reuse)
 from reducer_fmu import reducers, step
 from reducer_fmu.engine.simulate import assembled_state, flange_torque, transmission_error
 from reducer_fmu.units import RPM
@@ -31,54 +30,6 @@ LOSSLESS = {"efficiency": 1.0, "tau_coulomb": 0.0, "c_viscous": 0.0}
 def lossless(spec) -> dict:
     names = {p.name for p in spec.params}
     return {k: v for k, v in LOSSLESS.items() if k in names}
-
-
-class Instance:
-    """An fmpy FMU2Slave with a log-capturing callback."""
-
-    def __init__(self, path, unzipdir):
-        self.md = read_model_description(str(path))
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.types = {v.name: v.type for v in self.md.modelVariables}
-        self.log = []
-        self.dir = unzipdir
-
-        def logger(env, name, status, category, message):
-            self.log.append((status, message.decode() if message else ""))
-
-        from fmpy.fmi2 import calloc, free
-        cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(logger)
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        self._cb = cb
-        self.s = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
-                           modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="t")
-        self.s.instantiate(callbacks=cb, loggingOn=True)
-
-    def set(self, **kw):
-        for k, v in kw.items():
-            if self.types[k] == "Integer":
-                self.s.setInteger([self.vr[k]], [int(v)])
-            else:
-                self.s.setReal([self.vr[k]], [float(v)])
-
-    def get(self, *names):
-        return [self.s.getInteger([self.vr[n]])[0] if self.types[n] == "Integer"
-                else self.s.getReal([self.vr[n]])[0] for n in names]
-
-    def init(self, inputs=None, **params):
-        self.s.setupExperiment(startTime=0.0)
-        self.set(**(inputs or {}))
-        self.set(**params)
-        self.s.enterInitializationMode()
-        self.s.exitInitializationMode()
-
-    def close(self):
-        # free the instance but keep the library loaded: unloading pythonfmu's
-        # export library while its Python interpreter state lives on crashes
-        # the next load in the same process
-        self.s.fmi2FreeInstance(self.s.component)
 
 
 @pytest.fixture(scope="module", params=SPECS, ids=NAMES)
@@ -291,54 +242,16 @@ def test_interface_coupling_with_a_perfect_link_model_is_the_bench(built):
 @pytest.mark.parametrize("name", ["tau_in", "phi_out", "w_out", "w_in_ref", "tau_load", "tau_link"])
 @pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf")])
 def test_non_finite_input_is_rejected_and_named(inst, name, bad):
-    """The value is not applied, an fmi2Error log line names the variable and
-    its range, and the instance refuses to step (fmi2Discard) until reset."""
-    inst.init()
-    before = inst.get(name)[0]
-    inst.set(**{name: bad})
-    assert inst.get(name)[0] == before
-    _assert_error_logged(inst, name)
-    _assert_step_refused(inst, name)
-    _reset_and_reuse(inst)
-
-
-def _assert_error_logged(inst, name):
-    errors = [msg for status, msg in inst.log if status == 3]   # fmi2Error lines
-    assert any(name in msg and "allowed range" in msg for msg in errors), inst.log
-
-
-def _assert_step_refused(inst, name):
-    inst.log.clear()
-    with pytest.raises(FMICallException, match="discard"):
-        inst.s.doStep(currentCommunicationPoint=0.0, communicationStepSize=1e-3)
-    assert any(name in msg for _, msg in inst.log)
-
-
-def _reset_and_reuse(inst):
-    inst.s.reset()
-    inst.log.clear()
-    inst.init()
-    inst.set(tau_in=1.0)
-    inst.s.doStep(currentCommunicationPoint=0.0, communicationStepSize=1e-3)
-    phi_in, tau_out = inst.get("phi_in", "tau_out")
-    assert phi_in > 0.0 and math.isfinite(tau_out)   # the reset instance runs again
+    check_non_finite_input(inst, name, bad)
 
 
 @pytest.mark.parametrize("h", [0.0, -1e-3, float("nan")])
 def test_bad_step_size_is_discarded_with_a_log_line(inst, h):
-    inst.init()
-    with pytest.raises(FMICallException, match="discard"):
-        inst.s.doStep(currentCommunicationPoint=0.0, communicationStepSize=h)
-    assert any("communicationStepSize" in msg for _, msg in inst.log)
-    _reset_and_reuse(inst)
+    check_bad_step_size(inst, h)
 
 
 def test_shrinking_step_time_is_rejected(inst):
-    inst.init()
-    inst.s.doStep(currentCommunicationPoint=0.0, communicationStepSize=1e-3)
-    with pytest.raises(FMICallException, match="discard"):
-        inst.s.doStep(currentCommunicationPoint=0.5e-3, communicationStepSize=1e-3)
-    assert any("currentCommunicationPoint" in msg for _, msg in inst.log)
+    check_backwards_communication_point(inst)
 
 
 def _out_of_range(p):

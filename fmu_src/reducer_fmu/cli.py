@@ -26,11 +26,26 @@ def _fmu_path(name: str, build_dir: Path) -> Path:
 
 def cmd_build(args) -> int:
     from .fmu.build import build_fmu, validate
+    from .fmu.native import NativeUnsupported, build_native
     bad = 0
     names = args.models or [s.name for s in reducers.all_specs()]
+    values = parse_assignments(args.set)
+    if (values or args.name) and not args.native:
+        raise SystemExit("error: --set and --name bake a native FMU's parameters (add --native); the "
+                         "Python FMU takes every parameter at run time")
+    if args.name and len(names) != 1:
+        raise SystemExit(f"error: --name {args.name} names one FMU, but {len(names)} models are given")
     for name in names:
         spec = reducers.get(name)
-        path = build_fmu(spec, args.dest)
+        if args.native:
+            try:
+                path = build_native(spec, args.dest / "native", values=values, name=args.name)
+            except NativeUnsupported as e:
+                print(f"skipped {spec.fmu_name}: {e}")
+                bad += bool(args.models)        # asked for by name: an error
+                continue
+        else:
+            path = build_fmu(spec, args.dest)
         problems = validate(path)
         status = "ok" if not problems else f"{len(problems)} problem(s)"
         print(f"built {path}  fmpy validate: {status}")
@@ -428,6 +443,12 @@ def main(argv=None) -> int:
     b = sub.add_parser("build", help="build every FMU into build/ and validate each with fmpy")
     b.add_argument("models", nargs="*", help="reducer names (default: all)")
     b.add_argument("--dest", type=Path, default=DEFAULT_BUILD)
+    b.add_argument("--native", action="store_true", help="native FMUs (C core, no Python in the "
+                   "importer) into DEST/native/, compiled with gcc")
+    b.add_argument("--set", action="append", metavar="NAME=VALUE", help="--native: bake a physical "
+                   "parameter (SI); they are fixed in a native FMU")
+    b.add_argument("--name", default=None, help="--native: FMU name of the baked variant "
+                   "(default: the reducer's)")
     b.set_defaults(func=cmd_build)
     i = sub.add_parser("info", help="ratio, DOFs, stiffness, natural and mesh frequencies")
     i.add_argument("model")

@@ -1,0 +1,824 @@
+/* FMI 2.0 co-simulation wrapper around the engine's C core: the native FMU.
+ *
+ * Everything reducer-specific is data in resources/model.bin, written by
+ * reducer_fmu/fmu/native.py: the variable table (role of each value
+ * reference, name, start, range) and one packed model per (drive_mode,
+ * load_mode) the reducer supports, with its ports, ratio, kinematics,
+ * orbits and calculated parameters. The step logic follows
+ * reducer_fmu/fmu/slave.py (the pythonfmu FMU), so both flavours give the
+ * same outputs: bad values are not stored, one log line names the variable,
+ * its value and the allowed range, and fmi2DoStep returns fmi2Discard until
+ * the variable is valid again or the instance is reset.
+ */
+#include <math.h>
+#include <stdarg.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+#include "reducer_core.h"
+
+enum { ROLE_INPUT, ROLE_OUTPUT, ROLE_SOLVER, ROLE_MODE, ROLE_FIXED_REAL, ROLE_FIXED_INT, ROLE_CALC };
+enum { IN_TAU_IN, IN_PHI_OUT, IN_W_OUT, IN_W_IN_REF, IN_TAU_LOAD, IN_TAU_LINK, N_IN };
+enum { OUT_TAU_OUT, OUT_PHI_IN, OUT_W_IN, OUT_TE, OUT_TAU_MOTOR, OUT_PHI_LOAD, OUT_W_LOAD, OUT_P_IN,
+       OUT_P_OUT, OUT_E_LOSS, N_OUT };
+enum { SOLVER_TOL, SOLVER_MAX_STEP };
+enum { MODE_DRIVE, MODE_LOAD };
+#define N_CALC 4
+#define STEP_BUDGET 5000000
+#define MSG 512
+
+typedef struct { int64_t role, index; double start, lo, hi; char name[64]; } var_t;
+typedef struct { int64_t x, y, crank; double radius, phase; } orbit_t;
+
+typedef struct {
+    int64_t drive_mode, load_mode, n, i_in, i_fl, nF, nI, n_orb;
+    double ratio, h_max, J_load, calc[N_CALC];
+    double *kin, *F;
+    int64_t *I;
+    orbit_t *orb;
+    rc_model A;
+} variant_t;
+
+/* what getFMUstate saves: the engine state and everything the step depends on */
+typedef struct {
+    double t, h, t_start, tol, fmi_tol, w0, rate_h, solver[2], in[N_IN];
+    int64_t mode[2], initialized, has_fmi_tol, n_state;
+} snap_t;
+
+typedef struct {
+    fmi2CallbackFunctions cb;
+    char name[128];
+    int n_var, n_variants;
+    var_t *vars;
+    variant_t *variants, *cur;
+    rc_work *work;
+    double *y, *u, *Q, *el, *dy, *ysave;
+    snap_t s;
+    char *errors;   /* MSG bytes per value reference; "" = no error */
+    int64_t n_max;
+} inst_t;
+
+static void logf_(inst_t *c, fmi2Status st, const char *fmt, ...)
+{
+    char buf[1024];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    /* the text goes in as the format itself (with any % doubled): importers
+     * whose logger cannot read C varargs (fmpy's ctypes callback) see it whole */
+    char esc[2 * sizeof buf];
+    size_t k = 0;
+    for (const char *p = buf; *p && k + 2 < sizeof esc; p++) {
+        if (*p == '%')
+            esc[k++] = '%';
+        esc[k++] = *p;
+    }
+    esc[k] = 0;
+    if (c->cb.logger)
+        c->cb.logger(c->cb.componentEnvironment, c->name, st, st == fmi2OK ? "logAll" : "logStatusError",
+                     esc);
+}
+
+static int read_i(FILE *f, int64_t *v, size_t k) { return fread(v, sizeof(int64_t), k, f) == k; }
+static int read_d(FILE *f, double *v, size_t k) { return fread(v, sizeof(double), k, f) == k; }
+
+static int load_resources(inst_t *c, const char *dir)
+{
+    char path[2100];
+    snprintf(path, sizeof path, "%s/model.bin", dir);
+    FILE *f = fopen(path, "rb");
+    if (!f) {
+        logf_(c, fmi2Fatal, "cannot open %s", path);
+        return 0;
+    }
+    int64_t hdr[2], nv;
+    int ok = read_i(f, hdr, 2) && hdr[0] == 0x52434d4f44454c31LL && read_i(f, &nv, 1);
+    if (ok) {
+        c->n_var = (int)nv;
+        c->vars = calloc((size_t)nv, sizeof(var_t));
+        ok = c->vars != NULL;
+    }
+    for (int k = 0; ok && k < c->n_var; k++) {
+        var_t *v = &c->vars[k];
+        int64_t ln;
+        double d[3];
+        ok = read_i(f, &v->role, 1) && read_i(f, &v->index, 1) && read_d(f, d, 3) && read_i(f, &ln, 1)
+            && ln > 0 && ln < 64 && fread(v->name, 1, (size_t)ln, f) == (size_t)ln;
+        v->start = d[0]; v->lo = d[1]; v->hi = d[2];
+    }
+    int64_t nvar;
+    ok = ok && read_i(f, &nvar, 1) && nvar > 0;
+    if (ok) {
+        c->n_variants = (int)nvar;
+        c->variants = calloc((size_t)nvar, sizeof(variant_t));
+        ok = c->variants != NULL;
+    }
+    for (int k = 0; ok && k < c->n_variants; k++) {
+        variant_t *m = &c->variants[k];
+        int64_t hi[8];
+        double hd[3 + N_CALC];
+        ok = read_i(f, hi, 8) && read_d(f, hd, 3 + N_CALC);
+        if (!ok)
+            break;
+        m->drive_mode = hi[0]; m->load_mode = hi[1]; m->n = hi[2]; m->i_in = hi[3]; m->i_fl = hi[4];
+        m->nF = hi[5]; m->nI = hi[6]; m->n_orb = hi[7];
+        m->ratio = hd[0]; m->h_max = hd[1]; m->J_load = hd[2];
+        memcpy(m->calc, hd + 3, sizeof m->calc);
+        m->kin = malloc((size_t)m->n * sizeof(double));
+        m->orb = calloc((size_t)(m->n_orb + 1), sizeof(orbit_t));
+        m->F = malloc((size_t)(m->nF + 1) * sizeof(double));
+        m->I = malloc((size_t)m->nI * sizeof(int64_t));
+        ok = m->kin && m->orb && m->F && m->I && read_d(f, m->kin, (size_t)m->n);
+        for (int64_t o = 0; ok && o < m->n_orb; o++) {
+            int64_t oi[3];
+            double od[2];
+            ok = read_i(f, oi, 3) && read_d(f, od, 2);
+            m->orb[o] = (orbit_t){oi[0], oi[1], oi[2], od[0], od[1]};
+        }
+        ok = ok && read_d(f, m->F, (size_t)m->nF) && read_i(f, m->I, (size_t)m->nI)
+            && rc_unpack(m->F, m->nF, m->I, m->nI, &m->A) == 0 && m->A.n == m->n;
+        if (m->n > c->n_max)
+            c->n_max = m->n;
+    }
+    fclose(f);
+    if (!ok)
+        logf_(c, fmi2Fatal, "%s is damaged or from another version of reducer-fmu", path);
+    return ok;
+}
+
+static void free_inst(inst_t *c)
+{
+    if (!c)
+        return;
+    for (int k = 0; c->variants && k < c->n_variants; k++) {
+        free(c->variants[k].kin); free(c->variants[k].orb);
+        free(c->variants[k].F); free(c->variants[k].I);
+    }
+    free(c->variants);
+    free(c->vars);
+    free(c->errors);
+    free(c->y); free(c->u); free(c->Q); free(c->el); free(c->dy); free(c->ysave);
+    rc_work_free(c->work);
+    free(c);
+}
+
+static void defaults(inst_t *c)
+{
+    memset(&c->s, 0, sizeof c->s);
+    for (int k = 0; k < c->n_var; k++) {
+        var_t *v = &c->vars[k];
+        if (v->role == ROLE_INPUT) c->s.in[v->index] = v->start;
+        if (v->role == ROLE_SOLVER) c->s.solver[v->index] = v->start;
+        if (v->role == ROLE_MODE) c->s.mode[v->index] = (int64_t)v->start;
+        c->errors[(size_t)k * MSG] = 0;
+    }
+    c->cur = NULL;
+}
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
+                              fmi2Boolean visible, fmi2Boolean loggingOn)
+{
+    (void)fmuGUID; (void)visible; (void)loggingOn;
+    inst_t *c = calloc(1, sizeof *c);
+    if (!c)
+        return NULL;
+    if (functions)
+        c->cb = *functions;
+    snprintf(c->name, sizeof c->name, "%s", instanceName ? instanceName : "reducer");
+    if (fmuType != fmi2CoSimulation) {
+        logf_(c, fmi2Error, "this FMU supports co-simulation only");
+        free_inst(c);
+        return NULL;
+    }
+    const char *loc = fmuResourceLocation ? fmuResourceLocation : "";
+    if (strncmp(loc, "file://", 7) == 0) {
+        loc += 7;
+        if (strncmp(loc, "localhost/", 10) == 0)
+            loc += 9;
+    } else if (strncmp(loc, "file:", 5) == 0) {
+        loc += 5;
+    }
+    char dir[2048];
+    size_t k = 0;
+    for (const char *p = loc; *p && k + 1 < sizeof dir; p++) {   /* undo %-escapes */
+        if (p[0] == '%' && p[1] && p[2]) {
+            char hex[3] = {p[1], p[2], 0};
+            dir[k++] = (char)strtol(hex, NULL, 16);
+            p += 2;
+        } else {
+            dir[k++] = *p;
+        }
+    }
+    dir[k] = 0;
+    if (!load_resources(c, dir)) {
+        free_inst(c);
+        return NULL;
+    }
+    int64_t m = 3 * c->n_max + 3;
+    c->errors = calloc((size_t)c->n_var, MSG);
+    c->y = calloc((size_t)m, sizeof(double));
+    c->ysave = calloc((size_t)m, sizeof(double));
+    c->dy = calloc((size_t)m, sizeof(double));
+    c->u = calloc((size_t)c->n_max, sizeof(double));
+    c->Q = calloc((size_t)c->n_max, sizeof(double));
+    c->el = NULL;
+    if (!c->errors || !c->y || !c->ysave || !c->dy || !c->u || !c->Q) {
+        free_inst(c);
+        return NULL;
+    }
+    defaults(c);
+    return c;
+}
+
+void fmi2FreeInstance(fmi2Component comp) { free_inst((inst_t *)comp); }
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cats[])
+{
+    (void)c; (void)on; (void)n; (void)cats;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean tolDefined, fmi2Real tol,
+                               fmi2Real startTime, fmi2Boolean stopDefined, fmi2Real stopTime)
+{
+    inst_t *c = comp;
+    (void)stopDefined; (void)stopTime;
+    c->s.t_start = startTime;
+    if (tolDefined && tol > 0.0) {
+        c->s.fmi_tol = tol;
+        c->s.has_fmi_tol = 1;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) { (void)c; return fmi2OK; }
+
+/* ---- engine helpers (the C side of simulate.py's assembled_state, rigid_move) ---- */
+
+static void refresh(inst_t *c)
+{
+    double p[3];
+    rc_internal_forces(&c->cur->A, c->y, c->Q, c->el, p);
+}
+
+static void orbit_pos(const orbit_t *o, double th, double *px, double *py)
+{
+    *px = o->radius * (cos(th + o->phase) - cos(o->phase));
+    *py = o->radius * (sin(th + o->phase) - sin(o->phase));
+}
+
+static void orbit_vel(const orbit_t *o, double th, double w, double *vx, double *vy)
+{
+    *vx = -o->radius * w * sin(th + o->phase);
+    *vy = o->radius * w * cos(th + o->phase);
+}
+
+static void rigid_move(inst_t *c, double dq, double dw)
+{
+    variant_t *m = c->cur;
+    int64_t n = m->n;
+    double th0[64], w0[64];
+    for (int64_t o = 0; o < m->n_orb && o < 64; o++) {
+        th0[o] = c->y[m->orb[o].crank];
+        w0[o] = c->y[n + m->orb[o].crank];
+    }
+    for (int64_t i = 0; i < n; i++) {
+        c->y[i] += m->kin[i] * dq;
+        c->y[n + i] += m->kin[i] * dw;
+    }
+    for (int64_t o = 0; o < m->n_orb && o < 64; o++) {
+        const orbit_t *b = &m->orb[o];
+        double p0x, p0y, v0x, v0y, p1x, p1y, v1x, v1y;
+        orbit_pos(b, th0[o], &p0x, &p0y);
+        orbit_vel(b, th0[o], w0[o], &v0x, &v0y);
+        orbit_pos(b, c->y[b->crank], &p1x, &p1y);
+        orbit_vel(b, c->y[b->crank], c->y[n + b->crank], &v1x, &v1y);
+        c->y[b->x] += p1x - p0x;
+        c->y[b->y] += p1y - p0y;
+        c->y[n + b->x] += v1x - v0x;
+        c->y[n + b->y] += v1y - v0y;
+    }
+}
+
+static void apply_inputs(inst_t *c)
+{
+    variant_t *m = c->cur;
+    int64_t n = m->n;
+    for (int64_t i = 0; i < n; i++)
+        c->u[i] = 0.0;
+    if (m->drive_mode == 0)
+        c->u[m->i_in] = c->s.in[IN_TAU_IN];
+    else
+        c->y[n + m->i_in] = c->s.in[IN_W_IN_REF];
+    if (m->load_mode == 0) {
+        c->y[m->i_fl] = c->s.in[IN_PHI_OUT];
+        c->y[n + m->i_fl] = c->s.in[IN_W_OUT];
+    } else if (m->load_mode == 2) {
+        rigid_move(c, c->s.in[IN_PHI_OUT] - c->y[m->i_fl], c->s.in[IN_W_OUT] - c->y[n + m->i_fl]);
+    }
+    if (m->load_mode == 1)
+        c->u[m->i_fl] -= c->s.in[IN_TAU_LOAD];
+    else if (m->load_mode == 2)
+        c->u[m->i_fl] += c->s.in[IN_TAU_LINK];
+}
+
+static int select_variant(inst_t *c)
+{
+    for (int k = 0; k < c->n_variants; k++) {
+        variant_t *m = &c->variants[k];
+        if (m->drive_mode == c->s.mode[MODE_DRIVE] && m->load_mode == c->s.mode[MODE_LOAD]) {
+            if (c->cur != m) {
+                rc_work_free(c->work);
+                free(c->el);
+                c->cur = m;
+                c->work = rc_work_new(&m->A);
+                c->el = calloc((size_t)(m->A.n_el * RC_N_EL_OUT + 1), sizeof(double));
+                if (!c->work || !c->el)
+                    return -1;
+            }
+            return 1;
+        }
+    }
+    return 0;
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component comp)
+{
+    inst_t *c = comp;
+    int sel = select_variant(c);
+    if (sel <= 0) {
+        int vr = 0;
+        for (int k = 0; k < c->n_var; k++)
+            if (c->vars[k].role == ROLE_MODE && c->vars[k].index == MODE_LOAD)
+                vr = k;
+        snprintf(c->errors + (size_t)vr * MSG, MSG, "drive_mode = %lld with load_mode = %lld: this "
+                 "native FMU was built without that combination (rebuild it with reducer-fmu build --native)",
+                 (long long)c->s.mode[MODE_DRIVE], (long long)c->s.mode[MODE_LOAD]);
+        logf_(c, fmi2Error, "cannot build the model: %s", c->errors + (size_t)vr * MSG);
+        return sel < 0 ? fmi2Fatal : fmi2Error;
+    }
+    variant_t *m = c->cur;
+    int64_t n = m->n;
+    c->s.tol = c->s.has_fmi_tol ? c->s.fmi_tol : c->s.solver[SOLVER_TOL];
+    if (c->s.has_fmi_tol)
+        logf_(c, fmi2OK, "integrator tolerance %g from setupExperiment", c->s.tol);
+    int follows_link = m->load_mode != 1;
+    double w_out = follows_link ? c->s.in[IN_W_OUT] : 0.0;
+    if (m->drive_mode == 1 && !follows_link)
+        w_out = c->s.in[IN_W_IN_REF] / m->ratio;
+    double phi_out = follows_link ? c->s.in[IN_PHI_OUT] : 0.0;
+    memset(c->y, 0, (size_t)(3 * n + 3) * sizeof(double));
+    for (int64_t i = 0; i < n; i++) {
+        c->y[i] = m->kin[i] * phi_out;
+        c->y[n + i] = m->kin[i] * w_out;
+    }
+    for (int64_t o = 0; o < m->n_orb; o++) {
+        const orbit_t *b = &m->orb[o];
+        orbit_pos(b, c->y[b->crank], &c->y[b->x], &c->y[b->y]);
+        orbit_vel(b, c->y[b->crank], c->y[n + b->crank], &c->y[n + b->x], &c->y[n + b->y]);
+    }
+    c->s.t = c->s.t_start;
+    c->s.h = 0.0;
+    c->s.n_state = 3 * n + 3;
+    apply_inputs(c);
+    c->s.w0 = c->y[n + m->i_fl];
+    c->s.rate_h = 0.0;
+    c->s.initialized = 1;
+    refresh(c);
+    return fmi2OK;
+}
+
+fmi2Status fmi2Terminate(fmi2Component c) { (void)c; return fmi2OK; }
+
+fmi2Status fmi2Reset(fmi2Component comp)
+{
+    inst_t *c = comp;
+    defaults(c);
+    return fmi2OK;
+}
+
+/* ---- outputs (slave.py's _bind_outputs) ---------------------------------- */
+
+static double coupled_force(inst_t *c, int64_t d)
+{
+    variant_t *m = c->cur;
+    double f = c->Q[d];
+    if (m->A.coupled) {
+        int64_t n = m->n;
+        int any = 0;
+        for (int64_t j = 0; j < n; j++)
+            if (j != d && m->A.mfull[d * n + j] != 0.0)
+                any = 1;
+        if (any) {
+            double *Qs = malloc((size_t)n * sizeof(double));
+            double *els = malloc((size_t)(m->A.n_el * RC_N_EL_OUT + 1) * sizeof(double));
+            if (Qs && els) {
+                rc_rhs(&m->A, c->y, c->u, c->dy, Qs, els);
+                double acc = 0.0;
+                for (int64_t j = 0; j < n; j++)
+                    if (j != d)
+                        acc += m->A.mfull[d * n + j] * c->dy[n + j];
+                f -= acc;
+            }
+            free(Qs);
+            free(els);
+        }
+    }
+    return f;
+}
+
+static double link_torque(inst_t *c)
+{
+    variant_t *m = c->cur;
+    int64_t n = m->n;
+    double acc;
+    if (c->s.rate_h > 0.0) {
+        acc = (c->y[n + m->i_fl] - c->s.w0) / c->s.rate_h;
+    } else {
+        double *Qs = malloc((size_t)n * sizeof(double));
+        double *els = malloc((size_t)(m->A.n_el * RC_N_EL_OUT + 1) * sizeof(double));
+        acc = 0.0;
+        if (Qs && els) {
+            rc_rhs(&m->A, c->y, c->u, c->dy, Qs, els);
+            acc = c->dy[n + m->i_fl];
+        }
+        free(Qs);
+        free(els);
+    }
+    return m->J_load * acc - c->s.in[IN_TAU_LINK];
+}
+
+static double tau_motor(inst_t *c)
+{
+    variant_t *m = c->cur;
+    if (m->drive_mode == 1)
+        return -(coupled_force(c, m->i_in) + c->u[m->i_in]);
+    return c->s.in[IN_TAU_IN];
+}
+
+static double tau_out(inst_t *c)
+{
+    return c->cur->load_mode == 2 ? link_torque(c) : coupled_force(c, c->cur->i_fl);
+}
+
+static double output(inst_t *c, int64_t k)
+{
+    if (!c->s.initialized)
+        return 0.0;
+    variant_t *m = c->cur;
+    int64_t n = m->n;
+    switch (k) {
+    case OUT_TAU_OUT: return tau_out(c);
+    case OUT_PHI_IN: return c->y[m->i_in];
+    case OUT_W_IN: return c->y[n + m->i_in];
+    case OUT_TE: return c->y[m->i_fl] - c->y[m->i_in] / m->ratio;
+    case OUT_TAU_MOTOR: return tau_motor(c);
+    case OUT_PHI_LOAD: return c->y[m->i_fl];
+    case OUT_W_LOAD: return c->y[n + m->i_fl];
+    case OUT_P_IN: return tau_motor(c) * c->y[n + m->i_in];
+    case OUT_P_OUT: return tau_out(c) * c->y[n + m->i_fl];
+    case OUT_E_LOSS: return c->y[3 * n];
+    }
+    return 0.0;
+}
+
+/* ---- get/set ------------------------------------------------------------ */
+
+static var_t *lookup(inst_t *c, fmi2ValueReference vr)
+{
+    if ((int)vr >= c->n_var) {
+        logf_(c, fmi2Error, "value reference %u is not a variable of this FMU (0..%d)", vr, c->n_var - 1);
+        return NULL;
+    }
+    return &c->vars[vr];
+}
+
+fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
+{
+    inst_t *c = comp;
+    for (size_t k = 0; k < nvr; k++) {
+        var_t *v = lookup(c, vr[k]);
+        if (!v)
+            return fmi2Error;
+        switch (v->role) {
+        case ROLE_INPUT: value[k] = c->s.in[v->index]; break;
+        case ROLE_OUTPUT: value[k] = output(c, v->index); break;
+        case ROLE_SOLVER: value[k] = c->s.solver[v->index]; break;
+        case ROLE_FIXED_REAL: value[k] = v->start; break;
+        case ROLE_CALC: value[k] = c->s.initialized ? c->cur->calc[v->index] : 0.0; break;
+        default:
+            logf_(c, fmi2Error, "%s is an Integer variable", v->name);
+            return fmi2Error;
+        }
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
+{
+    inst_t *c = comp;
+    for (size_t k = 0; k < nvr; k++) {
+        var_t *v = lookup(c, vr[k]);
+        if (!v)
+            return fmi2Error;
+        if (v->role == ROLE_MODE)
+            value[k] = (fmi2Integer)c->s.mode[v->index];
+        else if (v->role == ROLE_FIXED_INT)
+            value[k] = (fmi2Integer)v->start;
+        else {
+            logf_(c, fmi2Error, "%s is a Real variable", v->name);
+            return fmi2Error;
+        }
+    }
+    return fmi2OK;
+}
+
+static fmi2Status reject(inst_t *c, fmi2ValueReference vr, const char *fmt, double x)
+{
+    char *msg = c->errors + (size_t)vr * MSG;
+    snprintf(msg, MSG, fmt, c->vars[vr].name, x, c->vars[vr].lo, c->vars[vr].hi);
+    logf_(c, fmi2Error, "%s", msg);
+    return fmi2Error;
+}
+
+static fmi2Status set_value(inst_t *c, fmi2ValueReference vr, double x)
+{
+    var_t *v = lookup(c, vr);
+    if (!v)
+        return fmi2Error;
+    if (v->role == ROLE_INPUT) {
+        if (!isfinite(x))
+            return reject(c, vr, "%s = %g is outside the allowed range (%g, %g): inputs must be finite; "
+                          "value not applied", x);
+        c->s.in[v->index] = x;
+    } else if (v->role == ROLE_OUTPUT || v->role == ROLE_CALC) {
+        logf_(c, fmi2Error, "%s is not settable (causality output or calculatedParameter)", v->name);
+        return fmi2Error;
+    } else if (c->s.initialized) {
+        return reject(c, vr, "%s = %g: parameter is fixed after initialization (set it before "
+                      "fmi2EnterInitializationMode or call fmi2Reset); allowed range [%g, %g]", x);
+    } else if (v->role == ROLE_FIXED_REAL || v->role == ROLE_FIXED_INT) {
+        if (x != v->start) {
+            char fmt[MSG];
+            snprintf(fmt, sizeof fmt, "%%s = %%g: fixed at %.17g in this native FMU, allowed range "
+                     "[%%g, %%g] at build time (bake another value with reducer-fmu build --native "
+                     "--set %s=VALUE, or use the Python FMU); value not applied", v->start, v->name);
+            return reject(c, vr, fmt, x);
+        }
+    } else {
+        if (!(x >= v->lo && x <= v->hi) || (v->role == ROLE_MODE && x != floor(x)))
+            return reject(c, vr, "%s = %g is outside the allowed range [%g, %g]; value not applied", x);
+        if (v->role == ROLE_SOLVER)
+            c->s.solver[v->index] = x;
+        else
+            c->s.mode[v->index] = (int64_t)x;
+    }
+    c->errors[(size_t)vr * MSG] = 0;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
+{
+    fmi2Status st = fmi2OK;
+    for (size_t k = 0; k < nvr; k++)
+        if (set_value(comp, vr[k], value[k]) != fmi2OK)
+            st = fmi2Error;
+    return st;
+}
+
+fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
+{
+    fmi2Status st = fmi2OK;
+    for (size_t k = 0; k < nvr; k++)
+        if (set_value(comp, vr[k], (double)value[k]) != fmi2OK)
+            st = fmi2Error;
+    return st;
+}
+
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[])
+{ (void)vr; (void)v; if (n) { logf_(c, fmi2Error, "this FMU has no Boolean variables"); return fmi2Error; } return fmi2OK; }
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[])
+{ (void)vr; (void)v; if (n) { logf_(c, fmi2Error, "this FMU has no Boolean variables"); return fmi2Error; } return fmi2OK; }
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[])
+{ (void)vr; (void)v; if (n) { logf_(c, fmi2Error, "this FMU has no String variables"); return fmi2Error; } return fmi2OK; }
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[])
+{ (void)vr; (void)v; if (n) { logf_(c, fmi2Error, "this FMU has no String variables"); return fmi2Error; } return fmi2OK; }
+
+/* ---- stepping ----------------------------------------------------------- */
+
+static const char *status_text(int st)
+{
+    switch (st) {
+    case RC_NONFINITE: return "state became non-finite (simulation diverged)";
+    case RC_STEP_UNDERFLOW: return "step size fell below 1e-14 s (simulation diverged or is too stiff)";
+    case RC_TOO_MANY_STEPS: return "step budget exhausted before the end of the interval";
+    }
+    return "ok";
+}
+
+fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real H, fmi2Boolean noSetPrior)
+{
+    inst_t *c = comp;
+    (void)noSetPrior;
+    int blocked = 0;
+    for (int k = 0; k < c->n_var; k++)
+        if (c->errors[(size_t)k * MSG]) {
+            logf_(c, fmi2Error, "refusing to step: %s", c->errors + (size_t)k * MSG);
+            blocked = 1;
+        }
+    if (blocked)
+        return fmi2Discard;
+    if (!c->s.initialized) {
+        logf_(c, fmi2Error, "doStep called before initialization");
+        return fmi2Error;
+    }
+    if (!(H > 0.0 && isfinite(H))) {
+        logf_(c, fmi2Error, "communicationStepSize = %g is outside the allowed range (0, inf)", H);
+        return fmi2Discard;
+    }
+    if (fabs(t - c->s.t) > 1e-9 * fmax(1.0, fabs(t))) {
+        logf_(c, fmi2Error, "currentCommunicationPoint = %.17g does not continue from the FMU time "
+              "%.17g (steps must be consecutive; restore a state to go back)", t, c->s.t);
+        return fmi2Discard;
+    }
+    variant_t *m = c->cur;
+    int64_t n = m->n, ns = 3 * n + 3;
+    memcpy(c->ysave, c->y, (size_t)ns * sizeof(double));
+    double t_save = c->s.t, h_save = c->s.h;
+    c->s.rate_h = 0.0;
+    apply_inputs(c);
+    c->s.w0 = c->y[n + m->i_fl];
+    c->s.t = t;
+    double h_max = c->s.solver[SOLVER_MAX_STEP] > 0.0 ? c->s.solver[SOLVER_MAX_STEP] : m->h_max;
+    if (!m->A.stiff && h_max > m->h_max)
+        h_max = m->h_max;        /* DOPRI5 keeps its stability limit */
+    double out[2];
+    int64_t counts[2];
+    int st = rc_advance(&m->A, c->work, c->y, c->u, t, t + H, c->s.tol, c->s.h, h_max, STEP_BUDGET,
+                        c->Q, c->el, out, counts);
+    if (st != RC_OK) {
+        memcpy(c->y, c->ysave, (size_t)ns * sizeof(double));
+        c->s.t = t_save;
+        c->s.h = h_save;
+        refresh(c);
+        logf_(c, fmi2Error, "simulation diverged: %s at t = %.9g s (step from %.9g s of %g s); state "
+              "kept at the step start", status_text(st), out[0], t, H);
+        return fmi2Discard;
+    }
+    c->s.t = t + H;
+    c->s.h = out[1];
+    c->s.rate_h = H;
+    return fmi2OK;
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c) { (void)c; return fmi2Error; }
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *v)
+{ (void)c; (void)s; *v = fmi2OK; return fmi2OK; }
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *v)
+{ inst_t *i = c; if (s == fmi2LastSuccessfulTime) { *v = i->s.t; return fmi2OK; } return fmi2Discard; }
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *v)
+{ (void)c; (void)s; (void)v; return fmi2Discard; }
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *v)
+{ (void)c; (void)s; (void)v; return fmi2Discard; }
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *v)
+{ (void)c; (void)s; (void)v; return fmi2Discard; }
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                       const fmi2Integer o[], const fmi2Real v[])
+{ (void)vr; (void)n; (void)o; (void)v; logf_(c, fmi2Error, "input derivatives are not supported"); return fmi2Error; }
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                        const fmi2Integer o[], fmi2Real v[])
+{ (void)vr; (void)n; (void)o; (void)v; logf_(c, fmi2Error, "output derivatives are not supported"); return fmi2Error; }
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
+                                        const fmi2ValueReference z[], size_t nz, const fmi2Real dv[], fmi2Real dz[])
+{ (void)u; (void)nu; (void)z; (void)nz; (void)dv; (void)dz; logf_(c, fmi2Error, "directional derivatives are not supported"); return fmi2Error; }
+
+/* ---- FMU state: everything the next steps depend on, bit for bit --------- */
+
+/* y (3 n + 3) then u (n), at the largest variant's size */
+typedef struct { snap_t s; double *y; char *errors; } fmu_state_t;
+#define YU_LEN(c) ((size_t)(4 * (c)->n_max + 3))
+
+fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *out)
+{
+    inst_t *c = comp;
+    fmu_state_t *f = *out ? (fmu_state_t *)*out : calloc(1, sizeof *f);
+    if (!f)
+        return fmi2Error;
+    if (!f->y)
+        f->y = calloc(YU_LEN(c), sizeof(double));
+    if (!f->errors)
+        f->errors = calloc((size_t)c->n_var, MSG);
+    if (!f->y || !f->errors)
+        return fmi2Error;
+    f->s = c->s;
+    memcpy(f->y, c->y, (size_t)(3 * c->n_max + 3) * sizeof(double));
+    memcpy(f->y + 3 * c->n_max + 3, c->u, (size_t)c->n_max * sizeof(double));
+    memcpy(f->errors, c->errors, (size_t)c->n_var * MSG);
+    *out = f;
+    return fmi2OK;
+}
+
+static fmi2Status restore(inst_t *c, const snap_t *s, const double *yu, const char *errors)
+{
+    c->s = *s;
+    if (c->s.initialized && select_variant(c) <= 0)   /* modes are fixed after initialization */
+        return fmi2Error;
+    memcpy(c->y, yu, (size_t)(3 * c->n_max + 3) * sizeof(double));
+    memcpy(c->u, yu + 3 * c->n_max + 3, (size_t)c->n_max * sizeof(double));
+    memcpy(c->errors, errors, (size_t)c->n_var * MSG);
+    if (c->s.initialized)
+        refresh(c);
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate st)
+{
+    fmu_state_t *f = st;
+    if (!f)
+        return fmi2Error;
+    return restore(comp, &f->s, f->y, f->errors);
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *st)
+{
+    (void)c;
+    if (st && *st) {
+        fmu_state_t *f = *st;
+        free(f->y);
+        free(f->errors);
+        free(f);
+        *st = NULL;
+    }
+    return fmi2OK;
+}
+
+static size_t ser_size(inst_t *c)
+{
+    return 16 + sizeof(snap_t) + YU_LEN(c) * sizeof(double) + (size_t)c->n_var * MSG;
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate st, size_t *size)
+{
+    (void)st;
+    *size = ser_size(c);
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component comp, fmi2FMUstate st, fmi2Byte buf[], size_t size)
+{
+    inst_t *c = comp;
+    fmu_state_t *f = st;
+    if (!f || size < ser_size(c))
+        return fmi2Error;
+    memset(buf, 0, 16);
+    memcpy(buf, "RCSTATE1", 8);
+    int64_t nv = c->n_var;
+    memcpy(buf + 8, &nv, 8);
+    char *p = buf + 16;
+    memcpy(p, &f->s, sizeof(snap_t)); p += sizeof(snap_t);
+    memcpy(p, f->y, YU_LEN(c) * sizeof(double)); p += YU_LEN(c) * sizeof(double);
+    memcpy(p, f->errors, (size_t)c->n_var * MSG);
+    return fmi2OK;
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte buf[], size_t size, fmi2FMUstate *st)
+{
+    inst_t *c = comp;
+    int64_t nv;
+    if (size < ser_size(c) || memcmp(buf, "RCSTATE1", 8) != 0) {
+        logf_(c, fmi2Error, "serialized state of %zu bytes is not a state of this FMU", size);
+        return fmi2Error;
+    }
+    memcpy(&nv, buf + 8, 8);
+    if (nv != c->n_var) {
+        logf_(c, fmi2Error, "serialized state belongs to another FMU");
+        return fmi2Error;
+    }
+    fmu_state_t *f = calloc(1, sizeof *f);
+    if (!f)
+        return fmi2Error;
+    f->y = calloc(YU_LEN(c), sizeof(double));
+    f->errors = calloc((size_t)c->n_var, MSG);
+    if (!f->y || !f->errors) {
+        fmi2FreeFMUstate(comp, (fmi2FMUstate *)&f);
+        return fmi2Error;
+    }
+    const char *p = buf + 16;
+    memcpy(&f->s, p, sizeof(snap_t)); p += sizeof(snap_t);
+    memcpy(f->y, p, YU_LEN(c) * sizeof(double)); p += YU_LEN(c) * sizeof(double);
+    memcpy(f->errors, p, (size_t)c->n_var * MSG);
+    if (*st)
+        fmi2FreeFMUstate(comp, st);
+    *st = f;
+    return fmi2OK;
+}

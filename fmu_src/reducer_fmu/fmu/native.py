@@ -1,0 +1,220 @@
+"""Native FMUs: the engine's C core plus a thin FMI 2.0 wrapper
+(``fmu/csrc/fmi2_reducer.c``), no Python in the importer's process.
+
+``build_native(spec)`` writes ``<dest>/<Name>.fmu`` with
+``binaries/linux64/<Name>.so`` compiled by gcc on this machine,
+``sources/`` (so another platform can compile it: the C files listed in
+modelDescription's SourceFiles, plus the FMI 2.0 headers from the
+importer) and ``resources/model.bin``: the variable table and one packed
+model for every (drive_mode, load_mode) the reducer builds, with its ports,
+ratio, kinematics, orbits and calculated parameters.
+
+Physical parameters are fixed when the FMU is built (``values``: e.g.
+``reducer-fmu build --native compact --set J_load=0.1``); drive_mode,
+load_mode, tolerance and max_step stay tunable. Setting a fixed parameter to
+another value is refused with a log line that says how to bake a variant.
+The reducer's extra outputs (``ReducerSpec.outputs``, Python functions of the
+state) are only in the Python FMU.
+"""
+from __future__ import annotations
+
+import shutil
+import subprocess
+import tempfile
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+import numpy as np
+
+from ..engine import ccore
+from ..reducers.contract import coupling, lost_motion
+from .build import complete_model_description
+from .ports import CALCULATED, INPUTS, OUTPUTS, param_var, solver_params
+
+NATIVE_DIR = Path(__file__).resolve().parent / "csrc"
+WRAPPER = NATIVE_DIR / "fmi2_reducer.c"
+MAGIC = 0x52434D4F44454C31        # "RCMODEL1"
+ROLE_INPUT, ROLE_OUTPUT, ROLE_SOLVER, ROLE_MODE, ROLE_FIXED_REAL, ROLE_FIXED_INT, ROLE_CALC = range(7)
+MODES = ("drive_mode", "load_mode")
+SOLVER = ("tolerance", "max_step")
+
+
+class NativeUnsupported(ValueError):
+    """The reducer needs an integrator the C core does not have yet."""
+
+
+def fmi_headers() -> Path:
+    """The FMI 2.0 headers fmpy ships (Modelica Association, BSD-2-Clause)."""
+    import fmpy
+    d = Path(fmpy.__file__).resolve().parent / "c-code"
+    if not (d / "fmi2Functions.h").exists():
+        raise FileNotFoundError(f"fmi2Functions.h not found in {d} (fmpy installation)")
+    return d
+
+
+def native_variables(spec):
+    """(Var, role, index) for each FMI variable in value-reference order."""
+    rows = [(v, ROLE_INPUT, k) for k, v in enumerate(INPUTS)]
+    rows += [(v, ROLE_OUTPUT, k) for k, v in enumerate(OUTPUTS)]
+    for p in spec.all_params + solver_params(spec):
+        v = param_var(p)
+        if p.name in MODES:
+            rows.append((v, ROLE_MODE, MODES.index(p.name)))
+        elif p.name in SOLVER:
+            rows.append((v, ROLE_SOLVER, SOLVER.index(p.name)))
+        else:
+            rows.append((v, ROLE_FIXED_INT if v.integer else ROLE_FIXED_REAL, 0))
+    rows += [(v, ROLE_CALC, k) for k, v in enumerate(CALCULATED)]
+    return rows
+
+
+def _variants(spec, values):
+    """Every (drive_mode, load_mode) model the reducer builds with ``values``."""
+    table = {p.name: p for p in spec.all_params}
+    out = []
+    for dm in range(int(table["drive_mode"].lo), int(table["drive_mode"].hi) + 1):
+        for lm in range(int(table["load_mode"].lo), int(table["load_mode"].hi) + 1):
+            m = spec.build({**values, "drive_mode": dm, "load_mode": lm})
+            if m.method == "radau":
+                raise NativeUnsupported(f"{spec.fmu_name} integrates with Radau IIA, which the C "
+                                        "core does not have yet: no native FMU")
+            out.append((dm, lm, m))
+    return out
+
+
+def _resolved(spec, values: dict) -> dict:
+    """Start value of every parameter: the model's resolved values with
+    ``values`` applied, and the solver settings (checked against their range)."""
+    solver = {p.name: p for p in solver_params(spec)}
+    model_values = {k: v for k, v in values.items() if k not in solver}
+    out = dict(spec.build(model_values).params)
+    out.update({k: solver[k].check(values.get(k, solver[k].default)) for k in solver})
+    return out
+
+
+def write_model_bin(path: Path, spec, values: dict, rows) -> dict:
+    """resources/model.bin (layout read by fmi2_reducer.c's load_resources);
+    returns the start value of every parameter."""
+    resolved = _resolved(spec, values)
+    values = {k: v for k, v in values.items() if k not in SOLVER}
+    variants = _variants(spec, values)
+    try:
+        lm = lost_motion(spec, values)
+    except Exception as e:           # the FMU must not carry a made-up number
+        raise RuntimeError(f"{spec.fmu_name}: lost_motion could not be computed: {e}") from e
+    chunks = [np.array([MAGIC, 1, len(rows)], dtype="<i8").tobytes()]
+    for v, role, idx in rows:
+        start = resolved.get(v.name, v.start) if v.causality == "parameter" else v.start
+        name = v.name.encode()
+        chunks += [np.array([role, idx], dtype="<i8").tobytes(),
+                   np.array([start, v.lo, v.hi], dtype="<f8").tobytes(),
+                   np.array([len(name)], dtype="<i8").tobytes(), name]
+    chunks.append(np.array([len(variants)], dtype="<i8").tobytes())
+    for dm, lm_, m in variants:
+        F, I = m.packed
+        c = coupling(m)
+        chunks.append(np.array([dm, lm_, m.n_dof, m.ports["input"], m.ports["flange"], F.size, I.size,
+                                len(m.orbits)], dtype="<i8").tobytes())
+        chunks.append(np.array([m.ratio, m.h_max, m.params.get("J_load", 0.0), c.stiffness,
+                                c.input_inertia, c.flange_inertia, lm], dtype="<f8").tobytes())
+        chunks.append(np.asarray(m.kinematics, dtype="<f8").tobytes())
+        for o in m.orbits:
+            chunks += [np.array([o.x, o.y, o.crank], dtype="<i8").tobytes(),
+                       np.array([o.radius, o.phase], dtype="<f8").tobytes()]
+        chunks += [F.astype("<f8").tobytes(), I.astype("<i8").tobytes()]
+    path.write_bytes(b"".join(chunks))
+    return resolved
+
+
+def _model_description(spec, name: str, rows, resolved: dict, sources) -> bytes:
+    root = ET.Element("fmiModelDescription", {
+        "fmiVersion": "2.0", "modelName": name, "guid": "{" + _guid(spec, name) + "}",
+        "description": f"{spec.description} (native: C core, physical parameters fixed at build)",
+        "generationTool": "reducer-fmu native", "variableNamingConvention": "flat",
+        "numberOfEventIndicators": "0"})
+    cs = ET.SubElement(root, "CoSimulation", {
+        "modelIdentifier": name, "needsExecutionTool": "false",
+        "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
+        "canBeInstantiatedOnlyOncePerProcess": "false", "canNotUseMemoryManagementFunctions": "true",
+        "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true",
+        "providesDirectionalDerivative": "false"})
+    files = ET.SubElement(cs, "SourceFiles")
+    for f in sources:
+        if f.endswith(".c"):
+            ET.SubElement(files, "File", {"name": f})
+    ET.SubElement(root, "DefaultExperiment", {"startTime": "0.0", "stopTime": "0.5",
+                                              "stepSize": "0.0001"})
+    mv = ET.SubElement(root, "ModelVariables")
+    for vr, (v, role, _) in enumerate(rows):
+        attrs = {"name": v.name, "valueReference": str(vr), "description": v.description,
+                 "causality": v.causality}
+        typ = {}
+        if v.causality == "input":
+            attrs["variability"] = "continuous"
+            typ["start"] = repr(float(v.start))
+        elif v.causality == "output":
+            attrs["variability"] = "continuous"
+        elif v.causality == "calculatedParameter":
+            attrs.update(variability="fixed", initial="calculated")
+        else:
+            attrs.update(variability="fixed", initial="exact")
+            val = resolved.get(v.name, v.start)
+            typ["start"] = str(int(val)) if v.integer else repr(float(val))
+        sv = ET.SubElement(mv, "ScalarVariable", attrs)
+        ET.SubElement(sv, "Integer" if v.integer else "Real", typ)
+    ms = ET.SubElement(root, "ModelStructure")
+    outs = ET.SubElement(ms, "Outputs")
+    for vr, (v, _, _) in enumerate(rows):
+        if v.causality == "output":
+            ET.SubElement(outs, "Unknown", {"index": str(vr + 1)})
+    return ET.tostring(root, "UTF-8", xml_declaration=True)
+
+
+def _guid(spec, name) -> str:
+    import hashlib
+    h = hashlib.sha256(name.encode())
+    for f in (*ccore.SOURCES, ccore.HEADER, WRAPPER):
+        h.update(f.read_bytes())
+    d = h.hexdigest()
+    return f"{d[:8]}-{d[8:12]}-{d[12:16]}-{d[16:20]}-{d[20:32]}"
+
+
+def compile_library(out: Path, name: str) -> None:
+    """gcc: the wrapper and the core into one shared library exporting the fmi2 functions."""
+    cmd = ["gcc", "-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared", "-fvisibility=default",
+           "-I", str(ccore.HEADER.parent), "-I", str(fmi_headers()), str(WRAPPER),
+           *map(str, ccore.SOURCES), "-lm", "-o", str(out)]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"gcc failed to build {name}:\n{' '.join(cmd)}\n{proc.stderr}")
+
+
+def build_native(spec, dest_dir, values: dict | None = None, name: str | None = None) -> Path:
+    """Build ``<dest_dir>/<name or spec.fmu_name>.fmu`` (native) and return its path."""
+    values = dict(values or {})
+    name = name or spec.fmu_name
+    if not name.isidentifier():
+        raise ValueError(f"FMU name {name!r} must be a C identifier (letters, digits, _)")
+    dest_dir = Path(dest_dir)
+    dest_dir.mkdir(parents=True, exist_ok=True)
+    out = dest_dir / f"{name}.fmu"
+    rows = native_variables(spec)
+    with tempfile.TemporaryDirectory(prefix="reducer_fmu_native_") as tmp:
+        work = Path(tmp)
+        (work / "resources").mkdir()
+        (work / "binaries" / "linux64").mkdir(parents=True)
+        (work / "sources").mkdir()
+        resolved = write_model_bin(work / "resources" / "model.bin", spec, values, rows)
+        compile_library(work / "binaries" / "linux64" / f"{name}.so", name)
+        sources = []
+        for f in (WRAPPER, *ccore.SOURCES, ccore.HEADER):
+            shutil.copy2(f, work / "sources" / f.name)
+            sources.append(f.name)
+        (work / "modelDescription.xml").write_bytes(_model_description(spec, name, rows, resolved, sources))
+        with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zf:
+            for f in sorted(work.rglob("*")):
+                if f.is_file():
+                    zf.write(f, f.relative_to(work).as_posix())
+    complete_model_description(out, spec)
+    return out

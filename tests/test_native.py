@@ -1,0 +1,319 @@
+"""Native FMUs (the C core plus fmu/csrc/fmi2_reducer.c, no Python in the
+importer's process), over every reducer the C core integrates: fmpy
+validation and modelDescription, bit-identity with the pythonfmu FMU, a
+plain C host built here, FMU state, independent instances, the bad-input
+matrix and a 10^6-step run."""
+import math
+import shutil
+import subprocess
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+import numpy as np
+import pytest
+from fmpy import extract
+from fmpy.fmi1 import FMICallException
+
+from helpers import (Instance, assert_error_logged, assert_step_refused, check_backwards_communication_point,
+                     check_bad_step_size, check_non_finite_input, reset_and_reuse, set_rejected)
+from reducer_fmu import reducers
+from reducer_fmu.fmu.build import validate
+from reducer_fmu.fmu.native import NativeUnsupported, build_native, fmi_headers
+from reducer_fmu.units import RPM
+
+NATIVE = [s for s in reducers.all_specs() if s.build({}).method != "radau"]
+BENCH_OUT = ("tau_out", "te", "w_in", "w_load", "tau_motor", "phi_load", "P_in", "P_out", "E_loss")
+
+
+@pytest.fixture(scope="session")
+def native_fmus(tmp_path_factory):
+    out = tmp_path_factory.mktemp("native")
+    return {s.name: build_native(s, out) for s in NATIVE}
+
+
+@pytest.fixture(scope="module", params=NATIVE, ids=[s.name for s in NATIVE])
+def both(request, native_fmus, reducer_fmus, tmp_path_factory):
+    """(spec, native path, its folder, Python FMU path, its folder)."""
+    spec = request.param
+    nat, py = native_fmus[spec.name], reducer_fmus[spec.name]
+    return (spec, nat, extract(str(nat), unzipdir=str(tmp_path_factory.mktemp("nat"))), py,
+            extract(str(py), unzipdir=str(tmp_path_factory.mktemp("py"))))
+
+
+@pytest.fixture
+def inst(both):
+    spec, nat, nat_dir, _, _ = both
+    i = Instance(nat, nat_dir)
+    i.spec = spec
+    yield i
+    i.close()
+
+
+def bench_inputs(spec):
+    w = spec.default_speed_rpm * RPM
+    return {"w_in_ref": w, "tau_load": math.copysign(spec.default_load_nm, spec.build({}).ratio)}
+
+
+def run(i, n, H, inputs=None, t0=0.0):
+    """n doSteps at communication points t0 + k H; the outputs after each."""
+    rows = []
+    for k in range(n):
+        if inputs:
+            i.set(**inputs(t0 + k * H))
+        i.s.doStep(currentCommunicationPoint=t0 + k * H, communicationStepSize=H)
+        rows.append(i.get(*BENCH_OUT))
+    return np.array(rows)
+
+
+def test_radau_reducers_have_no_native_fmu_yet(tmp_path):
+    for spec in reducers.all_specs():
+        if spec not in NATIVE:
+            with pytest.raises(NativeUnsupported, match="Radau"):
+                build_native(spec, tmp_path)
+
+
+def test_validate_and_model_description(both):
+    spec, nat, nat_dir, _, _ = both
+    assert validate(nat) == []
+    root = ET.parse(f"{nat_dir}/modelDescription.xml").getroot()
+    cs = root.find("CoSimulation")
+    assert cs.get("needsExecutionTool") == "false"
+    assert cs.get("canHandleVariableCommunicationStepSize") == "true"
+    assert cs.get("canGetAndSetFMUstate") == cs.get("canSerializeFMUstate") == "true"
+    assert root.find("DefaultExperiment") is not None
+    listed = [f.get("name") for f in cs.find("SourceFiles")]
+    assert "fmi2_reducer.c" in listed and "reducer_core.c" in listed
+    for name in listed:
+        assert (Path(nat_dir) / "sources" / name).is_file()
+    assert (Path(nat_dir) / "binaries" / "linux64" / f"{spec.fmu_name}.so").is_file()
+    units = {u.get("name") for u in root.find("UnitDefinitions")}
+    for sv in root.find("ModelVariables"):
+        assert sv.get("description"), sv.get("name")
+        real = sv.find("Real")
+        if real is not None:
+            assert real.get("unit") in units, sv.get("name")
+    te = next(sv for sv in root.find("ModelVariables") if sv.get("name") == "te")
+    assert te.find("Real").get("displayUnit") == "arcmin"
+
+
+def _pair(both, **params):
+    spec, nat, nat_dir, py, py_dir = both
+    a, b = Instance(py, py_dir), Instance(nat, nat_dir)
+    for i in (a, b):
+        i.init(**params)
+    return a, b
+
+
+@pytest.mark.parametrize("mode", ["bench", "cosim_link", "cosim_motion"])
+def test_native_equals_the_python_fmu_bit_for_bit(both, mode):
+    """The same outputs as the pythonfmu FMU at every communication point:
+    the bench (speed source, brake), the link inertia inside the FMU
+    (load_mode 2: rigid moves onto the link, mean link torque) and the
+    flange following a prescribed motion (load_mode 0)."""
+    spec = both[0]
+    ratio = spec.build({}).ratio
+    w_out = spec.default_speed_rpm * RPM / ratio
+    tau = spec.default_load_nm / ratio
+    if mode == "bench":
+        params, inputs = {"drive_mode": 1, "load_mode": 1}, (lambda t: bench_inputs(spec))
+    elif mode == "cosim_link":
+        params = {"drive_mode": 0, "load_mode": 2}
+        inputs = (lambda t: {"tau_in": tau * (1 + math.sin(300 * t)), "tau_link": -0.5 * spec.default_load_nm,
+                             "phi_out": 0.5 * w_out * t * t * 100, "w_out": w_out * t * 100})
+    else:
+        params = {"drive_mode": 0, "load_mode": 0}
+        inputs = (lambda t: {"tau_in": tau, "phi_out": w_out * t, "w_out": w_out})
+    a, b = _pair(both, **params)
+    try:
+        ra, rb = run(a, 300, 1e-4, inputs), run(b, 300, 1e-4, inputs)
+        assert np.abs(ra[:, 0]).max() > 0.1 * spec.default_load_nm     # the mesh carries load
+        np.testing.assert_array_equal(rb, ra)
+        assert a.get("output_stiffness", "input_inertia", "flange_inertia", "lost_motion") == \
+            b.get("output_stiffness", "input_inertia", "flange_inertia", "lost_motion")
+    finally:
+        a.close()
+        b.close()
+
+
+def host_binary(tmp_path_factory):
+    """tests/c_host/fmi2_host.c built with gcc (with AddressSanitizer when the
+    toolchain has it: heap misuse inside the FMU then aborts the host)."""
+    src = __file__.rsplit("/", 1)[0] + "/c_host/fmi2_host.c"
+    out = tmp_path_factory.mktemp("host") / "fmi2_host"
+    base = ["gcc", "-std=c99", "-O2", "-I", str(fmi_headers()), src, "-ldl", "-o", str(out)]
+    asan = subprocess.run(base[:2] + ["-fsanitize=address"] + base[2:], capture_output=True)
+    if asan.returncode != 0:
+        subprocess.run(base, check=True)
+    return out, asan.returncode == 0
+
+
+@pytest.fixture(scope="module")
+def host(tmp_path_factory):
+    return host_binary(tmp_path_factory)
+
+
+def host_run(host, both, t_end, H, params, inputs, outputs, repeat=1, env=None):
+    spec, nat, nat_dir, _, _ = both
+    i = Instance(nat, nat_dir)
+    vr, types = i.vr, i.types
+    i.close()
+    args = [str(host[0]), str(nat_dir), spec.fmu_name, repr(t_end), repr(H), "--repeat", str(repeat)]
+    args += [f"{vr[k]}=i:{v}" if types[k] == "Integer" else f"{vr[k]}={v!r}"
+             for k, v in {**params, **inputs}.items()]
+    args += ["--"] + [str(vr[o]) for o in outputs]
+    proc = subprocess.run(args, capture_output=True, text=True, env=env)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.split("\n")
+    vals = [float(line.split()[1]) for line in lines[:len(outputs)]]
+    rss = [int(x) for x in lines[len(outputs)].split()[1:]]
+    return vals, rss
+
+
+def test_plain_c_host_loads_runs_and_frees_100_times(host, both):
+    """No Python in the host's process; 100 instantiate-run-free cycles (under
+    AddressSanitizer where available); the outputs equal fmpy's run of the
+    same FMU through the same communication points."""
+    spec = both[0]
+    params, inputs = {"drive_mode": 1, "load_mode": 1}, bench_inputs(spec)
+    vals, _ = host_run(host, both, 0.02, 1e-4, params, inputs, BENCH_OUT, repeat=100)
+    i = Instance(both[1], both[2])
+    try:
+        i.init(inputs=inputs, **params)
+        ref = run(i, 200, 1e-4)[-1]
+    finally:
+        i.close()
+    assert vals == list(ref)
+
+
+def test_million_steps_without_memory_growth_and_repeatable(host, both):
+    """10^6 doSteps of 0.1 ms at the bench point: peak resident memory grows
+    by less than 10 MB after the first 1 %, and a second run gives the same
+    outputs bit for bit."""
+    spec = both[0]
+    if spec.name != "compact":
+        pytest.skip("the long run is the compact reducer's (issue #12)")
+    params, inputs = {"drive_mode": 1, "load_mode": 1}, bench_inputs(spec)
+    env = {"ASAN_OPTIONS": "detect_leaks=1"}
+    v1, rss = host_run(host, both, 100.0, 1e-4, params, inputs, BENCH_OUT, env=env)
+    v2, _ = host_run(host, both, 100.0, 1e-4, params, inputs, BENCH_OUT, env=env)
+    assert v1 == v2
+    assert rss[1] - rss[0] < 10 * 1024
+    assert abs(v1[2] - inputs["w_in_ref"]) < 1e-9 * inputs["w_in_ref"]   # the source held its speed
+
+
+def test_state_round_trip_and_restore_in_a_fresh_instance(both):
+    spec, nat, nat_dir, _, _ = both
+    a = Instance(nat, nat_dir)
+    b = Instance(nat, nat_dir)
+    try:
+        params = {"drive_mode": 1, "load_mode": 1}
+        a.init(**params)
+        a.set(**bench_inputs(spec))
+        run(a, 50, 1e-4)
+        saved = a.s.getFMUstate()
+        blob = a.s.serializeFMUstate(saved)
+        first = run(a, 30, 1e-4, t0=50e-4)
+        a.s.setFMUstate(saved)
+        again = run(a, 30, 1e-4, t0=50e-4)
+        np.testing.assert_array_equal(again, first)
+        b.init(**params)                   # a fresh instance continues from the serialised state
+        b.s.setFMUstate(b.s.deSerializeFMUstate(blob))
+        np.testing.assert_array_equal(run(b, 30, 1e-4, t0=50e-4), first)
+        a.s.freeFMUstate(saved)
+        with pytest.raises(FMICallException):
+            b.s.deSerializeFMUstate(blob[:100])
+    finally:
+        a.close()
+        b.close()
+
+
+def test_two_instances_with_different_settings_are_independent(both):
+    spec, nat, nat_dir, _, _ = both
+    alone = []
+    for tol in (1e-5, 1e-8):
+        i = Instance(nat, nat_dir)
+        i.init(drive_mode=1, load_mode=1, tolerance=tol)
+        i.set(**bench_inputs(spec))
+        alone.append(run(i, 40, 1e-4))
+        i.close()
+    a, b = Instance(nat, nat_dir), Instance(nat, nat_dir)
+    try:
+        for i, tol in ((a, 1e-5), (b, 1e-8)):
+            i.init(drive_mode=1, load_mode=1, tolerance=tol)
+            i.set(**bench_inputs(spec))
+        rows_a, rows_b = [], []
+        for k in range(40):                 # interleaved steps
+            rows_a.append(run(a, 1, 1e-4, t0=k * 1e-4)[0])
+            rows_b.append(run(b, 1, 1e-4, t0=k * 1e-4)[0])
+        np.testing.assert_array_equal(np.array(rows_a), alone[0])
+        np.testing.assert_array_equal(np.array(rows_b), alone[1])
+        assert not np.array_equal(alone[0], alone[1])     # the settings do differ in the outputs
+    finally:
+        a.close()
+        b.close()
+
+
+@pytest.mark.parametrize("name", ["tau_in", "phi_out", "w_out", "w_in_ref", "tau_load", "tau_link"])
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf")])
+def test_non_finite_input_is_rejected_and_named(inst, name, bad):
+    check_non_finite_input(inst, name, bad)
+
+
+@pytest.mark.parametrize("h", [0.0, -1e-3, float("nan")])
+def test_bad_step_size_is_discarded(inst, h):
+    check_bad_step_size(inst, h)
+
+
+def test_communication_point_going_backwards_is_discarded(inst):
+    check_backwards_communication_point(inst)
+
+
+@pytest.mark.parametrize("name,value", [("tolerance", 0.0), ("tolerance", 0.5), ("max_step", -1.0),
+                                        ("max_step", 2.0), ("drive_mode", 2), ("drive_mode", -1),
+                                        ("load_mode", 3)])
+def test_tunable_parameter_out_of_range_is_rejected_and_named(inst, name, value):
+    inst.s.setupExperiment(startTime=0.0)
+    default = inst.get(name)[0]
+    set_rejected(inst, **{name: value})
+    assert inst.get(name)[0] == default
+    assert_error_logged(inst, name)
+    inst.s.enterInitializationMode()
+    inst.s.exitInitializationMode()
+    assert_step_refused(inst, name)
+    reset_and_reuse(inst)
+
+
+def test_fixed_parameter_is_refused_with_how_to_bake_it(inst):
+    inst.s.setupExperiment(startTime=0.0)
+    (j,) = inst.get("J_load")
+    inst.set(J_load=j)                       # its own value is accepted
+    set_rejected(inst, J_load=2 * j)
+    assert inst.get("J_load")[0] == j
+    assert any("J_load" in m and "--set J_load=" in m for s, m in inst.log if s == 3)
+    inst.s.enterInitializationMode()
+    inst.s.exitInitializationMode()
+    assert_step_refused(inst, "J_load")
+    reset_and_reuse(inst)
+
+
+def test_parameter_change_after_initialization_is_refused(inst):
+    inst.init()
+    set_rejected(inst, tolerance=1e-4)
+    assert any("tolerance" in m and "after initialization" in m for _, m in inst.log)
+    assert_step_refused(inst, "tolerance")
+    reset_and_reuse(inst)
+
+
+def test_baked_variant_carries_its_values(tmp_path):
+    spec = reducers.get("compact")
+    p = build_native(spec, tmp_path, values={"J_load": 0.2}, name="CompactHeavy")
+    d = extract(str(p), unzipdir=str(tmp_path / "x"))
+    i = Instance(p, d)
+    try:
+        assert i.get("J_load") == [0.2]
+    finally:
+        i.close()
+    assert validate(p) == []
+    shutil.rmtree(d)
+    with pytest.raises(ValueError, match="identifier"):
+        build_native(spec, tmp_path, name="not-valid")
