@@ -2,24 +2,30 @@
 
     python benchmarks/bench_cosim.py [--json] [--scenario squat]
 
-For every registered reducer's FMU in build/: real-time factor (simulated /
-wall time) of the co-simulation (interface coupling at the scenario's H, as
-`reducer-fmu demo` runs it), and its wall time over the same scenario on
-MuJoCo only with the ideal transmission (gear = ratio, armature = the
-reducer's reflected inertia from its contract). Targets: CompactReducer >= 10x
-faster than real time, PlanetaryReducer >= 1x; overhead over MuJoCo-only
-<= 10x for CompactReducer. Each case is run three times; the fastest counts.
+For every registered reducer's FMU in build/, and the native FMU (C core, no
+Python in the FMU) of every reducer the C core integrates, built here with the
+knee's link inertia as J_load (a native FMU's physical parameters are built
+in): real-time factor (simulated / wall time) of the co-simulation
+(interface coupling at the scenario's H, as `reducer-fmu demo` runs it), and
+its wall time over the same scenario on MuJoCo only with the ideal
+transmission (gear = ratio, armature = the reducer's reflected inertia from
+its contract). Targets: CompactReducer >= 10x faster than real time,
+PlanetaryReducer >= 1x; overhead over MuJoCo-only <= 10x for CompactReducer.
+Each case is run three times; the fastest counts.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import sys
+import tempfile
 from pathlib import Path
 
 from joint_demo.fmu_io import ReducerFMU
-from joint_demo.master import run
+from joint_demo.master import link_inertias, run
 from joint_demo.study import study_fmus
+from reducer_fmu import reducers
+from reducer_fmu.fmu.native import NativeUnsupported, build_native
 
 TARGETS = {"CompactReducer": {"rtf": 10.0, "overhead": 10.0}, "PlanetaryReducer": {"rtf": 1.0}}
 
@@ -35,11 +41,19 @@ def main():
     ap.add_argument("--scenario", default="squat")
     ap.add_argument("--build-dir", type=Path, default=Path("build"))
     args = ap.parse_args()
-    fmus = study_fmus(args.build_dir)
+    fmus = [(f.stem, f) for f in study_fmus(args.build_dir)]
     if not fmus:
         sys.exit(f"error: no reducer FMUs in {args.build_dir}; run `reducer-fmu build` first")
+    tmp = tempfile.TemporaryDirectory(prefix="bench_cosim_native_")
+    J_knee = link_inertias(args.scenario)["knee"]
+    for spec in reducers.all_specs():
+        try:
+            fmus.append((f"{spec.fmu_name} (native)",
+                         build_native(spec, tmp.name, values={"J_load": J_knee})))
+        except NativeUnsupported:
+            continue
     report = {"scenario": args.scenario, "fmus": {}}
-    for fmu in fmus:
+    for label, fmu in fmus:
         probe = ReducerFMU(fmu, params={"load_mode": 1})
         c = probe.contract()
         probe.close()
@@ -48,10 +62,11 @@ def main():
         ideal = best(lambda: run(args.scenario, **kw))
         run(args.scenario, fmu=fmu, duration=0.2)
         r = best(lambda: run(args.scenario, fmu=fmu))
-        report["fmus"][fmu.stem] = {"wall_s": r.wall_s, "real_time_factor": r.real_time_factor,
-                                    "mujoco_only_wall_s": ideal.wall_s,
-                                    "overhead_vs_mujoco_only": r.wall_s / ideal.wall_s, "H_s": r.H,
-                                    "coupling": r.advisor["coupling"], "targets": TARGETS.get(fmu.stem, {})}
+        report["fmus"][label] = {"wall_s": r.wall_s, "real_time_factor": r.real_time_factor,
+                                 "mujoco_only_wall_s": ideal.wall_s,
+                                 "overhead_vs_mujoco_only": r.wall_s / ideal.wall_s, "H_s": r.H,
+                                 "coupling": r.advisor["coupling"], "targets": TARGETS.get(fmu.stem, {})}
+    tmp.cleanup()
     if args.json:
         print(json.dumps(report, indent=2))
         return

@@ -2,19 +2,32 @@
 from __future__ import annotations
 
 import math
+from ctypes import POINTER, c_double, c_int, c_size_t, c_void_p
 from pathlib import Path
 
 from fmpy import extract, read_model_description
-from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Integer, fmi2Real,
                        fmi2ValueReference, free)
 
+FMI2_WARNING = 1
+STATUS = {2: "discard", 3: "error", 4: "fatal", 5: "pending"}
 _EXTRACTED = {}   # one extraction per FMU file and process (pythonfmu keeps its library loaded)
 
 
 class FmuError(RuntimeError):
     pass
+
+
+def _check_constant(path, md, var, value) -> None:
+    """A native FMU bakes its physical parameters in as constants: a run that
+    needs another value needs another build."""
+    have = float(var.start)
+    if not math.isclose(have, float(value), rel_tol=1e-9, abs_tol=0.0):
+        raise ValueError(f"{path.name} was built with {var.name} = {have:.9g} (a constant of this native "
+                         f"FMU); this run needs {var.name} = {float(value):.9g}: bake it with `reducer-fmu "
+                         f"build --native MODEL --set {var.name}={float(value)!r} --name NAME` (MODEL: the "
+                         f"reducer of {md.modelName}) or use the Python FMU")
 
 
 class ReducerFMU:
@@ -47,6 +60,9 @@ class ReducerFMU:
         self.s.setupExperiment(startTime=0.0)
         params = dict(params or {})
         for k, v in params.items():
+            if k in self.var and self.var[k].variability == "constant":
+                _check_constant(path, self.md, self.var[k], v)
+                continue
             if k not in self.var or self.var[k].causality != "parameter":
                 raise KeyError(f"{path.name} has no parameter {k!r}")
             self._set(k, v)
@@ -55,7 +71,7 @@ class ReducerFMU:
         self.s.exitInitializationMode()
         self._check("initialization")
         self.params = {v.name: (params.get(v.name, _start(v))) for v in self.md.modelVariables
-                       if v.causality == "parameter"}
+                       if v.causality == "parameter" or v.variability == "constant"}
         self.link_mode = int(self.params.get("load_mode", 0)) == 2
         names_in = ("tau_in", "phi_out", "w_out") + (("tau_link",) if self.link_mode else ())
         self.vr_in = [self.var[n].valueReference for n in names_in]
@@ -72,6 +88,19 @@ class ReducerFMU:
         self._vr_i = (fmi2ValueReference * len(self.int_names))(
             *[self.var[n].valueReference for n in self.int_names])
         self._val_i = (fmi2Integer * len(self.int_names))()
+        # the library's own functions: fmpy's wrappers add a Python call, an
+        # argument check and a logging hook to each of the four calls per step
+        dll = self.s.dll
+        self._set_real, self._do_step = dll.fmi2SetReal, dll.fmi2DoStep
+        self._get_real, self._get_integer = dll.fmi2GetReal, dll.fmi2GetInteger
+        for f in (self._set_real, self._get_real, self._get_integer):
+            f.restype = c_int
+        self._set_real.argtypes = [c_void_p, POINTER(fmi2ValueReference), c_size_t, POINTER(fmi2Real)]
+        self._get_real.argtypes = [c_void_p, POINTER(fmi2ValueReference), c_size_t, POINTER(fmi2Real)]
+        self._get_integer.argtypes = [c_void_p, POINTER(fmi2ValueReference), c_size_t,
+                                      POINTER(fmi2Integer)]
+        self._do_step.restype = c_int
+        self._do_step.argtypes = [c_void_p, c_double, c_double, c_int]
 
     def _set(self, name, value):
         v = self.var[name]
@@ -103,26 +132,29 @@ class ReducerFMU:
     def step(self, t: float, H: float, tau_in: float, phi_out: float, w_out: float,
              tau_link: float = 0.0) -> dict:
         """One doStep; ``tau_link`` is used in load_mode 2 (interface coupling)."""
-        s, c = self.s, self.s.component
+        c = self.s.component
         v = self._val_in
         v[0], v[1], v[2] = tau_in, phi_out, w_out
         if self.link_mode:
             v[3] = tau_link
-        try:
-            s.fmi2SetReal(c, self._vr_in, len(self.vr_in), v)
-            s.fmi2DoStep(c, t, H, 1)
-        except FMICallException as e:
-            raise FmuError(f"doStep at t = {t:.6g} s failed: {e}; FMU log: "
-                           + "; ".join(m for _, m in self.log[-3:])) from None
+        st = self._set_real(c, self._vr_in, len(self.vr_in), v)
+        if st <= FMI2_WARNING:
+            st = self._do_step(c, t, H, 1)
+        if st > FMI2_WARNING:
+            raise FmuError(f"doStep at t = {t:.6g} s failed with status {st} "
+                           f"({STATUS.get(st, '?')}); FMU log: " + "; ".join(m for _, m in self.log[-3:]))
         return self.outputs()
 
     def outputs(self) -> dict:
-        s, c = self.s, self.s.component
-        s.fmi2GetReal(c, self._vr_r, len(self.real_names), self._val_r)
+        c = self.s.component
+        st = self._get_real(c, self._vr_r, len(self.real_names), self._val_r)
         out = dict(zip(self.real_names, self._val_r))
-        if self.int_names:
-            s.fmi2GetInteger(c, self._vr_i, len(self.int_names), self._val_i)
+        if self.int_names and st <= FMI2_WARNING:
+            st = self._get_integer(c, self._vr_i, len(self.int_names), self._val_i)
             out.update(zip(self.int_names, self._val_i))
+        if st > FMI2_WARNING:
+            raise FmuError(f"reading the outputs failed with status {st} ({STATUS.get(st, '?')}); "
+                           "FMU log: " + "; ".join(m for _, m in self.log[-3:]))
         return out
 
     def get_state(self):

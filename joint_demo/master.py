@@ -61,8 +61,8 @@ def load_scenario(name_or_path) -> dict:
     return sc
 
 
-def reference(sc: dict, t: float):
-    """Joint references (q, q_dot) and the slide position for the pose."""
+def reference_pose(sc: dict):
+    """The scenario's pose as a function of time: t -> (hip, knee, ankle, slide)."""
     r = sc["reference"]
     kind = r["type"]
     if kind == "squat":
@@ -81,6 +81,13 @@ def reference(sc: dict, t: float):
             return h, k, a, s + r.get("drop_height", 0.0)
     else:
         raise ValueError(f"reference type {kind!r}; allowed: squat, swing, hold")
+    return pose
+
+
+def reference(sc: dict, t: float, pose=None):
+    """Joint references (q, q_dot) and the slide position for the pose at
+    ``t`` (``pose``: the scenario's :func:`reference_pose`, made once per run)."""
+    pose = pose or reference_pose(sc)
     dt = 1e-5
     p0, p1, p2 = pose(t - dt), pose(t), pose(t + dt)
     q = dict(zip(JOINTS, p1[:3]))
@@ -203,6 +210,18 @@ def _posed(leg: Leg, sc: dict, q0, qd0, slide0):
     return d
 
 
+def link_inertias(scenario, fmu_joints=("knee",)) -> dict:
+    """{joint: J_link [kg m^2]}: the link inertia each joint sees at the
+    scenario's start pose, what an interface-coupled reducer FMU carries as
+    J_load (a native FMU has it built in: ``reducer-fmu build --native MODEL
+    --set J_load=...``)."""
+    sc = load_scenario(scenario) if not isinstance(scenario, dict) else scenario
+    q0, qd0, slide0 = reference(sc, 0.0)
+    probe = load(fmu_joints=tuple(fmu_joints), timestep=float(sc["H"]))
+    d = _posed(probe, sc, q0, qd0, slide0)
+    return {j: link_inertia(probe, d, j) for j in JOINTS}
+
+
 def run(scenario, *, fmu=None, H: float | None = None, reducer: dict | None = None,
         fmu_joints=("knee",), coupling: str = "interface", iterative: bool = False,
         iter_tol: float = 1e-6, max_iter: int = 20, duration: float | None = None,
@@ -236,10 +255,9 @@ def run(scenario, *, fmu=None, H: float | None = None, reducer: dict | None = No
     drives = {}
     try:
         # the link inertia a joint sees does not depend on the armatures elsewhere
-        probe = load(fmu_joints=fmu_joints, timestep=H / n_sub)
-        d_probe = _posed(probe, sc, q0, qd0, slide0)
+        J = link_inertias(sc, fmu_joints)
         for j in JOINTS:
-            inst, J_link = None, link_inertia(probe, d_probe, j)
+            inst, J_link = None, J[j]
             if j in fmu_joints:
                 params = dict(overrides, load_mode=2 if coupling == "interface" else 0)
                 if coupling == "interface":
@@ -257,7 +275,6 @@ def run(scenario, *, fmu=None, H: float | None = None, reducer: dict | None = No
         fmu_armature = contract["flange_inertia"] if coupling == "motion" and contract else 0.0
         leg = load(fmu_joints=fmu_joints, ratio=ratio, armature=armature, fmu_armature=fmu_armature,
                    timestep=H / n_sub)
-        m = leg.model
         d = _posed(leg, sc, q0, qd0, slide0)
 
         advice = {}
@@ -322,13 +339,14 @@ def _loop(sc, leg, d, drives, n, H, n_sub, ratio, iterative, iter_tol, max_iter,
     iters = np.zeros(n + 1, dtype=int) if iterative else None
     fmu_drives = [drv for drv in drives.values() if drv.inst is not None]
     mj_state = np.zeros(mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_FULLPHYSICS)) if iterative else None
-    q_ref, qd_ref, _ = reference(sc, 0.0)
+    pose = reference_pose(sc)
+    q_ref, qd_ref, _ = reference(sc, 0.0, pose)
     tau = {j: (drv.out["tau_out"] if drv.inst is not None else 0.0) for j, drv in drives.items()}
     rec(0, 0.0, q_ref, drives, tau, 0.0)
     last_print = time.perf_counter()
     for k in range(n):
         t = k * H
-        q_ref, qd_ref, _ = reference(sc, t)
+        q_ref, qd_ref, _ = reference(sc, t, pose)
         support = _foot_contact(leg, d)
         # open loop from t_open on: a constant knee motor torque instead of the knee PD
         fixed_knee = sc.get("knee_motor_torque") if t >= sc.get("knee_open_loop_from", 0.0) else None

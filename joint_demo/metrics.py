@@ -2,7 +2,6 @@
 ripple, backlash impacts, residual oscillation."""
 from __future__ import annotations
 
-import math
 
 import numpy as np
 

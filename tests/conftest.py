@@ -23,3 +23,17 @@ def compact_fmu(reducer_fmus):
 @pytest.fixture(scope="session")
 def planetary_fmu(reducer_fmus):
     return reducer_fmus["planetary"]
+
+
+@pytest.fixture(scope="session")
+def native_fmus(tmp_path_factory):
+    """{name: native FMU path} of every reducer the C core integrates (built once)."""
+    from reducer_fmu.fmu.native import NativeUnsupported, build_native
+    from reducer_fmu.reducers import all_specs
+    out, fmus = tmp_path_factory.mktemp("native"), {}
+    for s in all_specs():
+        try:
+            fmus[s.name] = build_native(s, out)
+        except NativeUnsupported:
+            continue
+    return fmus

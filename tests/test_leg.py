@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from joint_demo.leg import load, squat_pose
-from joint_demo.master import advise, advised_H, load_scenario, run
+from joint_demo.master import advise, advised_H, link_inertias, load_scenario, run
 from joint_demo.metrics import impacts
 from reducer_fmu import reducers
+from reducer_fmu.fmu.native import build_native
 
 NAMES = [s.name for s in reducers.all_specs()]
 # the coupling-step convergence and the open-loop static hold (issue #8: the
@@ -216,3 +217,18 @@ def test_hip_and_ankle_can_go_through_their_own_fmu_instances(fmu):
         late = ideal.t > 0.05                  # after the start-up transient of the PD
         assert _rms(tau[late] - link[late]) < 0.05 * _rms(link[late]), j
     assert _rms(ideal.tau["ankle"]) > 0.05       # the ankle does carry the foot
+
+
+def test_the_leg_takes_a_native_fmu_built_for_the_knee(native_fmus, compact_fmu, tmp_path):
+    """A native FMU's J_load is built in: the leg refuses one built for another
+    link inertia and names the variant to bake; the variant built with the
+    knee's link inertia gives the Python FMU's run bit for bit."""
+    with pytest.raises(ValueError, match=r"J_load.*--native.*--set J_load="):
+        run("squat", fmu=native_fmus["compact"], duration=0.01)
+    J = link_inertias("squat")["knee"]
+    knee = build_native(reducers.get("compact"), tmp_path, values={"J_load": J}, name="CompactKnee")
+    nat, py = run("squat", fmu=knee, duration=0.05), run("squat", fmu=compact_fmu, duration=0.05)
+    assert np.abs(nat.tau_knee).max() > 10.0
+    for series in ("tau_knee", "te", "phi_in"):
+        np.testing.assert_array_equal(getattr(nat, series), getattr(py, series))
+    np.testing.assert_array_equal(nat.q["knee"], py.q["knee"])

@@ -18,17 +18,11 @@ from helpers import (Instance, assert_error_logged, assert_step_refused, check_b
                      check_bad_step_size, check_non_finite_input, reset_and_reuse, set_rejected)
 from reducer_fmu import reducers
 from reducer_fmu.fmu.build import validate
-from reducer_fmu.fmu.native import NativeUnsupported, build_native, fmi_headers
+from reducer_fmu.fmu.native import NativeUnsupported, build_native, fmi_headers, native_outputs
 from reducer_fmu.units import RPM
 
 NATIVE = [s for s in reducers.all_specs() if s.build({}).method != "radau"]
 BENCH_OUT = ("tau_out", "te", "w_in", "w_load", "tau_motor", "phi_load", "P_in", "P_out", "E_loss")
-
-
-@pytest.fixture(scope="session")
-def native_fmus(tmp_path_factory):
-    out = tmp_path_factory.mktemp("native")
-    return {s.name: build_native(s, out) for s in NATIVE}
 
 
 @pytest.fixture(scope="module", params=NATIVE, ids=[s.name for s in NATIVE])
@@ -54,18 +48,19 @@ def bench_inputs(spec):
     return {"w_in_ref": w, "tau_load": math.copysign(spec.default_load_nm, spec.build({}).ratio)}
 
 
-def run(i, n, H, inputs=None, t0=0.0):
+def run(i, n, H, inputs=None, t0=0.0, names=BENCH_OUT):
     """n doSteps at communication points t0 + k H; the outputs after each."""
     rows = []
     for k in range(n):
         if inputs:
             i.set(**inputs(t0 + k * H))
         i.s.doStep(currentCommunicationPoint=t0 + k * H, communicationStepSize=H)
-        rows.append(i.get(*BENCH_OUT))
+        rows.append(i.get(*names))
     return np.array(rows)
 
 
-def test_radau_reducers_have_no_native_fmu_yet(tmp_path):
+def test_radau_reducers_have_no_native_fmu_yet(tmp_path, native_fmus):
+    assert set(native_fmus) == {s.name for s in NATIVE}
     for spec in reducers.all_specs():
         if spec not in NATIVE:
             with pytest.raises(NativeUnsupported, match="Radau"):
@@ -124,8 +119,11 @@ def test_native_equals_the_python_fmu_bit_for_bit(both, mode):
         params = {"drive_mode": 0, "load_mode": 0}
         inputs = (lambda t: {"tau_in": tau, "phi_out": w_out * t, "w_out": w_out})
     a, b = _pair(both, **params)
+    # with the reducer's extra outputs the native FMU carries (element quantities)
+    names = BENCH_OUT + tuple(o.name for o in native_outputs(spec))
+    assert len(names) > len(BENCH_OUT)
     try:
-        ra, rb = run(a, 300, 1e-4, inputs), run(b, 300, 1e-4, inputs)
+        ra, rb = run(a, 300, 1e-4, inputs, names=names), run(b, 300, 1e-4, inputs, names=names)
         assert np.abs(ra[:, 0]).max() > 0.1 * spec.default_load_nm     # the mesh carries load
         np.testing.assert_array_equal(rb, ra)
         assert a.get("output_stiffness", "input_inertia", "flange_inertia", "lost_motion") == \

@@ -10,11 +10,13 @@ model for every (drive_mode, load_mode) the reducer builds, with its ports,
 ratio, kinematics, orbits and calculated parameters.
 
 Physical parameters are fixed when the FMU is built (``values``: e.g.
-``reducer-fmu build --native compact --set J_load=0.1``); drive_mode,
-load_mode, tolerance and max_step stay tunable. Setting a fixed parameter to
-another value is refused with a log line that says how to bake a variant.
-The reducer's extra outputs (``ReducerSpec.outputs``, Python functions of the
-state) are only in the Python FMU.
+``reducer-fmu build --native compact --set J_load=0.1``) and declared as
+constants (causality local, variability constant); drive_mode, load_mode,
+tolerance and max_step stay tunable parameters. Setting a constant to another
+value is refused with a log line that says how to bake a variant.
+Of the reducer's extra outputs (``ReducerSpec.outputs``) a native FMU carries
+the element quantities (``ElementOutput``); the others are Python functions of
+the state and only in the Python FMU.
 """
 from __future__ import annotations
 
@@ -28,14 +30,17 @@ from xml.etree import ElementTree as ET
 import numpy as np
 
 from ..engine import ccore
+from ..reducers.base import ElementOutput
 from ..reducers.contract import coupling, lost_motion
 from .build import complete_model_description
-from .ports import CALCULATED, INPUTS, OUTPUTS, param_var, solver_params
+from .ports import CALCULATED, INPUTS, OUTPUTS, Var, param_var, solver_params
 
 NATIVE_DIR = Path(__file__).resolve().parent / "csrc"
 WRAPPER = NATIVE_DIR / "fmi2_reducer.c"
 MAGIC = 0x52434D4F44454C31        # "RCMODEL1"
-ROLE_INPUT, ROLE_OUTPUT, ROLE_SOLVER, ROLE_MODE, ROLE_FIXED_REAL, ROLE_FIXED_INT, ROLE_CALC = range(7)
+(ROLE_INPUT, ROLE_OUTPUT, ROLE_SOLVER, ROLE_MODE, ROLE_FIXED_REAL, ROLE_FIXED_INT, ROLE_CALC,
+ ROLE_EXTRA_REAL, ROLE_EXTRA_INT) = range(9)
+FORMAT = 2
 MODES = ("drive_mode", "load_mode")
 SOLVER = ("tolerance", "max_step")
 
@@ -53,10 +58,19 @@ def fmi_headers() -> Path:
     return d
 
 
+def native_outputs(spec) -> tuple:
+    """The reducer's extra outputs a native FMU carries: element quantities
+    (ElementOutput), not rates."""
+    return tuple(o for o in spec.outputs if isinstance(o.value, ElementOutput) and o.rate_of is None)
+
+
 def native_variables(spec):
     """(Var, role, index) for each FMI variable in value-reference order."""
     rows = [(v, ROLE_INPUT, k) for k, v in enumerate(INPUTS)]
     rows += [(v, ROLE_OUTPUT, k) for k, v in enumerate(OUTPUTS)]
+    rows += [(Var(o.name, "output", o.unit, o.description, display=o.display, integer=o.integer),
+              ROLE_EXTRA_INT if o.integer else ROLE_EXTRA_REAL, k)
+             for k, o in enumerate(native_outputs(spec))]
     for p in spec.all_params + solver_params(spec):
         v = param_var(p)
         if p.name in MODES:
@@ -103,7 +117,7 @@ def write_model_bin(path: Path, spec, values: dict, rows) -> dict:
         lm = lost_motion(spec, values)
     except Exception as e:           # the FMU must not carry a made-up number
         raise RuntimeError(f"{spec.fmu_name}: lost_motion could not be computed: {e}") from e
-    chunks = [np.array([MAGIC, 1, len(rows)], dtype="<i8").tobytes()]
+    chunks = [np.array([MAGIC, FORMAT, len(rows)], dtype="<i8").tobytes()]
     for v, role, idx in rows:
         start = resolved.get(v.name, v.start) if v.causality == "parameter" else v.start
         name = v.name.encode()
@@ -118,6 +132,8 @@ def write_model_bin(path: Path, spec, values: dict, rows) -> dict:
                                 len(m.orbits)], dtype="<i8").tobytes())
         chunks.append(np.array([m.ratio, m.h_max, m.params.get("J_load", 0.0), c.stiffness,
                                 c.input_inertia, c.flange_inertia, lm], dtype="<f8").tobytes())
+        extra = [(o.value.element(m), o.value.column) for o in native_outputs(spec)]
+        chunks.append(np.array([len(extra), *np.ravel(extra)], dtype="<i8").tobytes())
         chunks.append(np.asarray(m.kinematics, dtype="<f8").tobytes())
         for o in m.orbits:
             chunks += [np.array([o.x, o.y, o.crank], dtype="<i8").tobytes(),
@@ -154,9 +170,14 @@ def _model_description(spec, name: str, rows, resolved: dict, sources) -> bytes:
             attrs["variability"] = "continuous"
             typ["start"] = repr(float(v.start))
         elif v.causality == "output":
-            attrs["variability"] = "continuous"
+            attrs["variability"] = "discrete" if v.integer else "continuous"
         elif v.causality == "calculatedParameter":
             attrs.update(variability="fixed", initial="calculated")
+        elif role in (ROLE_FIXED_REAL, ROLE_FIXED_INT):
+            # baked into the model: a constant the importer reads but cannot set
+            attrs.update(causality="local", variability="constant", initial="exact")
+            val = resolved.get(v.name, v.start)
+            typ["start"] = str(int(val)) if v.integer else repr(float(val))
         else:
             attrs.update(variability="fixed", initial="exact")
             val = resolved.get(v.name, v.start)

@@ -59,6 +59,19 @@ def flange_free(p: dict) -> bool:
 
 
 @dataclass(frozen=True)
+class ElementOutput:
+    """An output value that is one element quantity, ``state.el[element(model),
+    column]`` (columns ``reducer_fmu.engine.kernel.EL_*``): data rather than
+    code, so a native FMU can carry it (``element`` is resolved when it is built)."""
+
+    element: Callable           # model -> element index
+    column: int
+
+    def __call__(self, model, state) -> float:
+        return float(state.el[self.element(model), self.column])
+
+
+@dataclass(frozen=True)
 class Output:
     """An extra FMU output: ``value(model, state) -> float``; ``state.Q`` and
     ``state.el`` hold the forces and element quantities of the state

@@ -22,7 +22,7 @@ from ..engine.kernel import EL_DEFLECTION, EL_SIDE, EL_STIFFNESS
 from ..params import Param, resolve
 from ..engine.model import Excitation
 from ..units import ARCSEC
-from .base import CONTRACT_PARAMS, Output, ReducerSpec, flange_free, scales
+from .base import CONTRACT_PARAMS, ElementOutput, Output, ReducerSpec, flange_free, scales
 
 # Mesh stage-1 order of the paper-B planetary: f_m = (n_s - n_c) z_s / 60 with
 # i_1 = 1 + z_r/z_s = 1 + 72/18 = 5, so per input revolution z_s (1 - 1/i_1) = 14.4.
@@ -148,7 +148,7 @@ def build(values: dict | None = None):
 
 
 def _mesh(column):
-    return lambda model, state: state.el[model.element("mesh"), column]
+    return ElementOutput(lambda model: model.element("mesh"), column)
 
 
 OUTPUTS = (

@@ -36,7 +36,7 @@ from ..engine.model import Excitation
 from ..engine.spatial import AXES, bearing3d, bevel_normal, body3d, mesh3d
 from ..params import Param, resolve
 from ..units import DEG, KGMM2
-from .base import CONTRACT_PARAMS, Output, ReducerSpec, flange_free, scales
+from .base import CONTRACT_PARAMS, ElementOutput, Output, ReducerSpec, flange_free, scales
 from .ddr_kinematics import IncompatibleTeeth, ToothSet
 
 SRC = "DDR source paper (Double Differential Reducer for robot joints)"
@@ -249,7 +249,7 @@ def _pairs(k):
 
 
 def _mesh_force(mesh):
-    return lambda model, state: state.el[model.layout[mesh], EL_FORCE]
+    return ElementOutput(lambda model: model.layout[mesh], EL_FORCE)
 
 
 OUTPUTS = tuple(

@@ -26,7 +26,7 @@ from ..params import Param, resolve
 from ..engine.model import Excitation
 from ..engine.modes import classify_planetary
 from ..units import DEG, G, KGMM2
-from .base import CONTRACT_PARAMS, Output, ReducerSpec, flange_free, scales
+from .base import CONTRACT_PARAMS, ElementOutput, Output, ReducerSpec, flange_free, scales
 from .gear_geometry import GearPair, iso1328_tolerances, planetary_ratio
 from .planetary_stage import StageSpec, add_stage
 from .tooth_contact import MicroGeometry
@@ -349,11 +349,10 @@ def _orders(p, i1, i2):
 
 
 def _mesh_force(stage, kind, n):
-    def f(model, state):
+    def element(model):
         d = model.layout[stage - 1]
-        e = (d.meshes_sp if kind == "sp" else d.meshes_rp)[n - 1]
-        return state.el[e, EL_FORCE]
-    return f
+        return (d.meshes_sp if kind == "sp" else d.meshes_rp)[n - 1]
+    return ElementOutput(element, EL_FORCE)
 
 
 def _share(stage, n):

@@ -35,7 +35,7 @@ from ..engine.kernel import EL_FORCE, EL_FX, EL_FY
 from ..engine.model import Excitation, Orbit
 from ..params import Param, resolve
 from ..units import DEG
-from .base import CONTRACT_PARAMS, Output, ReducerSpec, flange_free, scales
+from .base import CONTRACT_PARAMS, ElementOutput, Output, ReducerSpec, flange_free, scales
 from .ringplate_mechanism import InternalPair, counterweights, dead_point_margin, phase_difference
 
 T1 = "the source's Table 1, our reading (docs/ringplate.md)"
@@ -300,18 +300,15 @@ def counterweight_set(p: dict) -> list:
 
 # ---- outputs --------------------------------------------------------------
 def _force(key, i=None):
-    def f(model, state):
-        el = model.layout[key] if i is None else model.layout[key][i]
-        return float(state.el[el, EL_FORCE])
-    return f
+    return ElementOutput(lambda model: model.layout[key] if i is None else model.layout[key][i], EL_FORCE)
 
 
 def _ecc_force(name):
-    return lambda model, state: float(state.el[model.layout["ecc"][name], EL_FORCE])
+    return ElementOutput(lambda model: model.layout["ecc"][name], EL_FORCE)
 
 
 def _housing(i):
-    return lambda model, state: float(state.el[model.layout["housing"][i], EL_FORCE])
+    return ElementOutput(lambda model: model.layout["housing"][i], EL_FORCE)
 
 
 def _housing_z(model):

@@ -20,7 +20,9 @@
 #include "fmi2Functions.h"
 #include "reducer_core.h"
 
-enum { ROLE_INPUT, ROLE_OUTPUT, ROLE_SOLVER, ROLE_MODE, ROLE_FIXED_REAL, ROLE_FIXED_INT, ROLE_CALC };
+enum { ROLE_INPUT, ROLE_OUTPUT, ROLE_SOLVER, ROLE_MODE, ROLE_FIXED_REAL, ROLE_FIXED_INT, ROLE_CALC,
+       ROLE_EXTRA_REAL, ROLE_EXTRA_INT };
+#define FORMAT 2
 enum { IN_TAU_IN, IN_PHI_OUT, IN_W_OUT, IN_W_IN_REF, IN_TAU_LOAD, IN_TAU_LINK, N_IN };
 enum { OUT_TAU_OUT, OUT_PHI_IN, OUT_W_IN, OUT_TE, OUT_TAU_MOTOR, OUT_PHI_LOAD, OUT_W_LOAD, OUT_P_IN,
        OUT_P_OUT, OUT_E_LOSS, N_OUT };
@@ -34,10 +36,10 @@ typedef struct { int64_t role, index; double start, lo, hi; char name[64]; } var
 typedef struct { int64_t x, y, crank; double radius, phase; } orbit_t;
 
 typedef struct {
-    int64_t drive_mode, load_mode, n, i_in, i_fl, nF, nI, n_orb;
+    int64_t drive_mode, load_mode, n, i_in, i_fl, nF, nI, n_orb, n_extra;
     double ratio, h_max, J_load, calc[N_CALC];
     double *kin, *F;
-    int64_t *I;
+    int64_t *I, *extra;     /* extra outputs: (element, el_out column) pairs */
     orbit_t *orb;
     rc_model A;
 } variant_t;
@@ -96,7 +98,7 @@ static int load_resources(inst_t *c, const char *dir)
         return 0;
     }
     int64_t hdr[2], nv;
-    int ok = read_i(f, hdr, 2) && hdr[0] == 0x52434d4f44454c31LL && read_i(f, &nv, 1);
+    int ok = read_i(f, hdr, 2) && hdr[0] == 0x52434d4f44454c31LL && hdr[1] == FORMAT && read_i(f, &nv, 1);
     if (ok) {
         c->n_var = (int)nv;
         c->vars = calloc((size_t)nv, sizeof(var_t));
@@ -128,6 +130,11 @@ static int load_resources(inst_t *c, const char *dir)
         m->nF = hi[5]; m->nI = hi[6]; m->n_orb = hi[7];
         m->ratio = hd[0]; m->h_max = hd[1]; m->J_load = hd[2];
         memcpy(m->calc, hd + 3, sizeof m->calc);
+        ok = read_i(f, &m->n_extra, 1) && m->n_extra >= 0 && m->n_extra < 10000;
+        m->extra = ok ? malloc((size_t)(2 * m->n_extra + 1) * sizeof(int64_t)) : NULL;
+        ok = ok && m->extra && read_i(f, m->extra, (size_t)(2 * m->n_extra));
+        if (!ok)
+            break;
         m->kin = malloc((size_t)m->n * sizeof(double));
         m->orb = calloc((size_t)(m->n_orb + 1), sizeof(orbit_t));
         m->F = malloc((size_t)(m->nF + 1) * sizeof(double));
@@ -141,6 +148,9 @@ static int load_resources(inst_t *c, const char *dir)
         }
         ok = ok && read_d(f, m->F, (size_t)m->nF) && read_i(f, m->I, (size_t)m->nI)
             && rc_unpack(m->F, m->nF, m->I, m->nI, &m->A) == 0 && m->A.n == m->n;
+        for (int64_t e = 0; ok && e < m->n_extra; e++)
+            ok = m->extra[2 * e] >= 0 && m->extra[2 * e] < m->A.n_el && m->extra[2 * e + 1] >= 0
+                && m->extra[2 * e + 1] < RC_N_EL_OUT;
         if (m->n > c->n_max)
             c->n_max = m->n;
     }
@@ -156,7 +166,7 @@ static void free_inst(inst_t *c)
         return;
     for (int k = 0; c->variants && k < c->n_variants; k++) {
         free(c->variants[k].kin); free(c->variants[k].orb);
-        free(c->variants[k].F); free(c->variants[k].I);
+        free(c->variants[k].F); free(c->variants[k].I); free(c->variants[k].extra);
     }
     free(c->variants);
     free(c->vars);
@@ -490,6 +500,14 @@ static double output(inst_t *c, int64_t k)
     return 0.0;
 }
 
+static double extra_output(inst_t *c, int64_t k)
+{
+    if (!c->s.initialized)
+        return 0.0;
+    const int64_t *p = c->cur->extra + 2 * k;
+    return c->el[p[0] * RC_N_EL_OUT + p[1]];
+}
+
 /* ---- get/set ------------------------------------------------------------ */
 
 static var_t *lookup(inst_t *c, fmi2ValueReference vr)
@@ -514,6 +532,7 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
         case ROLE_SOLVER: value[k] = c->s.solver[v->index]; break;
         case ROLE_FIXED_REAL: value[k] = v->start; break;
         case ROLE_CALC: value[k] = c->s.initialized ? c->cur->calc[v->index] : 0.0; break;
+        case ROLE_EXTRA_REAL: value[k] = extra_output(c, v->index); break;
         default:
             logf_(c, fmi2Error, "%s is an Integer variable", v->name);
             return fmi2Error;
@@ -533,6 +552,8 @@ fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], siz
             value[k] = (fmi2Integer)c->s.mode[v->index];
         else if (v->role == ROLE_FIXED_INT)
             value[k] = (fmi2Integer)v->start;
+        else if (v->role == ROLE_EXTRA_INT)
+            value[k] = (fmi2Integer)extra_output(c, v->index);
         else {
             logf_(c, fmi2Error, "%s is a Real variable", v->name);
             return fmi2Error;
@@ -559,7 +580,8 @@ static fmi2Status set_value(inst_t *c, fmi2ValueReference vr, double x)
             return reject(c, vr, "%s = %g is outside the allowed range (%g, %g): inputs must be finite; "
                           "value not applied", x);
         c->s.in[v->index] = x;
-    } else if (v->role == ROLE_OUTPUT || v->role == ROLE_CALC) {
+    } else if (v->role == ROLE_OUTPUT || v->role == ROLE_CALC || v->role == ROLE_EXTRA_REAL
+               || v->role == ROLE_EXTRA_INT) {
         logf_(c, fmi2Error, "%s is not settable (causality output or calculatedParameter)", v->name);
         return fmi2Error;
     } else if (c->s.initialized) {
