@@ -15,7 +15,8 @@ class BuildCore(build_ext):
 CORE = Extension(
     "reducer_fmu.engine._reducer_core",
     sources=["fmu_src/reducer_fmu/engine/csrc/reducer_core.c",
-             "fmu_src/reducer_fmu/engine/csrc/reducer_step.c"],
+             "fmu_src/reducer_fmu/engine/csrc/reducer_step.c",
+             "fmu_src/reducer_fmu/engine/csrc/reducer_radau.c"],
     depends=["fmu_src/reducer_fmu/engine/csrc/reducer_core.h"],
     # no FMA contraction: the core gives the numba kernel's results bit for bit
     extra_compile_args=["-std=c99", "-O2", "-ffp-contract=off"],

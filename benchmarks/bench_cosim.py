@@ -2,10 +2,9 @@
 
     python benchmarks/bench_cosim.py [--json] [--scenario squat]
 
-For every registered reducer's FMU in build/, and the native FMU (C core, no
-Python in the FMU) of every reducer the C core integrates, built here with the
-knee's link inertia as J_load (a native FMU's physical parameters are built
-in): real-time factor (simulated / wall time) of the co-simulation
+For every registered reducer's FMU in build/, and every reducer's native FMU
+(C core, no Python in the FMU), built here with the knee's link inertia as
+J_load (a native FMU's physical parameters are built in): real-time factor (simulated / wall time) of the co-simulation
 (interface coupling at the scenario's H, as `reducer-fmu demo` runs it), and
 its wall time over the same scenario on MuJoCo only with the ideal
 transmission (gear = ratio, armature = the reducer's reflected inertia from
@@ -25,7 +24,7 @@ from joint_demo.fmu_io import ReducerFMU
 from joint_demo.master import link_inertias, run
 from joint_demo.study import study_fmus
 from reducer_fmu import reducers
-from reducer_fmu.fmu.native import NativeUnsupported, build_native
+from reducer_fmu.fmu.native import build_native
 
 TARGETS = {"CompactReducer": {"rtf": 10.0, "overhead": 10.0}, "PlanetaryReducer": {"rtf": 1.0}}
 
@@ -47,11 +46,7 @@ def main():
     tmp = tempfile.TemporaryDirectory(prefix="bench_cosim_native_")
     J_knee = link_inertias(args.scenario)["knee"]
     for spec in reducers.all_specs():
-        try:
-            fmus.append((f"{spec.fmu_name} (native)",
-                         build_native(spec, tmp.name, values={"J_load": J_knee})))
-        except NativeUnsupported:
-            continue
+        fmus.append((f"{spec.fmu_name} (native)", build_native(spec, tmp.name, values={"J_load": J_knee})))
     report = {"scenario": args.scenario, "fmus": {}}
     for label, fmu in fmus:
         probe = ReducerFMU(fmu, params={"load_mode": 1})

@@ -27,13 +27,8 @@ def planetary_fmu(reducer_fmus):
 
 @pytest.fixture(scope="session")
 def native_fmus(tmp_path_factory):
-    """{name: native FMU path} of every reducer the C core integrates (built once)."""
-    from reducer_fmu.fmu.native import NativeUnsupported, build_native
+    """{name: native FMU path} of every registered reducer (built once)."""
+    from reducer_fmu.fmu.native import build_native
     from reducer_fmu.reducers import all_specs
-    out, fmus = tmp_path_factory.mktemp("native"), {}
-    for s in all_specs():
-        try:
-            fmus[s.name] = build_native(s, out)
-        except NativeUnsupported:
-            continue
-    return fmus
+    out = tmp_path_factory.mktemp("native")
+    return {s.name: build_native(s, out) for s in all_specs()}

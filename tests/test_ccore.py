@@ -8,16 +8,17 @@ import numpy as np
 import pytest
 
 from reducer_fmu import reducers
-from reducer_fmu.engine import ccore, kernel, stepping
+from reducer_fmu.engine import ccore, kernel, radau, stepping
 from reducer_fmu.engine.elements import KIND_NAMES
 from reducer_fmu.engine.simulate import assembled_state
 
-# each reducer with the explicit and the linearly implicit loop; the planetary
-# also with its housing on the mounting (rotating frames, turning-frame
-# supports) and axial motion; the ring-plate has eccentrics, unbalances and
-# orbit meshes; the DDR an inertially coupled mass matrix
+# each reducer with the explicit, the linearly implicit and the Radau loop;
+# the planetary also with its housing on the mounting (rotating frames,
+# turning-frame supports) and axial motion; the ring-plate has eccentrics,
+# unbalances and orbit meshes; the DDR an inertially coupled mass matrix
 CASES = [("compact", {}, None), ("ringplate", {}, "dopri5"), ("ringplate", {}, "ros2"),
-         ("ddr", {}, "dopri5"), ("ddr", {}, "ros2"), ("planetary", {}, "ros2"),
+         ("ringplate", {}, "radau"), ("ddr", {}, "dopri5"), ("ddr", {}, "ros2"), ("ddr", {}, "radau"),
+         ("planetary", {}, "ros2"), ("planetary", {}, "radau"),
          ("planetary", {"m_housing1": 1.0, "m_housing2": 1.2, "axial": 1}, "dopri5")]
 
 
@@ -70,23 +71,41 @@ def test_kernel_calls_are_bit_identical(case):
     np.testing.assert_array_equal(K2, K1)
 
 
+def numba_advance(m):
+    """The numba loop of the model's method, with a Radau workspace carried
+    between calls as simulate.step carries it."""
+    if m.method != "radau":
+        return lambda *a: stepping.advance_packed(*m.packed, *a)
+    ws = radau.workspace(m)
+    return lambda *a: radau.advance_packed(*m.packed, *a, ws)
+
+
 def test_step_loop_is_bit_identical(case):
-    """DOPRI5 or ROS2 with error control and event location (contacts open
-    and close: the deflected start rattles in the backlash) over 5 ms."""
-    m, y0, u = case
+    """DOPRI5, ROS2 or Radau IIA with error control and event location
+    (contacts open and close: the deflected start rattles in the backlash)
+    over 5 ms in ten calls (Radau carries its Jacobian, factorisations and
+    stages from one to the next; the input changes after the fifth)."""
+    m, y0, u0 = case
     core = ccore.core_of(m)
     ws = ccore.Workspace(core)
+    ref = numba_advance(m)
     (Q1, e1), (Q2, e2) = arrays(m), arrays(m)
     y1, y2 = y0.copy(), y0.copy()
-    r1 = stepping.advance_packed(*m.packed, y1, u, 0.0, 0.005, 1e-6, 0.0, m.h_max, 10**7, Q1, e1)
-    r2 = core.advance(ws, y2, u, 0.0, 0.005, 1e-6, 0.0, m.h_max, 10**7, Q2, e2)
-    assert r2 == tuple(r1) and r1[0] == stepping.OK and r1[3] > 10
-    np.testing.assert_array_equal(y2, y1)
-    np.testing.assert_array_equal(e2, e1)
+    steps = 0
+    for k in range(10):
+        u = u0 if k < 5 else 2.0 * u0
+        t0, t1 = k * 5e-4, (k + 1) * 5e-4
+        r1 = ref(y1, u, t0, t1, 1e-6, 0.0, m.h_max, 10**7, Q1, e1)
+        r2 = core.advance(ws, y2, u, t0, t1, 1e-6, 0.0, m.h_max, 10**7, Q2, e2)
+        assert r2 == tuple(r1) and r1[0] == stepping.OK
+        np.testing.assert_array_equal(y2, y1)
+        np.testing.assert_array_equal(e2, e1)
+        steps += r1[3]
+    assert steps > 10
     # a budget too small for the interval: the same status and kept state
     y1, y2 = y0.copy(), y0.copy()
-    r1 = stepping.advance_packed(*m.packed, y1, u, 0.0, 0.005, 1e-6, 0.0, m.h_max, 5, Q1, e1)
-    r2 = core.advance(ws, y2, u, 0.0, 0.005, 1e-6, 0.0, m.h_max, 5, Q2, e2)
+    r1 = numba_advance(m)(y1, u0, 0.0, 0.005, 1e-6, 0.0, m.h_max, 5, Q1, e1)
+    r2 = core.advance(ccore.Workspace(core), y2, u0, 0.0, 0.005, 1e-6, 0.0, m.h_max, 5, Q2, e2)
     assert r2 == tuple(r1) and r1[0] == stepping.TOO_MANY_STEPS
     np.testing.assert_array_equal(y2, y1)
 

@@ -377,7 +377,7 @@ def test_radau_workspace_carried_between_steps_changes_nothing_but_cost():
                 st.work.clear()
             assert step(m, st, 1e-4, tol=1e-8) == 0
         runs.append(st)
-    assert "radau" in runs[0].work and not runs[0].copy().work
+    assert "core" in runs[0].work and not runs[0].copy().work
     np.testing.assert_allclose(runs[0].y[:2], runs[1].y[:2], atol=1e-6 * 2e-3)
 
 

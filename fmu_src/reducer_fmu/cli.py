@@ -26,7 +26,7 @@ def _fmu_path(name: str, build_dir: Path) -> Path:
 
 def cmd_build(args) -> int:
     from .fmu.build import build_fmu, validate
-    from .fmu.native import NativeUnsupported, build_native
+    from .fmu.native import build_native
     bad = 0
     names = args.models or [s.name for s in reducers.all_specs()]
     values = parse_assignments(args.set)
@@ -38,12 +38,7 @@ def cmd_build(args) -> int:
     for name in names:
         spec = reducers.get(name)
         if args.native:
-            try:
-                path = build_native(spec, args.dest / "native", values=values, name=args.name)
-            except NativeUnsupported as e:
-                print(f"skipped {spec.fmu_name}: {e}")
-                bad += bool(args.models)        # asked for by name: an error
-                continue
+            path = build_native(spec, args.dest / "native", values=values, name=args.name)
         else:
             path = build_fmu(spec, args.dest)
         problems = validate(path)

@@ -6,9 +6,9 @@ the same sources. It takes a model as the packed buffers of
 :func:`~reducer_fmu.engine.packing.pack` and gives the numba kernel's
 results bit for bit (tests/test_ccore.py).
 
-Covered so far: the kernel (forces, right-hand side, energy, elastic
-Jacobian) and the embedded-pair step loop (DOPRI5, ROS2) with event
-location. Radau IIA and the static equilibrium still run in numba only.
+Covered: the kernel (forces, right-hand side, energy, elastic Jacobian),
+the embedded-pair step loop (DOPRI5, ROS2) and Radau IIA, both with event
+location. The static equilibrium still runs in numba.
 """
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 _HERE = Path(__file__).resolve().parent
-SOURCES = tuple(_HERE / "csrc" / f for f in ("reducer_core.c", "reducer_step.c"))
+SOURCES = tuple(_HERE / "csrc" / f for f in ("reducer_core.c", "reducer_step.c", "reducer_radau.c"))
 HEADER = _HERE / "csrc" / "reducer_core.h"
 
 _dp = ctypes.POINTER(ctypes.c_double)
@@ -74,6 +74,14 @@ def lib():
                                  ctypes.c_double, ctypes.c_double, ctypes.c_double, ctypes.c_int64,
                                  _dp, _dp, _dp, _ip]
         L.rc_advance.restype = ctypes.c_int
+        L.rc_radau_new.argtypes = [mp, _dp]
+        L.rc_radau_new.restype = ctypes.c_void_p
+        L.rc_radau_free.argtypes = [ctypes.c_void_p]
+        L.rc_radau_free.restype = None
+        L.rc_radau_reset.argtypes = [ctypes.c_void_p]
+        L.rc_radau_reset.restype = None
+        L.rc_radau_advance.argtypes = L.rc_advance.argtypes
+        L.rc_radau_advance.restype = ctypes.c_int
         _lib = L
     return _lib
 
@@ -126,26 +134,40 @@ class CoreModel:
         lib().rc_elastic_stiffness(self.ref, _d(y), _d(el_out), _d(K))
 
     def advance(self, ws: "Workspace", y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
-        """As stepping.advance_packed (DOPRI5, or ROS2 for a stiff model):
-        (status, t_reached, h_next, n_accepted, n_rejected)."""
-        if self.method == "radau":
-            raise NotImplementedError(f"{self.name}: Radau IIA is not in the C core yet")
-        status = lib().rc_advance(self.ref, ws.ptr, _d(y), _d(u), t0, t1, tol, h, h_max,
-                                  int(max_steps), _d(Q), _d(el_out), _d(ws.out),
-                                  ws.counts.ctypes.data_as(_ip))
+        """As stepping.advance_packed (DOPRI5, or ROS2 for a stiff model) or
+        radau.advance_packed (the model's method, with the Radau IIA workspace
+        carried in ``ws``): (status, t_reached, h_next, n_accepted, n_rejected)."""
+        fn = lib().rc_radau_advance if self.method == "radau" else lib().rc_advance
+        status = fn(self.ref, ws.ptr, _d(y), _d(u), t0, t1, tol, h, h_max, int(max_steps), _d(Q),
+                    _d(el_out), _d(ws.out), ws.counts.ctypes.data_as(_ip))
         return (int(status), float(ws.out[0]), float(ws.out[1]), int(ws.counts[0]),
                 int(ws.counts[1]))
 
 
+def radau_coefficients() -> np.ndarray:
+    """Radau IIA's coefficients as radau.py computes them (c1, c2, T, T^-1,
+    u1, alpha, beta, dd: RC_RADAU_NCOEF numbers), for rc_radau_new."""
+    from . import radau as r
+    return np.array([r.C1, r.C2, *r._T.ravel(), *r._TI.ravel(), r.U1, r.ALPHA, r.BETA,
+                     r.DD1, r.DD2, r.DD3], dtype=np.float64)
+
+
 class Workspace:
-    """Scratch of the C step loop for one state (rc_work), freed with it."""
+    """What the C step loop of one state needs: scratch (rc_work) for DOPRI5
+    and ROS2; for Radau IIA the workspace it carries from one call to the
+    next (rc_radau: Jacobian, factorisations, last stages). Freed with it."""
 
     def __init__(self, core: CoreModel):
         self.core = core          # the model view must outlive the workspace
-        self.ptr = lib().rc_work_new(core.ref)
+        L = lib()
+        if core.method == "radau":
+            self.ptr = L.rc_radau_new(core.ref, _d(radau_coefficients()))
+            self._free = L.rc_radau_free
+        else:
+            self.ptr = L.rc_work_new(core.ref)
+            self._free = L.rc_work_free
         if not self.ptr:
-            raise MemoryError("rc_work_new failed")
-        self._free = lib().rc_work_free
+            raise MemoryError("the C core could not allocate its workspace")
         self.out = np.zeros(2)
         self.counts = np.zeros(2, dtype=np.int64)
 

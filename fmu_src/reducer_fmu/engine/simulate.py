@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import radau, stepping
+from . import stepping
 from .ccore import Workspace, core_of
 from .kernel import EL_DEFLECTION, EL_FORCE, EL_SIDE, EL_STIFFNESS, N_EL_OUT
 from .model import Model, State
@@ -41,26 +41,16 @@ def step(model: Model, state: State, h: float, *, tol: float = DEFAULT_TOL,
         raise ValueError(f"step size h = {h!r} must be a finite number > 0")
     if not (0.0 < tol < 1.0):
         raise ValueError(f"tol = {tol!r} is outside the allowed range (0, 1)")
-    F, I = model.packed
     if h_max is None or (model.method == "dopri5" and h_max > model.h_max):
         h_max = model.h_max
     if not h_max > 0.0:
         raise ValueError(f"h_max = {h_max!r} must be > 0")
-    if model.method == "radau":
-        ws = state.work.get("radau")
-        if ws is None:
-            ws = state.work["radau"] = radau.workspace(model)
-        status, t_reached, h_next, acc, rej = radau.advance_packed(
-            F, I, state.y, state.u, state.t, state.t + h, tol, state.h, h_max, max_steps,
-            state.Q, state.el, ws)
-    else:   # DOPRI5 and ROS2: the C core's embedded-pair loop, by how the model was compiled
-        core = core_of(model)
-        ws = state.work.get("core")
-        if ws is None:
-            ws = state.work["core"] = Workspace(core)
-        status, t_reached, h_next, acc, rej = core.advance(
-            ws, state.y, state.u, state.t, state.t + h, tol, state.h, h_max, max_steps,
-            state.Q, state.el)
+    core = core_of(model)
+    ws = state.work.get("core")
+    if ws is None:
+        ws = state.work["core"] = Workspace(core)
+    status, t_reached, h_next, acc, rej = core.advance(
+        ws, state.y, state.u, state.t, state.t + h, tol, state.h, h_max, max_steps, state.Q, state.el)
     state.t = t_reached if status else state.t + h
     state.h = h_next
     state.n_steps += acc

@@ -40,13 +40,9 @@ WRAPPER = NATIVE_DIR / "fmi2_reducer.c"
 MAGIC = 0x52434D4F44454C31        # "RCMODEL1"
 (ROLE_INPUT, ROLE_OUTPUT, ROLE_SOLVER, ROLE_MODE, ROLE_FIXED_REAL, ROLE_FIXED_INT, ROLE_CALC,
  ROLE_EXTRA_REAL, ROLE_EXTRA_INT) = range(9)
-FORMAT = 2
+FORMAT = 3
 MODES = ("drive_mode", "load_mode")
 SOLVER = ("tolerance", "max_step")
-
-
-class NativeUnsupported(ValueError):
-    """The reducer needs an integrator the C core does not have yet."""
 
 
 def fmi_headers() -> Path:
@@ -89,11 +85,7 @@ def _variants(spec, values):
     out = []
     for dm in range(int(table["drive_mode"].lo), int(table["drive_mode"].hi) + 1):
         for lm in range(int(table["load_mode"].lo), int(table["load_mode"].hi) + 1):
-            m = spec.build({**values, "drive_mode": dm, "load_mode": lm})
-            if m.method == "radau":
-                raise NativeUnsupported(f"{spec.fmu_name} integrates with Radau IIA, which the C "
-                                        "core does not have yet: no native FMU")
-            out.append((dm, lm, m))
+            out.append((dm, lm, spec.build({**values, "drive_mode": dm, "load_mode": lm})))
     return out
 
 
@@ -117,7 +109,8 @@ def write_model_bin(path: Path, spec, values: dict, rows) -> dict:
         lm = lost_motion(spec, values)
     except Exception as e:           # the FMU must not carry a made-up number
         raise RuntimeError(f"{spec.fmu_name}: lost_motion could not be computed: {e}") from e
-    chunks = [np.array([MAGIC, FORMAT, len(rows)], dtype="<i8").tobytes()]
+    chunks = [np.array([MAGIC, FORMAT, len(rows)], dtype="<i8").tobytes(),
+              ccore.radau_coefficients().astype("<f8").tobytes()]
     for v, role, idx in rows:
         start = resolved.get(v.name, v.start) if v.causality == "parameter" else v.start
         name = v.name.encode()
@@ -129,7 +122,7 @@ def write_model_bin(path: Path, spec, values: dict, rows) -> dict:
         F, I = m.packed
         c = coupling(m)
         chunks.append(np.array([dm, lm_, m.n_dof, m.ports["input"], m.ports["flange"], F.size, I.size,
-                                len(m.orbits)], dtype="<i8").tobytes())
+                                len(m.orbits), int(m.method == "radau")], dtype="<i8").tobytes())
         chunks.append(np.array([m.ratio, m.h_max, m.params.get("J_load", 0.0), c.stiffness,
                                 c.input_inertia, c.flange_inertia, lm], dtype="<f8").tobytes())
         extra = [(o.value.element(m), o.value.column) for o in native_outputs(spec)]

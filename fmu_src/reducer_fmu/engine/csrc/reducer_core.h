@@ -76,4 +76,37 @@ int rc_advance(const rc_model *A, rc_work *w, double *y, const double *u, double
                double tol, double h, double h_max, int64_t max_steps, double *Q, double *el_out,
                double *out, int64_t *counts);
 
+/* ---- shared by the step loops (reducer_step.c, reducer_radau.c) ---- */
+void rc_regions(const rc_model *A, const double *y, const int64_t *elements, int64_t n_elements,
+                int64_t *out, double *Q, double *el_out);
+int rc_clip_step(double t, double t1, double *h, double h_max, double *h_prop, int *last);
+int rc_trial_step(int64_t n_steps, int64_t max_steps, double *t, double t1, double *h, double h_max,
+                  double *h_prop, int *last);
+int64_t rc_changed_elements(const rc_model *A, const double *el_out, const int64_t *reg0, int64_t *reg1,
+                            int64_t *changed);
+void rc_colloc_weights(double th, double *l1, double *l2, double *l3);
+void rc_interpolate(int kind, double th, double h, const double *a0, const double *a1,
+                    const double *a2, const double *a3, double *out, int64_t k_end);
+double rc_locate_switch(const rc_model *A, int kind, double h, const double *a0, const double *a1,
+                        const double *a2, const double *a3, const int64_t *reg0,
+                        const int64_t *changed, int64_t n_changed, double *yh, int64_t *reg1,
+                        double *Qs, double *els);
+
+/* ---- Radau IIA (reducer_radau.c) ---- */
+/* Coefficients of the method as radau.py computes them (its eigenbasis of
+ * A^-1 comes from LAPACK, so the core takes them as data): c1, c2, T[9],
+ * TI[9] (row major), u1, alpha, beta, dd[3]. */
+#define RC_RADAU_NCOEF 26
+typedef struct rc_radau rc_radau;
+/* Workspace carried from one call to the next (the Jacobian, factorisations,
+ * last stages); NULL on allocation failure. */
+rc_radau *rc_radau_new(const rc_model *A, const double *coef);
+void rc_radau_free(rc_radau *w);
+/* Forget the carried Jacobian and stages (a restored state starts afresh). */
+void rc_radau_reset(rc_radau *w);
+/* As rc_advance, with Radau IIA and the carried workspace w. */
+int rc_radau_advance(const rc_model *A, rc_radau *w, double *y, const double *u, double t0, double t1,
+                     double tol, double h, double h_max, int64_t max_steps, double *Q, double *el_out,
+                     double *out, int64_t *counts);
+
 #endif

@@ -8,8 +8,6 @@
 #include <stdlib.h>
 #include <string.h>
 
-void rc_regions(const rc_model *A, const double *y, const int64_t *elements, int64_t n_elements,
-                int64_t *out, double *Q, double *el_out);
 
 struct rc_work {
     int64_t n, m, ne;
@@ -201,7 +199,7 @@ static void ros2_trial(const rc_model *A, const double *y, const double *u, doub
 
 /* ---- shared stepping ---------------------------------------------------- */
 
-static int clip_step(double t, double t1, double *h, double h_max, double *h_prop, int *last)
+int rc_clip_step(double t, double t1, double *h, double h_max, double *h_prop, int *last)
 {
     *h_prop = fmin(*h, h_max);
     *h = *h_prop;
@@ -215,29 +213,84 @@ static int clip_step(double t, double t1, double *h, double h_max, double *h_pro
     return 0;
 }
 
-static void hermite(double th, double h, const double *a0, const double *a1, const double *a2,
-                    const double *a3, double *out, int64_t k_end)
+/* Before each trial step of a loop: the step budget, then the step clipped
+ * to end exactly at t1 (rc_clip_step). Returns 0 to take the trial step, -1
+ * when the interval is done (t set to t1), or the failure status. */
+int rc_trial_step(int64_t n_steps, int64_t max_steps, double *t, double t1, double *h, double h_max,
+                  double *h_prop, int *last)
 {
-    double h00 = (1 + 2 * th) * ((1 - th) * (1 - th));
-    double h10 = th * ((1 - th) * (1 - th));
-    double h01 = th * th * (3 - 2 * th);
-    double h11 = th * th * (th - 1);
-    for (int64_t i = 0; i < k_end; i++)
-        out[i] = h00 * a0[i] + h10 * h * a1[i] + h01 * a2[i] + h11 * h * a3[i];
+    if (n_steps >= max_steps)
+        return RC_TOO_MANY_STEPS;
+    int code = rc_clip_step(*t, t1, h, h_max, h_prop, last);
+    if (code == 1) {
+        *t = t1;
+        return -1;
+    }
+    return code == 2 ? RC_STEP_UNDERFLOW : 0;
 }
 
-static double locate_switch(const rc_model *A, double h, const double *a0, const double *a1,
-                            const double *a2, const double *a3, rc_work *w, int64_t n_changed)
+/* The branches reg1 of every element from el_out; the elements whose branch
+ * differs from reg0 go to changed. Returns their count. */
+int64_t rc_changed_elements(const rc_model *A, const double *el_out, const int64_t *reg0, int64_t *reg1,
+                            int64_t *changed)
+{
+    int64_t k = 0;
+    for (int64_t e = 0; e < A->n_el; e++) {
+        reg1[e] = (int64_t)el_out[e * RC_N_EL_OUT + RC_EL_REGION];
+        if (reg1[e] != reg0[e])
+            changed[k++] = e;
+    }
+    return k;
+}
+
+/* Weights of the Radau IIA stages in the collocation polynomial at fraction
+ * th of the step (stepping.colloc_weights). */
+void rc_colloc_weights(double th, double *l1, double *l2, double *l3)
+{
+    double c1 = (4.0 - sqrt(6.0)) / 10.0;
+    double c2 = (4.0 + sqrt(6.0)) / 10.0;
+    *l1 = th * (th - c2) * (th - 1.0) / (c1 * (c1 - c2) * (c1 - 1.0));
+    *l2 = th * (th - c1) * (th - 1.0) / (c2 * (c2 - c1) * (c2 - 1.0));
+    *l3 = th * (th - c1) * (th - c2) / ((1.0 - c1) * (1.0 - c2));
+}
+
+/* The step's interpolant at fraction th, first k_end components: kind 0 cubic
+ * Hermite (y0, f(y0), y1, f(y1)), kind 1 the Radau collocation polynomial
+ * (y0 and the stage increments Z1..Z3). */
+void rc_interpolate(int kind, double th, double h, const double *a0, const double *a1,
+                    const double *a2, const double *a3, double *out, int64_t k_end)
+{
+    if (kind == 0) {
+        double h00 = (1 + 2 * th) * ((1 - th) * (1 - th));
+        double h10 = th * ((1 - th) * (1 - th));
+        double h01 = th * th * (3 - 2 * th);
+        double h11 = th * th * (th - 1);
+        for (int64_t i = 0; i < k_end; i++)
+            out[i] = h00 * a0[i] + h10 * h * a1[i] + h01 * a2[i] + h11 * h * a3[i];
+        return;
+    }
+    double l1, l2, l3;
+    rc_colloc_weights(th, &l1, &l2, &l3);
+    for (int64_t i = 0; i < k_end; i++)
+        out[i] = a0[i] + l1 * a1[i] + l2 * a2[i] + l3 * a3[i];
+}
+
+/* Fraction of the step at which the first of the changed elements leaves its
+ * branch reg0, by bisection on the step's interpolant to 1e-12 of the step. */
+double rc_locate_switch(const rc_model *A, int kind, double h, const double *a0, const double *a1,
+                        const double *a2, const double *a3, const int64_t *reg0,
+                        const int64_t *changed, int64_t n_changed, double *yh, int64_t *reg1,
+                        double *Qs, double *els)
 {
     double lo = 0.0, hi = 1.0;
     while (hi - lo > 1e-12) {
         double th = 0.5 * (lo + hi);
-        hermite(th, h, a0, a1, a2, a3, w->yh, 2 * A->n);
-        rc_regions(A, w->yh, w->changed, n_changed, w->reg1, w->Qs, w->els);
+        rc_interpolate(kind, th, h, a0, a1, a2, a3, yh, 2 * A->n);
+        rc_regions(A, yh, changed, n_changed, reg1, Qs, els);
         int same = 1;
         for (int64_t k = 0; k < n_changed; k++) {
-            int64_t e = w->changed[k];
-            if (w->reg1[e] != w->reg0[e])
+            int64_t e = changed[k];
+            if (reg1[e] != reg0[e])
                 same = 0;
         }
         if (same)
@@ -272,20 +325,13 @@ int rc_advance(const rc_model *A, rc_work *w_in, double *y, const double *u, dou
     for (int64_t e = 0; e < ne; e++)
         reg0[e] = (int64_t)el_out[e * RC_N_EL_OUT + RC_EL_REGION];
     while (t < t1) {
-        if (acc + rej >= max_steps) {
-            status = RC_TOO_MANY_STEPS;
-            break;
-        }
         double h_prop;
         int last;
-        int code = clip_step(t, t1, &h, h_max, &h_prop, &last);
-        if (code == 1) {
-            t = t1;
-            break;
-        }
-        if (code == 2) {
-            status = RC_STEP_UNDERFLOW;
-            h_next = h;
+        int go = rc_trial_step(acc + rej, max_steps, &t, t1, &h, h_max, &h_prop, &last);
+        if (go != 0) {
+            status = go < 0 ? RC_OK : go;
+            if (go == RC_STEP_UNDERFLOW)
+                h_next = h;
             break;
         }
         if (stiff)
@@ -314,14 +360,10 @@ int rc_advance(const rc_model *A, rc_work *w_in, double *y, const double *u, dou
             continue;
         }
         if (err <= 1.0) {
-            int64_t n_changed = 0;
-            for (int64_t e = 0; e < ne; e++) {
-                reg1[e] = (int64_t)el_out[e * RC_N_EL_OUT + RC_EL_REGION];
-                if (reg1[e] != reg0[e])
-                    w->changed[n_changed++] = e;
-            }
+            int64_t n_changed = rc_changed_elements(A, el_out, reg0, reg1, w->changed);
             if (n_changed > 0) {
-                double hi = locate_switch(A, h, y, k1, yn, k7, w, n_changed);
+                double hi = rc_locate_switch(A, 0, h, y, k1, yn, k7, reg0, w->changed, n_changed,
+                                             w->yh, reg1, w->Qs, w->els);
                 if (hi * h > 1e-12 && (1.0 - hi) * h > 1e-12) {
                     if (!retry_event)
                         h_resume = h_prop;

@@ -22,7 +22,7 @@
 
 enum { ROLE_INPUT, ROLE_OUTPUT, ROLE_SOLVER, ROLE_MODE, ROLE_FIXED_REAL, ROLE_FIXED_INT, ROLE_CALC,
        ROLE_EXTRA_REAL, ROLE_EXTRA_INT };
-#define FORMAT 2
+#define FORMAT 3
 enum { IN_TAU_IN, IN_PHI_OUT, IN_W_OUT, IN_W_IN_REF, IN_TAU_LOAD, IN_TAU_LINK, N_IN };
 enum { OUT_TAU_OUT, OUT_PHI_IN, OUT_W_IN, OUT_TE, OUT_TAU_MOTOR, OUT_PHI_LOAD, OUT_W_LOAD, OUT_P_IN,
        OUT_P_OUT, OUT_E_LOSS, N_OUT };
@@ -36,7 +36,7 @@ typedef struct { int64_t role, index; double start, lo, hi; char name[64]; } var
 typedef struct { int64_t x, y, crank; double radius, phase; } orbit_t;
 
 typedef struct {
-    int64_t drive_mode, load_mode, n, i_in, i_fl, nF, nI, n_orb, n_extra;
+    int64_t drive_mode, load_mode, n, i_in, i_fl, nF, nI, n_orb, radau, n_extra;
     double ratio, h_max, J_load, calc[N_CALC];
     double *kin, *F;
     int64_t *I, *extra;     /* extra outputs: (element, el_out column) pairs */
@@ -56,7 +56,9 @@ typedef struct {
     int n_var, n_variants;
     var_t *vars;
     variant_t *variants, *cur;
-    rc_work *work;
+    rc_work *work;            /* DOPRI5 / ROS2 scratch, or */
+    rc_radau *radau;          /* Radau IIA's workspace carried between steps */
+    double radau_coef[RC_RADAU_NCOEF];
     double *y, *u, *Q, *el, *dy, *ysave;
     snap_t s;
     char *errors;   /* MSG bytes per value reference; "" = no error */
@@ -98,7 +100,8 @@ static int load_resources(inst_t *c, const char *dir)
         return 0;
     }
     int64_t hdr[2], nv;
-    int ok = read_i(f, hdr, 2) && hdr[0] == 0x52434d4f44454c31LL && hdr[1] == FORMAT && read_i(f, &nv, 1);
+    int ok = read_i(f, hdr, 2) && hdr[0] == 0x52434d4f44454c31LL && hdr[1] == FORMAT && read_i(f, &nv, 1)
+        && read_d(f, c->radau_coef, RC_RADAU_NCOEF);
     if (ok) {
         c->n_var = (int)nv;
         c->vars = calloc((size_t)nv, sizeof(var_t));
@@ -121,13 +124,13 @@ static int load_resources(inst_t *c, const char *dir)
     }
     for (int k = 0; ok && k < c->n_variants; k++) {
         variant_t *m = &c->variants[k];
-        int64_t hi[8];
+        int64_t hi[9];
         double hd[3 + N_CALC];
-        ok = read_i(f, hi, 8) && read_d(f, hd, 3 + N_CALC);
+        ok = read_i(f, hi, 9) && read_d(f, hd, 3 + N_CALC);
         if (!ok)
             break;
         m->drive_mode = hi[0]; m->load_mode = hi[1]; m->n = hi[2]; m->i_in = hi[3]; m->i_fl = hi[4];
-        m->nF = hi[5]; m->nI = hi[6]; m->n_orb = hi[7];
+        m->nF = hi[5]; m->nI = hi[6]; m->n_orb = hi[7]; m->radau = hi[8];
         m->ratio = hd[0]; m->h_max = hd[1]; m->J_load = hd[2];
         memcpy(m->calc, hd + 3, sizeof m->calc);
         ok = read_i(f, &m->n_extra, 1) && m->n_extra >= 0 && m->n_extra < 10000;
@@ -173,6 +176,7 @@ static void free_inst(inst_t *c)
     free(c->errors);
     free(c->y); free(c->u); free(c->Q); free(c->el); free(c->dy); free(c->ysave);
     rc_work_free(c->work);
+    rc_radau_free(c->radau);
     free(c);
 }
 
@@ -347,13 +351,21 @@ static int select_variant(inst_t *c)
         if (m->drive_mode == c->s.mode[MODE_DRIVE] && m->load_mode == c->s.mode[MODE_LOAD]) {
             if (c->cur != m) {
                 rc_work_free(c->work);
+                rc_radau_free(c->radau);
+                c->work = NULL;
+                c->radau = NULL;
                 free(c->el);
                 c->cur = m;
-                c->work = rc_work_new(&m->A);
+                if (m->radau)
+                    c->radau = rc_radau_new(&m->A, c->radau_coef);
+                else
+                    c->work = rc_work_new(&m->A);
                 c->el = calloc((size_t)(m->A.n_el * RC_N_EL_OUT + 1), sizeof(double));
-                if (!c->work || !c->el)
+                if (!(c->work || c->radau) || !c->el)
                     return -1;
             }
+            if (c->radau)       /* a fresh start or a restored state: no carried Jacobian */
+                rc_radau_reset(c->radau);
             return 1;
         }
     }
@@ -684,8 +696,10 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real H, fmi2Boolean no
         h_max = m->h_max;        /* DOPRI5 keeps its stability limit */
     double out[2];
     int64_t counts[2];
-    int st = rc_advance(&m->A, c->work, c->y, c->u, t, t + H, c->s.tol, c->s.h, h_max, STEP_BUDGET,
-                        c->Q, c->el, out, counts);
+    int st = m->radau ? rc_radau_advance(&m->A, c->radau, c->y, c->u, t, t + H, c->s.tol, c->s.h, h_max,
+                                         STEP_BUDGET, c->Q, c->el, out, counts)
+                      : rc_advance(&m->A, c->work, c->y, c->u, t, t + H, c->s.tol, c->s.h, h_max,
+                                   STEP_BUDGET, c->Q, c->el, out, counts);
     if (st != RC_OK) {
         memcpy(c->y, c->ysave, (size_t)ns * sizeof(double));
         c->s.t = t_save;
