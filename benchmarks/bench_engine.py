@@ -12,15 +12,15 @@
    engine stepped directly with the same H, inputs and outputs. Target: <= 1.3.
    Also timed: the same master loop on a do-nothing pythonfmu slave, the floor
    that pythonfmu's bridge alone costs.
-3. FMU start-up in a fresh process (instantiate to first finished doStep), cold
-   and warm numba cache. Target: warm < 2 s.
+3. FMU start-up in a fresh process (instantiate to first finished doStep), the
+   Python FMU (twice: the second with the OS file cache warm) and the native
+   FMU. Target: < 2 s.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import math
-import os
 import subprocess
 import sys
 import tempfile
@@ -33,7 +33,7 @@ from scipy.integrate import solve_ivp
 sys.path.insert(0, str(Path(__file__).parent))
 from numpy_rhs import make_rhs, tighten_until_matched  # noqa: E402
 
-from reducer_fmu import State, probe, reducers, step  # noqa: E402
+from reducer_fmu import State, reducers, step  # noqa: E402
 
 RPM = 2 * math.pi / 60
 W_IN, T_LOAD, T_END, DT = 1000 * RPM, 30.0, 1.0, 1e-4
@@ -89,11 +89,12 @@ def bench_solve_ivp(report):
     report["engine"] = {"wall_s": t_eng, "steps": n_eng, "te_error_rad": err_eng}
     # the numpy RHS must reproduce the kernel's equations before it can be a baseline
     rhs = make_rhs(m, initial(m).u.copy())
-    from reducer_fmu.engine.kernel import N_EL_OUT, rhs as kernel_rhs
+    from reducer_fmu.engine.ccore import core_of
+    from reducer_fmu.engine.codes import N_EL_OUT
     st = initial(m)
     st.y[m.ports["output"]] = -2e-3
     dy = np.zeros(m.n_state)
-    kernel_rhs(m.arrays, st.y, st.u, dy, np.zeros(m.n_dof), np.zeros((1, N_EL_OUT)))
+    core_of(m).rhs(st.y, st.u, dy, np.zeros(m.n_dof), np.zeros((1, N_EL_OUT)))
     np.testing.assert_allclose(rhs(0.0, st.y[:2 * m.n_dof]), dy[:2 * m.n_dof], rtol=1e-12, atol=1e-9)
     def run(rtol):
         t_sp, q_sp, nfev = scipy_run(m, rtol, t_eval)
@@ -212,16 +213,18 @@ print(t2 - t1, t2 - t0)
 
 
 def bench_startup(report, fmu):
-    with tempfile.TemporaryDirectory() as cache:
-        env = dict(os.environ, REDUCER_FMU_CACHE=cache)
-        res = {}
-        for label in ("cold", "warm"):
+    from reducer_fmu import reducers
+    from reducer_fmu.fmu.native import build_native
+    res = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        native = build_native(reducers.get("compact"), tmp)
+        for label, path in (("python_first", fmu), ("python_second", fmu), ("native", native)):
             t0 = time.perf_counter()
-            out = subprocess.run([sys.executable, "-c", STARTUP, str(fmu)], env=env,
-                                 capture_output=True, text=True, check=True)
+            out = subprocess.run([sys.executable, "-c", STARTUP, str(path)], capture_output=True,
+                                 text=True, check=True)
             inst, total = map(float, out.stdout.split())
             res[label] = {"instantiate_to_first_step_s": inst, "process_s": time.perf_counter() - t0}
-        report["fmu_startup"] = dict(res, target_warm_s=2.0)
+    report["fmu_startup"] = dict(res, target_s=2.0)
 
 
 def main():
@@ -255,8 +258,10 @@ def main():
               f"{r['pythonfmu_floor_s'] / r['engine_wall_s']:.2f} of the engine time; "
               f"FMU {r['real_time_factor_fmu']:.1f}x faster than real time")
     s = report["fmu_startup"]
-    print(f"  FMU start-up, instantiate to first doStep: cold {s['cold']['instantiate_to_first_step_s']:.2f} s, "
-          f"warm {s['warm']['instantiate_to_first_step_s']:.2f} s (target warm < 2 s)")
+    print(f"  FMU start-up, instantiate to first doStep: Python FMU "
+          f"{s['python_first']['instantiate_to_first_step_s']:.2f} s, again "
+          f"{s['python_second']['instantiate_to_first_step_s']:.2f} s, native "
+          f"{s['native']['instantiate_to_first_step_s']:.3f} s (target < 2 s)")
 
 
 if __name__ == "__main__":

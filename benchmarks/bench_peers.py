@@ -9,12 +9,13 @@ Case: the reducer's engine bench at its own bench point (speed source and
 brake: ReducerSpec.default_speed_rpm and default_load_nm, 1000 r/min and
 30 N*m for the compact and the planetary; from the static equilibrium); ``--linear`` sets te_scale and backlash_scale to
 0 (and n_harmonics, the stiffness ripple, where the reducer has it).
-Every peer integrates the engine's own compiled right-hand side
-(``kernel.rhs_packed``, numba) on (q, v), with the engine's error norm:
+Every peer integrates the engine's own compiled right-hand side (the C
+core's ``rc_rhs``, called through ctypes with its array pointers bound once)
+on (q, v), with the engine's error norm:
 absolute tolerances tol x (pos_scale, vel_scale) of the model and a
 negligible relative one (1e-13), so no weight on absolute angles. Methods
 that take a Jacobian get the engine's elastic Jacobian [[0, I], [-M^-1 K, 0]]
-(K from ``kernel.elastic_stiffness`` at the current contact state; what the
+(K from the core's ``rc_elastic_stiffness`` at the current contact state; what the
 engine's own implicit integrators use): scipy's Radau, BDF and LSODA.
 SUNDIALS CVODE (scikit-sundae, BDF and Adams) builds its own
 difference-quotient Jacobian. Each peer's tol is tightened from 1e-6 by
@@ -43,8 +44,8 @@ from numpy_rhs import tighten_until_matched  # noqa: E402
 
 from reducer_fmu import reducers, step  # noqa: E402
 from reducer_fmu.bench import engine_bench  # noqa: E402
-from reducer_fmu.engine.kernel import N_EL_OUT, elastic_stiffness, rhs_packed  # noqa: E402
-from reducer_fmu.engine.packing import unpack  # noqa: E402
+from reducer_fmu.engine.ccore import core_of  # noqa: E402
+from reducer_fmu.engine.codes import N_EL_OUT  # noqa: E402
 from reducer_fmu.engine.simulate import transmission_error  # noqa: E402
 
 DT = 1e-3
@@ -76,8 +77,6 @@ def engine_run(m, st0, tol, t_eval):
 def compiled(m, st0):
     """(f(t, qv), jac(t, qv)) on the engine's kernel; the work accumulators
     are carried in a scratch state outside the integrated vector."""
-    F, I = m.packed
-    A = unpack(F, I)
     n = m.n_dof
     y = st0.y.copy()
     u = st0.u.copy()
@@ -86,6 +85,8 @@ def compiled(m, st0):
     el = np.zeros((len(m.element_names), N_EL_OUT))
     K = np.zeros((n, n))
     free = m.arrays.prescribed == 0
+    core = core_of(m)
+    rhs, stiffness = core.bound_rhs(y, u, dy, Q, el), core.bound_stiffness(y, el, K)
     if m.arrays.mfull.shape[0] > 0:
         minv = m.arrays.minv
     else:
@@ -93,13 +94,13 @@ def compiled(m, st0):
 
     def f(t, qv):
         y[:2 * n] = qv
-        rhs_packed(F, I, y, u, dy, Q, el)
+        rhs()
         return dy[:2 * n].copy()
 
     def jac(t, qv):
         y[:2 * n] = qv
-        rhs_packed(F, I, y, u, dy, Q, el)       # the contact state at qv
-        elastic_stiffness(A, y, el, K)
+        rhs()                                   # the contact state at qv
+        stiffness()
         J = np.zeros((2 * n, 2 * n))
         J[:n, n:] = np.eye(n)
         J[n:, :n] = -minv @ K

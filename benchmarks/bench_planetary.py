@@ -43,7 +43,8 @@ from numpy_rhs import make_rhs, tighten_until_matched  # noqa: E402
 
 from reducer_fmu import reducers, step  # noqa: E402
 from reducer_fmu.bench import engine_bench  # noqa: E402
-from reducer_fmu.engine.kernel import N_EL_OUT, rhs_packed  # noqa: E402
+from reducer_fmu.engine.ccore import core_of  # noqa: E402
+from reducer_fmu.engine.codes import N_EL_OUT  # noqa: E402
 
 DT = 1e-4
 
@@ -61,10 +62,11 @@ def compiled_rhs(m, u):
     dy = np.zeros(m.n_state)
     Q = np.zeros(n)
     el = np.zeros((len(m.element_names), N_EL_OUT))
+    rhs = core_of(m).bound_rhs(y, np.ascontiguousarray(u, dtype=float), dy, Q, el)
 
     def f(t, x):
         y[:2 * n] = x
-        rhs_packed(*m.packed, y, u, dy, Q, el)
+        rhs()
         return dy[:2 * n].copy()
     return f
 
@@ -119,7 +121,7 @@ def check_baseline(m, st0):
         y[:n] += rng.normal(0.0, 3e-5, n) * m.arrays.pos_scale
         y[n:2 * n] += rng.normal(0.0, 1e-3, n)
         dy = np.zeros(m.n_state)
-        rhs_packed(*m.packed, y, st0.u, dy, np.zeros(n), np.zeros((len(m.element_names), N_EL_OUT)))
+        core_of(m).rhs(y, st0.u, dy, np.zeros(n), np.zeros((len(m.element_names), N_EL_OUT)))
         r = rhs(0.0, y[:2 * n])
         worst = max(worst, float(np.max(np.abs(r - dy[:2 * n])) / np.max(np.abs(dy[:2 * n]))))
     if worst > 1e-11:

@@ -9,7 +9,8 @@ import pytest
 from reducer_fmu import State, reducers, simulate
 from reducer_fmu.engine.checks import ParameterError
 from reducer_fmu.engine.equilibrium import static_equilibrium
-from reducer_fmu.engine.kernel import EL_FORCE, N_EL_OUT, internal_forces_packed
+from reducer_fmu.engine.codes import EL_FORCE, N_EL_OUT
+from reducer_fmu.engine.ccore import core_of
 from reducer_fmu.reducers.ddr import MESHES, geometry
 from reducer_fmu.reducers.ddr_kinematics import IncompatibleTeeth, ToothSet, search
 from reducer_fmu.units import RPM
@@ -95,7 +96,7 @@ def _static(load):
     static_equilibrium(m, st)
     Q = np.zeros(m.n_dof)
     el = np.zeros((len(m.element_names), N_EL_OUT))
-    internal_forces_packed(*m.packed, st.y, Q, el)
+    core_of(m).internal_forces(st.y, Q, el)
     return m, st, Q, el
 
 

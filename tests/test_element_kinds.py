@@ -12,7 +12,7 @@ from reducer_fmu.engine import simulate as sim
 from reducer_fmu.engine.builder import Curve, ModelBuilder
 from reducer_fmu.engine.elements import KIND_ECCENTRIC, KIND_LINEAR, KIND_RADIAL, KIND_UNBALANCE
 from reducer_fmu.engine.equilibrium import static_equilibrium
-from reducer_fmu.engine.kernel import EL_FORCE, EL_FX, EL_FY
+from reducer_fmu.engine.codes import EL_FORCE, EL_FX, EL_FY
 from reducer_fmu.engine.spatial import bearing3d, bevel_contact, body3d, mesh3d
 
 DEG = math.pi / 180
@@ -42,9 +42,10 @@ def test_spiral_bevel_pair_lever_rule_and_thrusts_along_the_direction_cosines(ha
     st.u[g1.th] = T1
     static_equilibrium(model, st)
     Q = np.zeros(model.n_dof)
-    from reducer_fmu.engine.kernel import internal_forces_packed, N_EL_OUT
+    from reducer_fmu.engine.codes import N_EL_OUT
+    from reducer_fmu.engine.ccore import core_of
     el = np.zeros((len(model.element_names), N_EL_OUT))
-    internal_forces_packed(*model.packed, st.y, Q, el)
+    core_of(model).internal_forces(st.y, Q, el)
     # lever rule: what holds the driven gear
     assert -Q[g2.th] / T1 == pytest.approx(z2 / z1, rel=1e-9)
     R1 = m * z1 / (2 * math.cos(b_sp))
@@ -110,11 +111,12 @@ def test_eccentric_at_constant_speed_carries_m_e_w2_rotating_with_the_crank():
 
 
 def _bearing_force(model, q, v, el):
-    from reducer_fmu.engine.kernel import internal_forces_packed, N_EL_OUT
+    from reducer_fmu.engine.codes import N_EL_OUT
+    from reducer_fmu.engine.ccore import core_of
     y = np.concatenate([q, v, np.zeros(model.n_dof + 3)])
     Q = np.zeros(model.n_dof)
     out = np.zeros((len(model.element_names), N_EL_OUT))
-    internal_forces_packed(*model.packed, y, Q, out)
+    core_of(model).internal_forces(y, Q, out)
     # the element pushes the plate with -(fx, fy)
     return -out[el, EL_FX], -out[el, EL_FY]
 
@@ -163,11 +165,12 @@ def test_unbalance_tangential_part_under_acceleration():
     assert w == pytest.approx(al * 0.05, rel=1e-9)
     from reducer_fmu.engine.simulate import accelerations
     accelerations(model, st)            # rhs refreshes el with the acceleration terms
-    from reducer_fmu.engine.kernel import rhs_packed, N_EL_OUT
+    from reducer_fmu.engine.codes import N_EL_OUT
+    from reducer_fmu.engine.ccore import core_of
     dy = np.zeros(model.n_state)
     Q = np.zeros(model.n_dof)
     out = np.zeros((len(model.element_names), N_EL_OUT))
-    rhs_packed(*model.packed, st.y, st.u, dy, Q, out)
+    core_of(model).rhs(st.y, st.u, dy, Q, out)
     assert out[e, EL_FX] == pytest.approx(m_u * r * (w * w * math.cos(ang) + al * math.sin(ang)), rel=1e-9)
     assert out[e, EL_FY] == pytest.approx(m_u * r * (w * w * math.sin(ang) - al * math.cos(ang)), rel=1e-9)
 

@@ -325,11 +325,12 @@ def test_pin_errors_of_each_planet_in_its_own_radial_and_tangential_directions(n
     radius and tangent: at the undeflected assembly that planet's bearing
     alone deflects, by minus the pin offset, the error vector turned to the
     planet's position angle; no other bearing of either stage does."""
-    from reducer_fmu.engine.kernel import EL_DEFLECTION, EL_FX, EL_FY, N_EL_OUT, internal_forces_packed
+    from reducer_fmu.engine.codes import EL_DEFLECTION, EL_FX, EL_FY, N_EL_OUT
+    from reducer_fmu.engine.ccore import core_of
     e_r, e_t = 3e-6, -5e-6
     m = planetary.build({f"pin_r2{n}": e_r, f"pin_t2{n}": e_t})
     el = np.zeros((len(m.element_names), N_EL_OUT))
-    internal_forces_packed(*m.packed, State.initial(m).y, np.zeros(m.n_dof), el)
+    core_of(m).internal_forces(State.initial(m).y, np.zeros(m.n_dof), el)
     psi = 2 * math.pi * (n - 1) / 3
     for j in (1, 2, 3):
         e = m.element(f"stage2.planet{j}.bearing")
@@ -353,7 +354,7 @@ def test_the_housing_on_its_mounting_carries_the_reducers_reaction_torque():
     housing section's mounting carries the same radial force as its ring's
     support (nothing else touches the section), zero here for equal load
     sharing; the accelerometers sit on the sections."""
-    from reducer_fmu.engine.kernel import EL_FORCE
+    from reducer_fmu.engine.codes import EL_FORCE
     m, st = bench_start(0.0, 50.0, te_amp=0.0, **HOUSING)
     step(m, st, 1e-6)                              # fills the element outputs
     names = list(m.element_names)
@@ -392,7 +393,7 @@ def test_helical_meshes_thrust_the_sun_and_ring_axially_by_f_tan_beta_b(hand):
     angle, ISO 21771), the ring the same the other way, with the hand's sign;
     a planet's two meshes thrust it equally and oppositely (no net axial force
     on its pin) and so the carrier carries none."""
-    from reducer_fmu.engine.kernel import EL_FORCE
+    from reducer_fmu.engine.codes import EL_FORCE
     from reducer_fmu.reducers.gear_geometry import GearPair
     m, st = bench_start(0.0, 30.0, axial=1, helix_hand=hand)
     step(m, st, 1e-7)
@@ -432,7 +433,7 @@ def test_a_light_load_bench_starts_from_its_static_equilibrium(load):
     plain Newton crawls (it failed before load continuation): the start is
     found, and the stage-2 sun meshes carry the lever-rule torque load / 5
     (within the 0.3 % the TE slope shifts it)."""
-    from reducer_fmu.engine.kernel import EL_FORCE
+    from reducer_fmu.engine.codes import EL_FORCE
     m, st = bench_start(1000 * RPM, load)
     step(m, st, 1e-7)
     s2 = planetary._stage(m.params, 2, False)[0]

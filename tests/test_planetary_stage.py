@@ -213,7 +213,8 @@ def test_planet_mesh_phasing_from_the_geometry_with_teeth_not_divisible_by_the_p
     same transmission error (Parker & Lin's phasing, sun and ring of
     opposite sense, without using their formula)."""
     from reducer_fmu.engine import elements
-    from reducer_fmu.engine.kernel import EL_DEFLECTION, EL_KSCALE, N_EL_OUT, internal_forces_packed
+    from reducer_fmu.engine.codes import EL_DEFLECTION, EL_KSCALE, N_EL_OUT
+    from reducer_fmu.engine.ccore import core_of
     spec = lin_parker(n_planets=3, z_s=13, z_r=47, contact_ratio_sp=1.6, contact_ratio_rp=1.7,
                       te_amp=1e-6, te_gamma_sr=0.3)
     m, d = build(spec)
@@ -225,7 +226,7 @@ def test_planet_mesh_phasing_from_the_geometry_with_teeth_not_divisible_by_the_p
         st.y[d.sun[2]] = 0.11
         st.y[d.ring[2]] = -0.05
         el = np.zeros((len(m.element_names), N_EL_OUT))
-        internal_forces_packed(*m.packed, st.y, np.zeros(m.n_dof), el)
+        core_of(m).internal_forces(st.y, np.zeros(m.n_dof), el)
         q = st.y[:m.n_dof]
         te = [el[e, EL_DEFLECTION] - elements.gradients(m.arrays, e, q)[0] @ q - m.arrays.el_e0[e]
               for e in meshes]
@@ -268,13 +269,14 @@ def test_an_eccentricity_moves_every_mesh_of_the_member_as_shifting_it_would(mem
     teeth shifted by e (cos, sin)(th + phi) in the carrier frame: every mesh
     deflection of the eccentric model equals that of the exact model with the
     member translated so (for a planet, each planet by its own offset)."""
-    from reducer_fmu.engine.kernel import EL_DEFLECTION, N_EL_OUT, internal_forces_packed
+    from reducer_fmu.engine.codes import EL_DEFLECTION, N_EL_OUT
+    from reducer_fmu.engine.ccore import core_of
     e, phi = 7e-6, 0.6
     angles = {"sun": 0.9, "ring": -0.4, "planet": 2.2}
 
     def deflections(model, y):
         el = np.zeros((len(model.element_names), N_EL_OUT))
-        internal_forces_packed(*model.packed, y, np.zeros(model.n_dof), el)
+        core_of(model).internal_forces(y, np.zeros(model.n_dof), el)
         return el[:, EL_DEFLECTION]
 
     me, d = build(lin_parker(n_planets=3, **{f"ecc_{member}": e, f"ecc_{member}_phase": phi}))
@@ -300,12 +302,13 @@ def test_a_carrier_eccentricity_is_every_pin_shifted_like_the_carrier_itself():
     bearing sees what it sees when the exact carrier is translated by
     e (cos, sin) phi in its own frame (the pins go with it): the same bearing
     deflections, and no mesh deflects (the planets have not moved)."""
-    from reducer_fmu.engine.kernel import EL_FX, EL_FY, N_EL_OUT, internal_forces_packed
+    from reducer_fmu.engine.codes import EL_FX, EL_FY, N_EL_OUT
+    from reducer_fmu.engine.ccore import core_of
     e, phi = 8e-6, 1.1
 
     def probe_el(model, y):
         el = np.zeros((len(model.element_names), N_EL_OUT))
-        internal_forces_packed(*model.packed, y, np.zeros(model.n_dof), el)
+        core_of(model).internal_forces(y, np.zeros(model.n_dof), el)
         return el
 
     me, d = build(lin_parker(n_planets=3, ecc_carrier=e, ecc_carrier_phase=phi))
@@ -328,12 +331,13 @@ def test_a_cumulative_pitch_deviation_turns_each_tooth_in_contact_as_its_own_rot
     that arc / r, with a the angle of the tooth in contact: psi_n - rel for
     the sun and ring (rel the member's rotation against the carrier), and for
     planet n psi_n + pi towards the sun and psi_n towards the ring."""
-    from reducer_fmu.engine.kernel import EL_DEFLECTION, N_EL_OUT, internal_forces_packed
+    from reducer_fmu.engine.codes import EL_DEFLECTION, N_EL_OUT
+    from reducer_fmu.engine.ccore import core_of
     F, phi, rel = 12e-6, 0.7, 0.45
 
     def deflections(model, y):
         el = np.zeros((len(model.element_names), N_EL_OUT))
-        internal_forces_packed(*model.packed, y, np.zeros(model.n_dof), el)
+        core_of(model).internal_forces(y, np.zeros(model.n_dof), el)
         return el[:, EL_DEFLECTION]
 
     spec = lin_parker(n_planets=3, **{f"pitch_{member}": F, f"pitch_{member}_phase": phi})

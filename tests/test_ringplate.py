@@ -10,7 +10,7 @@ import pytest
 from reducer_fmu import reducers, step
 from reducer_fmu.engine.checks import ParameterError
 from reducer_fmu.engine.equilibrium import static_equilibrium
-from reducer_fmu.engine.kernel import EL_FORCE
+from reducer_fmu.engine.codes import EL_FORCE
 from reducer_fmu.engine.simulate import assembled_state
 from reducer_fmu.reducers import ringplate as rp
 from reducer_fmu.reducers.ringplate_mechanism import dead_point_margin, phase_difference
@@ -160,9 +160,10 @@ def _at_rest(values):
     from reducer_fmu.engine.simulate import probe
     probe_ = probe(m, st)
     st.el[:] = 0.0
-    from reducer_fmu.engine.kernel import N_EL_OUT, internal_forces_packed
+    from reducer_fmu.engine.codes import N_EL_OUT
+    from reducer_fmu.engine.ccore import core_of
     el = np.zeros((len(m.element_names), N_EL_OUT))
-    internal_forces_packed(*m.packed, st.y, np.zeros(m.n_dof), el)
+    core_of(m).internal_forces(st.y, np.zeros(m.n_dof), el)
     st.el = el
     return m, st, probe_
 

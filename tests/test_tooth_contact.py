@@ -113,7 +113,7 @@ def test_a_crowned_planetary_mesh_stiffens_with_load():
     the force (a stiffening contact), where the unmodified mesh's grows 4x."""
     from reducer_fmu import reducers
     from reducer_fmu.bench import engine_bench
-    from reducer_fmu.engine.kernel import EL_DEFLECTION, EL_FORCE
+    from reducer_fmu.engine.codes import EL_DEFLECTION, EL_FORCE
     from reducer_fmu.reducers.planetary import _stage
     spec = reducers.get("planetary")
     base = {"te_amp": 0.0, "n_harmonics": 0, "backlash": 0.0}

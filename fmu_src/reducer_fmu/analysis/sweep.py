@@ -233,9 +233,9 @@ def _chain(study: Study, value: float, prev: Point | None) -> Point:
 @contextlib.contextmanager
 def _own_package_first():
     """Spawned workers get this process's sys.path; an FMU loaded here puts
-    its bundled copy of reducer_fmu first (fmu/boot.py), which has no warm
-    numba cache: the workers would each compile the engine for minutes. Put
-    the folder of the reducer_fmu this process runs first while they start."""
+    its bundled copy of reducer_fmu first (fmu/boot.py), which may be another
+    version of the package than this process runs. Put the folder of the
+    reducer_fmu this process runs first while they start."""
     import reducer_fmu
     root = os.path.dirname(os.path.dirname(os.path.abspath(reducer_fmu.__file__)))
     sys.path.insert(0, root)

@@ -1,1 +1,1 @@
-"""The shared lumped-parameter reducer engine (model/data split, numba kernel)."""
+"""The shared lumped-parameter reducer engine (model/data split, C core in csrc/)."""

@@ -17,9 +17,9 @@ import numpy as np
 from . import elements
 from .checks import check_range
 from .elements import KIND_ECCENTRIC, KIND_LINEAR, KIND_ORBIT_MESH, KIND_RADIAL, KIND_UNBALANCE
-from .laws import curve_force
+from .ccore import curve_force
 from .model import Model, ModelArrays
-from .packing import pack
+from .layout import pack
 
 INF = float("inf")
 INTEGRATORS = ("dopri5", "radau", "ros2")

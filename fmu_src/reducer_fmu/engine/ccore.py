@@ -3,8 +3,9 @@
 The core is a plain C99 library (no Python API) that ``pip install`` builds
 into the package as ``_reducer_core*.so`` (setup.py); the native FMUs compile
 the same sources. It takes a model as the packed buffers of
-:func:`~reducer_fmu.engine.packing.pack` and gives the numba kernel's
-results bit for bit (tests/test_ccore.py).
+:func:`~reducer_fmu.engine.layout.pack` and gives the numba reference
+kernel's results bit for bit (tests/test_ccore.py). Nothing on this path
+imports numba.
 
 Covered: the kernel (forces, right-hand side, energy, elastic Jacobian),
 the embedded-pair step loop (DOPRI5, ROS2) and Radau IIA, both with event
@@ -82,6 +83,8 @@ def lib():
         L.rc_radau_reset.restype = None
         L.rc_radau_advance.argtypes = L.rc_advance.argtypes
         L.rc_radau_advance.restype = ctypes.c_int
+        L.rc_curve_force.argtypes = [ctypes.c_double] * 6
+        L.rc_curve_force.restype = ctypes.c_double
         _lib = L
     return _lib
 
@@ -129,6 +132,20 @@ class CoreModel:
         el = np.zeros((self.n_el, 11))
         return lib().rc_energy(self.ref, _d(y), _d(Q), _d(el))
 
+    def bound_rhs(self, y, u, dy, Q, el_out):
+        """A no-argument function computing dy = f(y) into the given arrays:
+        their pointers are converted once (what a peer integrator's
+        right-hand side callback uses; about 0.5 us per call less)."""
+        f, ref = lib().rc_rhs, self.ref
+        args = (_d(y), _d(u), _d(dy), _d(Q), _d(el_out))
+        return lambda: f(ref, *args)
+
+    def bound_stiffness(self, y, el_out, K):
+        """As :meth:`bound_rhs` for the elastic Jacobian K = -dQ/dq."""
+        f, ref = lib().rc_elastic_stiffness, self.ref
+        args = (_d(y), _d(el_out), _d(K))
+        return lambda: f(ref, *args)
+
     def elastic_stiffness(self, y, el_out, K):
         """As kernel.elastic_stiffness: K = -dQ/dq from el_out's local stiffnesses."""
         lib().rc_elastic_stiffness(self.ref, _d(y), _d(el_out), _d(K))
@@ -145,11 +162,16 @@ class CoreModel:
 
 
 def radau_coefficients() -> np.ndarray:
-    """Radau IIA's coefficients as radau.py computes them (c1, c2, T, T^-1,
-    u1, alpha, beta, dd: RC_RADAU_NCOEF numbers), for rc_radau_new."""
-    from . import radau as r
+    """Radau IIA's coefficients (radau_tableau.py: c1, c2, T, T^-1, u1, alpha,
+    beta, dd: RC_RADAU_NCOEF numbers), for rc_radau_new."""
+    from . import radau_tableau as r
     return np.array([r.C1, r.C2, *r._T.ravel(), *r._TI.ravel(), r.U1, r.ALPHA, r.BETA,
                      r.DD1, r.DD2, r.DD3], dtype=np.float64)
+
+
+def curve_force(s: float, k1: float, k2: float, k3: float, s1: float, s2: float) -> float:
+    """The element law's three-segment stiffness curve (laws.curve_force), from the core."""
+    return lib().rc_curve_force(s, k1, k2, k3, s1, s2)
 
 
 class Workspace:

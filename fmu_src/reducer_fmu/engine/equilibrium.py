@@ -27,13 +27,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._jit import njit
 from . import elements
+from .ccore import core_of
+from .codes import EL_DEFLECTION, EL_DEPTH, EL_KSCALE, EL_SIDE, EL_STIFFNESS, EL_STIFFNESS_NEG, N_EL_OUT
 from .elements import KIND_ORBIT_MESH
-from .kernel import (EL_DEFLECTION, EL_DEPTH, EL_KSCALE, EL_SIDE, EL_STIFFNESS, EL_STIFFNESS_NEG, N_EL_OUT,
-                     elastic_stiffness, internal_forces)
 from .model import Model, State
-from .packing import unpack
 
 
 class NoEquilibrium(RuntimeError):
@@ -41,18 +39,13 @@ class NoEquilibrium(RuntimeError):
     Newton's method did not converge."""
 
 
-@njit
-def _residual(F, I, y, Q, el):
-    A = unpack(F, I)
-    internal_forces(A, y, Q, el)
-    for e in range(el.shape[0]):
-        if el[e, EL_SIDE] == 0.0 and A.el_gap[e] > 0.0 and A.el_kind[e] != KIND_ORBIT_MESH:
-            el[e, EL_STIFFNESS] = A.el_k[e, 0] * el[e, EL_KSCALE]
-
-
-@njit
-def _jacobian(F, I, y, el, K):
-    elastic_stiffness(unpack(F, I), y, el, K)
+def _residual(model, y, Q, el):
+    """Forces at ``y``; an element inside its gap (not an orbit mesh) counts
+    with its contact stiffness in the Jacobian."""
+    A = model.arrays
+    core_of(model).internal_forces(y, Q, el)
+    gap = (el[:, EL_SIDE] == 0.0) & (A.el_gap > 0.0) & (A.el_kind != KIND_ORBIT_MESH)
+    el[gap, EL_STIFFNESS] = A.el_k[gap, 0] * el[gap, EL_KSCALE]
 
 
 def _orbit_gaps(model, y, el, R, free, tried):
@@ -123,7 +116,7 @@ def _newton(model: Model, y0, u, max_iter: int, rtol: float):
     y = y0.copy()
     if free.size == 0:
         return y, 0
-    F, I = model.packed
+    core = core_of(model)
     Q = np.zeros(n)
     el = np.zeros((len(model.element_names), N_EL_OUT))
     K = np.zeros((n, n))
@@ -132,10 +125,10 @@ def _newton(model: Model, y0, u, max_iter: int, rtol: float):
     R_prev = None
     tried = {}            # orbit mesh -> flanks whose spring balanced the load without closing
     for it in range(1, max_iter + 1):
-        _residual(F, I, y, Q, el)
+        _residual(model, y, Q, el)
         R = (Q + u)[free]
         virtual = _orbit_gaps(model, y, el, R, free, tried)
-        _jacobian(F, I, y, el, K)
+        core.elastic_stiffness(y, el, K)
         if R_prev is not None and np.array_equal(R, R_prev):
             grow *= 2.0          # inside gaps: nothing pushes back yet
         else:

@@ -21,13 +21,8 @@ from .packing import unpack
 from .laws import (contact_force, curve_energy, curve_force, curve_slope, dead_zone,
                    friction_force, loss_factor)
 
-# columns of the per-element probe array; EL_FX/EL_FY: the 2-D kinds' force
-# vector (on the element's positive side: the bearing force on the body; an
-# orbit mesh's force on the pinion centre); EL_DEPTH, EL_STIFFNESS_NEG: an
-# orbit mesh's tooth-depth change w(a) and its - flank's current stiffness
-(EL_DEFLECTION, EL_FORCE, EL_SIDE, EL_KSCALE, EL_RATE, EL_STIFFNESS, EL_REGION, EL_FX, EL_FY,
- EL_DEPTH, EL_STIFFNESS_NEG) = range(11)
-N_EL_OUT = 11
+from .codes import (EL_DEFLECTION, EL_DEPTH, EL_FORCE, EL_FX, EL_FY, EL_KSCALE,  # noqa: F401
+                    EL_RATE, EL_REGION, EL_SIDE, EL_STIFFNESS, EL_STIFFNESS_NEG, N_EL_OUT)
 
 
 @njit(inline="always")

@@ -262,7 +262,7 @@ class State:
             y[:n] = np.asarray(q0, dtype=float)
         if v0 is not None:
             y[n:2 * n] = np.asarray(v0, dtype=float)
-        from .kernel import N_EL_OUT
+        from .codes import N_EL_OUT
         return cls(y=y, u=np.zeros(n), el=np.zeros((len(model.element_names), N_EL_OUT)))
 
     def copy(self) -> "State":

@@ -1,4 +1,4 @@
-"""Model arrays packed into two flat buffers for cheap kernel calls.
+"""The numba reference kernel's view of the packed model buffers (layout.py).
 
 Two costs made a tuple of 49 numpy arrays slow in the hot loop: unboxing each
 array when Python calls a compiled function, and reference counting each
@@ -10,8 +10,7 @@ code as raw views (``numba.carray`` on the buffers' memory) that carry no
 reference count. The views are valid while ``F`` and ``I`` are alive, i.e.
 for the duration of the compiled call that received them.
 
-Layout: ``I[3k:3k+3]`` = (offset, length, buffer: 0 = F, 1 = I) of field k of
-``ModelArrays._fields``; the fields' data follow.
+The layout is :mod:`layout`'s (the C core reads the same buffers).
 """
 from __future__ import annotations
 
@@ -22,31 +21,8 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from ._jit import njit
+from .layout import N_FIELDS, pack  # noqa: F401
 from .model import ModelArrays
-
-N_FIELDS = len(ModelArrays._fields)
-
-
-def pack(arrays: ModelArrays):
-    """(F, I) buffers holding every field of ``arrays``."""
-    header = []
-    fdata, idata = [], []
-    f_len, i_len = 0, 3 * N_FIELDS
-    for a in arrays:
-        flat = np.ascontiguousarray(a).ravel()
-        if a.dtype.kind == "f":
-            header += [f_len, flat.size, 0]
-            fdata.append(flat.astype(np.float64))
-            f_len += flat.size
-        else:
-            header += [i_len, flat.size, 1]
-            idata.append(flat.astype(np.int64))
-            i_len += flat.size
-    F = np.concatenate(fdata) if fdata else np.zeros(0)
-    I = np.concatenate([np.array(header, dtype=np.int64)] + idata)
-    F.setflags(write=False)
-    I.setflags(write=False)
-    return F, I
 
 
 @intrinsic

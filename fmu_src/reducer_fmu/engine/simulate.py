@@ -13,9 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import stepping
 from .ccore import Workspace, core_of
-from .kernel import EL_DEFLECTION, EL_FORCE, EL_SIDE, EL_STIFFNESS, N_EL_OUT
+from .codes import EL_DEFLECTION, EL_FORCE, EL_SIDE, EL_STIFFNESS, N_EL_OUT, STATUS_TEXT
 from .model import Model, State
 
 DEFAULT_TOL = 1e-6
@@ -27,7 +26,7 @@ class SimulationDiverged(RuntimeError):
     def __init__(self, t: float, status: int, model: str):
         self.t = t
         self.status = status
-        super().__init__(f"{model}: {stepping.STATUS_TEXT[status]} at t = {t:.9g} s")
+        super().__init__(f"{model}: {STATUS_TEXT[status]} at t = {t:.9g} s")
 
 
 def step(model: Model, state: State, h: float, *, tol: float = DEFAULT_TOL,

@@ -33,13 +33,7 @@ from ._jit import njit
 from .kernel import EL_REGION, internal_forces, regions, rhs
 from .packing import unpack
 
-OK, NONFINITE, STEP_UNDERFLOW, TOO_MANY_STEPS = 0, 1, 2, 3
-STATUS_TEXT = {
-    OK: "ok",
-    NONFINITE: "state became non-finite (simulation diverged)",
-    STEP_UNDERFLOW: "step size fell below 1e-14 s (simulation diverged or is too stiff)",
-    TOO_MANY_STEPS: "step budget exhausted before the end of the interval",
-}
+from .codes import NONFINITE, OK, STATUS_TEXT, STEP_UNDERFLOW, TOO_MANY_STEPS  # noqa: F401
 
 
 @njit

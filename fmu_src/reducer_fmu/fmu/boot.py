@@ -1,36 +1,23 @@
-"""Bootstrap shipped in every FMU's resources as ``_reducer_fmu_boot.py``.
+"""Bootstrap shipped in every Python FMU's resources as ``_reducer_fmu_boot.py``.
 
-Importers extract an FMU to a fresh temporary folder each time, so numba's
-on-disk cache (kept in ``__pycache__`` next to the sources) would be cold on
-every run. On first import this copies the bundled ``reducer_fmu`` sources,
-once per engine version (the hash in ``engine_hash.txt``), to
-``$REDUCER_FMU_CACHE`` or ``~/.cache/reducer_fmu/engine-<hash>/`` and imports
-them from there; numba's cache then lives beside that copy and stays warm
-across extractions and processes. If the cache folder cannot be written, the
-FMU runs from its extraction folder and compiles on every start.
+Puts a ``reducer_fmu`` on sys.path for the FMU's slave script:
 
-If the host process has already imported ``reducer_fmu`` (for example the
-project's own tests or co-simulation master), that copy is used as it is;
-if the environment has ``reducer_fmu`` installed with the very sources the
-FMU carries (same hash; found on sys.path or, for an editable install,
-through its import hook), that installation is used, so the FMU and the
-project share one warm numba cache (``fmpy simulate`` in the project's
-environment compiles nothing the project has compiled).
+- if the host process has already imported ``reducer_fmu`` (the project's
+  own tests or co-simulation master), that copy is used as it is;
+- if the environment has ``reducer_fmu`` installed with the very sources the
+  FMU carries (same hash of the Python and C sources, ``engine_hash.txt``;
+  found on sys.path or, for an editable install, through its import hook),
+  that installation is used;
+- otherwise the copy bundled in the FMU's resources: the Python sources and
+  the C core library built from them.
 """
 import hashlib
 import importlib.machinery
 import os
-import shutil
 import sys
-import tempfile
 from pathlib import Path
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-
-
-def cache_root() -> str:
-    return os.environ.get("REDUCER_FMU_CACHE") or os.path.join(
-        os.path.expanduser("~"), ".cache", "reducer_fmu")
 
 
 def sources_hash(package_dir) -> str:
@@ -86,27 +73,11 @@ def activate() -> str:
         tag = f.read().strip()
     installed = _installed_with(tag)
     if installed is not None:
-        # ahead of the FMU's own resources folder, where importers put the
-        # bundled copy (a fresh path per extraction: a cold numba cache)
+        # ahead of the FMU's own resources folder, where importers put the bundled copy
         sys.path.insert(0, installed)
         return installed
-    root = cache_root()
-    dst = os.path.join(root, "engine-" + tag)
-    path = HERE
-    try:
-        if not os.path.isdir(os.path.join(dst, "reducer_fmu")):
-            os.makedirs(root, exist_ok=True)
-            tmp = tempfile.mkdtemp(prefix="tmp-", dir=root)
-            shutil.copytree(os.path.join(HERE, "reducer_fmu"), os.path.join(tmp, "reducer_fmu"))
-            try:
-                os.rename(tmp, dst)
-            except OSError:  # another process installed it first
-                shutil.rmtree(tmp, ignore_errors=True)
-        path = dst
-    except OSError:
-        path = HERE
-    sys.path.insert(0, path)
-    return path
+    sys.path.insert(0, HERE)
+    return HERE
 
 
 ENGINE_PATH = activate()

@@ -39,7 +39,7 @@ from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
 from pythonfmu.variables import Integer, Real
 
-from ..engine import stepping
+from ..engine.codes import OK, STATUS_TEXT
 from ..engine.checks import ParameterError
 from ..engine.model import State
 from ..engine.ccore import core_of
@@ -304,11 +304,11 @@ class ReducerSlave(Fmi2Slave):
         st.t = current_time
         status = step(self.model, st, step_size, tol=self.tol, max_steps=STEP_BUDGET,
                       h_max=self._par["max_step"] or None)
-        if status != stepping.OK:
+        if status != OK:
             t_fail = st.t
             st.y[:], st.t, st.h = saved
             self._refresh_derived()
-            self.log(f"simulation diverged: {stepping.STATUS_TEXT[status]} at t = {t_fail:.9g} s "
+            self.log(f"simulation diverged: {STATUS_TEXT[status]} at t = {t_fail:.9g} s "
                      f"(step from {current_time:.9g} s of {step_size:g} s); state kept at the step start",
                      Fmi2Status.error)
             return False

@@ -18,7 +18,7 @@ import math
 
 from ..engine.builder import Curve, ModelBuilder
 from ..engine.checks import ParameterError
-from ..engine.kernel import EL_DEFLECTION, EL_SIDE, EL_STIFFNESS
+from ..engine.codes import EL_DEFLECTION, EL_SIDE, EL_STIFFNESS
 from ..params import Param, resolve
 from ..engine.model import Excitation
 from ..units import ARCSEC

@@ -31,7 +31,7 @@ import numpy as np
 
 from ..engine.builder import Curve, ModelBuilder
 from ..engine.checks import ParameterError
-from ..engine.kernel import EL_FORCE
+from ..engine.codes import EL_FORCE
 from ..engine.model import Excitation
 from ..engine.spatial import AXES, bearing3d, bevel_normal, body3d, mesh3d
 from ..params import Param, resolve

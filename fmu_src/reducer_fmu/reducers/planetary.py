@@ -21,7 +21,7 @@ import math
 
 from ..engine.builder import Curve, ModelBuilder
 from ..engine.checks import ParameterError
-from ..engine.kernel import EL_FORCE
+from ..engine.codes import EL_FORCE
 from ..params import Param, resolve
 from ..engine.model import Excitation
 from ..engine.modes import classify_planetary

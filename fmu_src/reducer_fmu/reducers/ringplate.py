@@ -31,7 +31,7 @@ import numpy as np
 
 from ..engine.builder import Curve, ModelBuilder
 from ..engine.checks import ParameterError
-from ..engine.kernel import EL_FORCE, EL_FX, EL_FY
+from ..engine.codes import EL_FORCE, EL_FX, EL_FY
 from ..engine.model import Excitation, Orbit
 from ..params import Param, resolve
 from ..units import DEG

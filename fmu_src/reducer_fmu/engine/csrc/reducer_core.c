@@ -67,6 +67,11 @@ static double curve_force(double s, double k1, double k2, double k3, double s1, 
     return s >= 0.0 ? f : -f;
 }
 
+double rc_curve_force(double s, double k1, double k2, double k3, double s1, double s2)
+{
+    return curve_force(s, k1, k2, k3, s1, s2);
+}
+
 static double curve_energy(double s, double k1, double k2, double k3, double s1, double s2)
 {
     double a = fabs(s);

@@ -54,6 +54,10 @@ typedef struct rc_work rc_work;
 /* Fill A from the packed buffers; 0 on success, -1 if the header is inconsistent. */
 int rc_unpack(const double *F, int64_t nF, const int64_t *I, int64_t nI, rc_model *A);
 
+/* The three-segment odd stiffness curve of a force element (engine/laws.py's
+ * curve_force): force at elastic deflection s after backlash. */
+double rc_curve_force(double s, double k1, double k2, double k3, double s1, double s2);
+
 /* Generalised forces Q [n] and element quantities el_out [n_el][11] at y;
  * p[0..2] = dissipated power, parametric power, frame power. */
 void rc_internal_forces(const rc_model *A, const double *y, double *Q, double *el_out, double *p);

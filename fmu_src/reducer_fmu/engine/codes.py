@@ -1,0 +1,22 @@
+"""Numbers the engine's callers read: the columns of the per-element output
+array and the step loops' status codes. The C core (csrc/reducer_core.h) and
+the numba reference kernel use the same values.
+
+Columns of ``el_out`` (one row per element): deflection, force, contact side
+(+1, 0 in the gap, -1), stiffness factor of the ripple, deflection rate,
+current local stiffness, law branch (events); EL_FX/EL_FY: the 2-D kinds'
+force vector (on the element's positive side: the bearing force on the body;
+an orbit mesh's force on the pinion centre); EL_DEPTH, EL_STIFFNESS_NEG: an
+orbit mesh's tooth-depth change w(a) and its - flank's current stiffness.
+"""
+(EL_DEFLECTION, EL_FORCE, EL_SIDE, EL_KSCALE, EL_RATE, EL_STIFFNESS, EL_REGION, EL_FX, EL_FY,
+ EL_DEPTH, EL_STIFFNESS_NEG) = range(11)
+N_EL_OUT = 11
+
+OK, NONFINITE, STEP_UNDERFLOW, TOO_MANY_STEPS = 0, 1, 2, 3
+STATUS_TEXT = {
+    OK: "ok",
+    NONFINITE: "state became non-finite (simulation diverged)",
+    STEP_UNDERFLOW: "step size fell below 1e-14 s (simulation diverged or is too stiff)",
+    TOO_MANY_STEPS: "step budget exhausted before the end of the interval",
+}

@@ -1,0 +1,37 @@
+"""Model arrays packed into two flat buffers, the form the C core (and the
+numba reference kernel) takes a model in: one float64 buffer ``F`` and one
+int64 buffer ``I``, so a compiled call gets two pointers instead of 53 arrays.
+
+Layout: ``I[3k:3k+3]`` = (offset, length, buffer: 0 = F, 1 = I) of field k of
+``ModelArrays._fields``; the fields' data follow. ``rc_unpack`` in
+csrc/reducer_core.c reads it.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .model import ModelArrays
+
+N_FIELDS = len(ModelArrays._fields)
+
+
+def pack(arrays: ModelArrays):
+    """(F, I) buffers holding every field of ``arrays``."""
+    header = []
+    fdata, idata = [], []
+    f_len, i_len = 0, 3 * N_FIELDS
+    for a in arrays:
+        flat = np.ascontiguousarray(a).ravel()
+        if a.dtype.kind == "f":
+            header += [f_len, flat.size, 0]
+            fdata.append(flat.astype(np.float64))
+            f_len += flat.size
+        else:
+            header += [i_len, flat.size, 1]
+            idata.append(flat.astype(np.int64))
+            i_len += flat.size
+    F = np.concatenate(fdata) if fdata else np.zeros(0)
+    I = np.concatenate([np.array(header, dtype=np.int64)] + idata)
+    F.setflags(write=False)
+    I.setflags(write=False)
+    return F, I
