@@ -170,25 +170,28 @@ def _engine_loop(H, n_steps):
 
 def bench_fmu_overhead(report, fmu):
     from pythonfmu import FmuBuilder
+    from reducer_fmu.fmu.native import build_native
     with tempfile.TemporaryDirectory() as tmp:
         script = Path(tmp) / "TrivialSlave.py"
         script.write_text(TRIVIAL_SLAVE)
         trivial = FmuBuilder.build_FMU(script, dest=tmp, needsExecutionTool=False)
         sys.modules.pop("TrivialSlave", None)
+        native = build_native(reducers.get("compact"), tmp)
         rows = []
         for H in (1e-4, 5e-4, 1e-3):
             n_steps = int(round(T_END / H))
             t_fmu = _fmpy_loop(fmu, H, n_steps)
+            t_nat = _fmpy_loop(native, H, n_steps)
             t_eng = _engine_loop(H, n_steps)
-            rows.append((H, n_steps, t_fmu, t_eng))
+            rows.append((H, n_steps, t_fmu, t_nat, t_eng))
         # the do-nothing slave last: loading a second pythonfmu library into the
         # process slows the first one's calls
-        rows = [(H, n_steps, t_fmu, t_eng, _fmpy_loop(trivial, H, n_steps, bench_params=False))
-                for H, n_steps, t_fmu, t_eng in rows]
-        rows = [{"H_s": H, "fmu_wall_s": t_fmu, "engine_wall_s": t_eng, "ratio": t_fmu / t_eng,
+        rows = [(*r, _fmpy_loop(trivial, r[0], r[1], bench_params=False)) for r in rows]
+        rows = [{"H_s": H, "fmu_wall_s": t_fmu, "native_wall_s": t_nat, "engine_wall_s": t_eng,
+                 "ratio": t_fmu / t_eng, "native_ratio": t_nat / t_eng,
                  "pythonfmu_floor_s": t_floor, "floor_us_per_step": 1e6 * t_floor / n_steps,
-                 "real_time_factor_fmu": T_END / t_fmu}
-                for H, n_steps, t_fmu, t_eng, t_floor in rows]
+                 "real_time_factor_fmu": T_END / t_fmu, "real_time_factor_native": T_END / t_nat}
+                for H, n_steps, t_fmu, t_nat, t_eng, t_floor in rows]
     report["fmu_overhead"] = {"rows": rows, "target": 1.3,
                               "note": "floor = the same master loop on a pythonfmu slave whose doStep "
                                       "does nothing (pythonfmu's C++/Python bridge alone)"}
@@ -253,10 +256,11 @@ def main():
     print(f"  engine vs solve_ivp (RK45, numpy RHS, matched accuracy): "
           f"{report['speedup_engine_vs_solve_ivp']:.1f}x (target >= 50)")
     for r in report["fmu_overhead"]["rows"]:
-        print(f"  FMU through fmpy / engine direct at H = {r['H_s']:g} s: {r['ratio']:.2f}x (target <= 1.3); "
-              f"pythonfmu bridge alone {r['floor_us_per_step']:.1f} us/step = "
-              f"{r['pythonfmu_floor_s'] / r['engine_wall_s']:.2f} of the engine time; "
-              f"FMU {r['real_time_factor_fmu']:.1f}x faster than real time")
+        print(f"  through fmpy / engine stepped directly from Python at H = {r['H_s']:g} s (target <= 1.3): "
+              f"Python FMU {r['ratio']:.2f}x (pythonfmu bridge alone {r['floor_us_per_step']:.1f} us/step "
+              f"= {r['pythonfmu_floor_s'] / r['engine_wall_s']:.2f} of the engine time), native FMU "
+              f"{r['native_ratio']:.2f}x; {r['real_time_factor_fmu']:.1f}x and "
+              f"{r['real_time_factor_native']:.1f}x faster than real time")
     s = report["fmu_startup"]
     print(f"  FMU start-up, instantiate to first doStep: Python FMU "
           f"{s['python_first']['instantiate_to_first_step_s']:.2f} s, again "

@@ -71,9 +71,11 @@ def lib():
         L.rc_work_new.restype = ctypes.c_void_p
         L.rc_work_free.argtypes = [ctypes.c_void_p]
         L.rc_work_free.restype = None
-        L.rc_advance.argtypes = [mp, ctypes.c_void_p, _dp, _dp, ctypes.c_double, ctypes.c_double,
-                                 ctypes.c_double, ctypes.c_double, ctypes.c_double, ctypes.c_int64,
-                                 _dp, _dp, _dp, _ip]
+        # the step loops take their arrays as plain addresses (Workspace.pointers):
+        # building ctypes pointer objects cost more than a compact step itself
+        vp = ctypes.c_void_p
+        L.rc_advance.argtypes = [mp, vp, vp, vp, ctypes.c_double, ctypes.c_double, ctypes.c_double,
+                                 ctypes.c_double, ctypes.c_double, ctypes.c_int64, vp, vp, vp, vp]
         L.rc_advance.restype = ctypes.c_int
         L.rc_radau_new.argtypes = [mp, _dp]
         L.rc_radau_new.restype = ctypes.c_void_p
@@ -155,8 +157,9 @@ class CoreModel:
         radau.advance_packed (the model's method, with the Radau IIA workspace
         carried in ``ws``): (status, t_reached, h_next, n_accepted, n_rejected)."""
         fn = lib().rc_radau_advance if self.method == "radau" else lib().rc_advance
-        status = fn(self.ref, ws.ptr, _d(y), _d(u), t0, t1, tol, h, h_max, int(max_steps), _d(Q),
-                    _d(el_out), _d(ws.out), ws.counts.ctypes.data_as(_ip))
+        py, pu, pQ, pel = ws.pointers(y, u, Q, el_out)
+        status = fn(self.ref, ws.ptr, py, pu, t0, t1, tol, h, h_max, int(max_steps), pQ, pel,
+                    ws.out_ptr, ws.counts_ptr)
         return (int(status), float(ws.out[0]), float(ws.out[1]), int(ws.counts[0]),
                 int(ws.counts[1]))
 
@@ -192,6 +195,19 @@ class Workspace:
             raise MemoryError("the C core could not allocate its workspace")
         self.out = np.zeros(2)
         self.counts = np.zeros(2, dtype=np.int64)
+        self.out_ptr, self.counts_ptr = self.out.ctypes.data, self.counts.ctypes.data
+        self._arrays = ()
+        self._pointers = ()
+
+    def pointers(self, y, u, Q, el_out) -> tuple:
+        """Addresses of the state's arrays, checked and converted once while
+        the state keeps the same arrays."""
+        arrays = (y, u, Q, el_out)
+        if len(self._arrays) != 4 or any(a is not b for a, b in zip(arrays, self._arrays)):
+            for a in arrays:
+                _d(a)           # contiguous float64, or TypeError
+            self._arrays, self._pointers = arrays, tuple(a.ctypes.data for a in arrays)
+        return self._pointers
 
     def __del__(self):
         if getattr(self, "ptr", None):
