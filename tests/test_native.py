@@ -352,3 +352,32 @@ def test_libcosim_and_fmpy_give_the_same_bench_run(both):
     got = np.array(obs.last_real_values(slave_index=k, variable_references=[vr[n] for n in names]))
     assert ref[4] > 0.0                          # the run dissipated energy: it was loaded
     np.testing.assert_array_equal(got, ref)
+
+
+def test_different_native_fmus_coexist_in_one_process(native_fmus, tmp_path):
+    """Every native FMU loaded in one process, stepped in turn: each gives
+    what it gives alone."""
+    specs = {s.name: s for s in NATIVE}
+    dirs = {n: extract(str(p), unzipdir=str(tmp_path / n)) for n, p in native_fmus.items()}
+
+    def start(name):
+        i = Instance(native_fmus[name], dirs[name])
+        i.init(inputs=bench_inputs(specs[name]), drive_mode=1, load_mode=1)
+        return i
+
+    alone = {}
+    for name in native_fmus:
+        i = start(name)
+        alone[name] = run(i, 20, 1e-4)
+        i.close()
+    insts = {name: start(name) for name in native_fmus}
+    try:
+        rows = {name: [] for name in insts}
+        for k in range(20):
+            for name, i in insts.items():
+                rows[name].append(run(i, 1, 1e-4, t0=k * 1e-4)[0])
+        for name in insts:
+            np.testing.assert_array_equal(np.array(rows[name]), alone[name], err_msg=name)
+    finally:
+        for i in insts.values():
+            i.close()
