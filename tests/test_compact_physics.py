@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from helpers import LOSSLESS, QUIET, bench_compact, compact, speed_brake, start
-from reducer_fmu import probe, simulate, total_energy
+from reducer_fmu import simulate, total_energy
 from reducer_fmu.engine.builder import Curve
 
 N = 25.0

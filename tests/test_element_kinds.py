@@ -10,7 +10,7 @@ import pytest
 from reducer_fmu import State, simulate, step
 from reducer_fmu.engine import simulate as sim
 from reducer_fmu.engine.builder import Curve, ModelBuilder
-from reducer_fmu.engine.elements import KIND_ECCENTRIC, KIND_LINEAR, KIND_RADIAL, KIND_UNBALANCE
+from reducer_fmu.engine.elements import KIND_ECCENTRIC, KIND_LINEAR, KIND_UNBALANCE
 from reducer_fmu.engine.equilibrium import static_equilibrium
 from reducer_fmu.engine.codes import EL_FORCE, EL_FX, EL_FY
 from reducer_fmu.engine.spatial import bearing3d, bevel_contact, body3d, mesh3d
@@ -100,7 +100,6 @@ def test_eccentric_at_constant_speed_carries_m_e_w2_rotating_with_the_crank():
     for k_out in (10, 55, 100):
         th = res.q[k_out, crank] + phase
         F = -m * w * w * Z * cmath.exp(1j * th)
-        got = res.state if k_out == 100 else None
         fx, fy = _bearing_force(model, res.q[k_out], res.v[k_out], el)
         assert fx == pytest.approx(F.real, rel=1e-6, abs=1e-6 * abs(F))
         assert fy == pytest.approx(F.imag, rel=1e-6, abs=1e-6 * abs(F))
