@@ -39,7 +39,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from .fmu_io import ReducerFMU
+from .fmu_io import FMI2_WARNING, ReducerFMU
 from .leg import DEFAULT_ARMATURE, DEFAULT_RATIO, Leg, link_inertia, load, squat_pose
 
 SCENARIOS = Path(__file__).with_name("scenarios")
@@ -293,6 +293,9 @@ def run(scenario, *, fmu=None, H: float | None = None, reducer: dict | None = No
         iters = _loop(sc, leg, d, drives, n, H, n_sub, ratio, iterative, iter_tol, max_iter, rec,
                       progress)
         wall = time.perf_counter() - t_wall
+        for j in fmu_joints:   # the FMUs' own warnings (e.g. an overload), once each
+            for msg in dict.fromkeys(m for st, m in drives[j].inst.log if st == FMI2_WARNING):
+                print(f"warning: {j} reducer: {msg}", file=sys.stderr)
     finally:
         for drv in drives.values():
             if drv.inst is not None:

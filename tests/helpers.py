@@ -188,3 +188,45 @@ def check_backwards_communication_point(inst):
     with pytest.raises(FMICallException, match="discard"):
         inst.s.doStep(currentCommunicationPoint=0.5e-3, communicationStepSize=1e-3)
     assert any("currentCommunicationPoint" in msg for _, msg in inst.log)
+
+
+def overload_lines(inst, name, value, limit):
+    """Log lines that name the overloaded torque, its value (None: any) and the allowed range."""
+    text = f"overload: {name} = " + ("" if value is None else f"{value:g} N.m")
+    return [m for s, m in inst.log if s in (1, 3) and text in m and f"[{-limit:g}, {limit:g}]" in m]
+
+
+def check_overload(inst, spec, factor):
+    """A bench brake torque ``factor`` x peak_torque: a computed step after
+    which |tau_out| exceeds peak_torque sets ``overload`` and logs one warning
+    naming tau_out, its value and the range, once per overload (a step that
+    continues it logs nothing new); a step that diverges under the brake torque is discarded
+    with an error line naming tau_load, its value and the range; then reset
+    and a valid run."""
+    p = spec.build({}).params
+    peak, sign = p["peak_torque"], math.copysign(1.0, spec.build({}).ratio)
+    w = spec.default_speed_rpm * 2.0 * math.pi / 60.0
+    inst.init({"w_in_ref": w, "tau_load": sign * spec.default_load_nm}, drive_mode=1, load_mode=1)
+    inst.s.doStep(currentCommunicationPoint=0.0, communicationStepSize=1e-3)
+    assert inst.get("overload") == [0]
+    assert not [m for s, m in inst.log if s == 1 or "overload" in m], inst.log
+    bad = sign * factor * peak
+    inst.set(tau_load=bad)
+    onsets, prev = 0, 0
+    for k in range(1, 21):
+        try:
+            inst.s.doStep(currentCommunicationPoint=k * 1e-3, communicationStepSize=1e-3)
+        except FMICallException:
+            assert len(overload_lines(inst, "tau_load", bad, peak)) == 1, inst.log
+            assert [m for s, m in inst.log if s == 3 and "simulation diverged" in m]
+            break
+        (over, tau_out) = inst.get("overload", "tau_out")
+        assert math.isfinite(tau_out) and over == int(abs(tau_out) > peak)
+        if over and not prev:    # the onset's line names this step's torque
+            onsets += 1
+            assert len(overload_lines(inst, "tau_out", tau_out, peak)) == 1, inst.log
+        prev = over
+        assert len(overload_lines(inst, "tau_out", None, peak)) == onsets, inst.log   # one per overload
+    assert onsets or overload_lines(inst, "tau_load", bad, peak), \
+        f"{factor} x peak_torque neither overloaded the reducer nor failed: {inst.log}"
+    reset_and_reuse(inst)

@@ -10,7 +10,7 @@ from fmpy import extract, read_model_description
 
 from helpers import (Instance, assert_error_logged as _assert_error_logged, assert_step_refused as
                      _assert_step_refused, check_backwards_communication_point, check_bad_step_size,
-                     check_non_finite_input, fmpy_cli_bench, reset_and_reuse as _reset_and_reuse)
+                     check_non_finite_input, check_overload, fmpy_cli_bench, reset_and_reuse as _reset_and_reuse)
 from reducer_fmu import reducers, step
 from reducer_fmu.engine.simulate import assembled_state, flange_torque, transmission_error
 from reducer_fmu.units import RPM
@@ -293,8 +293,10 @@ def _unzipped(path, tmp_path_factory):
 
 def test_inconsistent_parameters_are_reported_at_initialization(reducer_fmus, tmp_path_factory):
     """Each reducer's own consistency rule: the compact's T2 >= T1, the
-    planetary's ratio against its tooth counts."""
-    cases = {"compact": ({"T1": 50.0, "T2": 40.0}, "T2"), "planetary": ({"ratio": 24.0}, "ratio")}
+    planetary's ratio against its tooth counts; the contract's peak_torque >=
+    rated_torque."""
+    cases = {"compact": ({"T1": 50.0, "T2": 40.0}, "T2"), "planetary": ({"ratio": 24.0}, "ratio"),
+             "ddr": ({"peak_torque": 100.0}, "peak_torque")}
     for name, (params, culprit) in cases.items():
         path = reducer_fmus[name]
         inst = Instance(path, _unzipped(path, tmp_path_factory))
@@ -305,6 +307,11 @@ def test_inconsistent_parameters_are_reported_at_initialization(reducer_fmus, tm
             _reset_and_reuse(inst)
         finally:
             inst.close()
+
+
+@pytest.mark.parametrize("factor", [1.5, 1e7], ids=["1.5x_peak", "far_beyond"])
+def test_overload_sets_the_status_and_names_the_torque(inst, factor):
+    check_overload(inst, inst.spec, factor)
 
 
 def test_parameter_change_after_initialization_is_refused(inst):

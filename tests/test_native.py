@@ -15,7 +15,7 @@ from fmpy import extract
 from fmpy.fmi1 import FMICallException
 
 from helpers import (Instance, assert_error_logged, assert_step_refused, check_backwards_communication_point,
-                     check_bad_step_size, check_non_finite_input, reset_and_reuse, set_rejected)
+                     check_bad_step_size, check_non_finite_input, check_overload, reset_and_reuse, set_rejected)
 from reducer_fmu import reducers
 from reducer_fmu.fmu.build import validate
 from reducer_fmu.fmu.native import build_native, fmi_headers, native_outputs
@@ -286,6 +286,11 @@ def test_fixed_parameter_is_refused_with_how_to_bake_it(inst):
     inst.s.exitInitializationMode()
     assert_step_refused(inst, "J_load")
     reset_and_reuse(inst)
+
+
+@pytest.mark.parametrize("factor", [1.5, 1e7], ids=["1.5x_peak", "far_beyond"])
+def test_overload_sets_the_status_and_names_the_torque(inst, factor):
+    check_overload(inst, inst.spec, factor)
 
 
 def test_parameter_change_after_initialization_is_refused(inst):

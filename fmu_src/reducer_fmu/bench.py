@@ -13,7 +13,7 @@ import numpy as np
 from .analysis.signals import metrics, peaks, spectrum
 
 from .units import ARCMIN, RPM
-BENCH_OUTPUTS = ("tau_out", "phi_in", "w_in", "te", "tau_motor", "phi_load", "w_load")
+BENCH_OUTPUTS = ("tau_out", "phi_in", "w_in", "te", "tau_motor", "phi_load", "w_load", "overload")
 
 
 def fmu_parameters(fmu_path) -> dict:
@@ -237,6 +237,12 @@ def testbench(fmu_path, *, speed_rpm: float | None = None, load_nm: float | None
     params.update({k: v for k, v in sv.items() if k in params})
     ratio = params.get("ratio", float("nan"))
     t = res["time"]
+    over = np.flatnonzero(res["overload"])
+    if over.size:
+        print(f"warning: {Path(fmu_path).stem} {speed_rpm:g} rpm {load_nm:g} N·m: the reducer carried "
+              f"more than its peak_torque of {params.get('peak_torque', float('nan')):g} N·m "
+              f"(overload) from t = {t[over[0]]:.4g} s in {over.size} of {t.size} samples",
+              file=sys.stderr)
     exc = excitations(spec, params, speed_rpm) if spec is not None else []
     return BenchResult(str(fmu_path), speed_rpm, load_nm, dt, t, res["w_in"], res["w_load"],
                        res["tau_out"], res["tau_motor"], res["te"], res["phi_load"], t >= transient, ratio, exc,

@@ -58,6 +58,9 @@ OUTPUTS = (
     Var("P_out", "output", "W", "output power tau_out * w_load delivered to the load"),
     Var("E_loss", "output", "J", "energy dissipated inside the reducer since start (damping, "
         "friction, mesh losses)"),
+    Var("overload", "output", "", "1 after a step at whose end the reducer carries more than "
+        "peak_torque (|tau_out|), 0 otherwise; each overload logs one warning naming the torque, its "
+        "value and the allowed range", integer=True),
 )
 
 CALCULATED = (

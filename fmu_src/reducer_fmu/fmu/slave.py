@@ -25,7 +25,14 @@ status. Therefore nothing here raises into pythonfmu:
   the variable is set to a valid value or the instance is reset (fmi2Reset);
 - a bad step size, a non-consecutive communication point or a diverging
   integration makes ``fmi2DoStep`` return fmi2Discard with a log line and
-  leaves the state at the start of the step.
+  leaves the state at the start of the step;
+- a step after which the reducer carries more than its ``peak_torque``
+  (``tau_out``) is computed and sets the ``overload`` output; the first such
+  step logs one line at fmi2Warning status naming the torque, its value and
+  the allowed range (a step that diverges names the input torque beyond the
+  rating in its error line)
+  (pythonfmu's doStep can only return OK or Discard, so the step returns OK;
+  the native FMU returns fmi2Warning).
 Outputs are never NaN.
 
 Everything reducer-specific comes from the model's contract fields (ports,
@@ -49,7 +56,14 @@ from ..engine.simulate import (accelerations, assembled_state, coupled_force, fl
 from ..reducers.contract import coupling, lost_motion
 from .ports import INPUTS, solver_params, variables
 
-STEP_BUDGET = 5_000_000
+STEP_BUDGET, STEP_RATE = 20_000, 1e8
+
+
+def step_budget(step_size: float) -> int:
+    """Internal steps one doStep may take: an average of 10 ns per step over a
+    long communication step (a runaway, e.g. far beyond peak_torque, is
+    discarded in seconds instead of running for minutes)."""
+    return STEP_BUDGET + int(min(step_size * STEP_RATE, 1e15))
 
 
 class ReducerSlave(Fmi2Slave):
@@ -78,6 +92,7 @@ class ReducerSlave(Fmi2Slave):
         self.state = None
         self._calc = {}           # calculated parameters, computed when first asked
         self._w0 = 0.0            # load_mode 2: flange speed at the start of the last step
+        self._overload = 0        # the last step loaded the reducer beyond peak_torque
         from pythonfmu.default_experiment import DefaultExperiment
         self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=0.5, step_size=1e-4)
         for v in self._vars:
@@ -167,6 +182,7 @@ class ReducerSlave(Fmi2Slave):
             self.model = None
             return self._reject("start_loaded", f"start_loaded = 1: {e}")
         self._initialized = True
+        self._overload = 0
         self._bind_outputs()
         self._refresh_derived()
 
@@ -256,6 +272,7 @@ class ReducerSlave(Fmi2Slave):
             "P_in": lambda: tau_motor() * float(sv.state.y[n + i_in]),
             "P_out": lambda: tau_out() * float(sv.state.y[n + i_fl]),
             "E_loss": lambda: float(sv.state.y[3 * n]),
+            "overload": lambda: sv._overload,
         }
         self._rate_start = {}     # rate outputs: value of rate_of at the step start
         self._rate_h = 0.0        # length of the last step (0: none since start/restore)
@@ -302,24 +319,53 @@ class ReducerSlave(Fmi2Slave):
         self._apply_inputs(st)
         self._w0 = float(st.y[self.model.n_dof + self.model.ports["flange"]])
         st.t = current_time
-        status = step(self.model, st, step_size, tol=self.tol, max_steps=STEP_BUDGET,
+        status = step(self.model, st, step_size, tol=self.tol, max_steps=step_budget(step_size),
                       h_max=self._par["max_step"] or None)
         if status != OK:
             t_fail = st.t
             st.y[:], st.t, st.h = saved
             self._refresh_derived()
+            over = self._overload_message(with_output=False)
             self.log(f"simulation diverged: {STATUS_TEXT[status]} at t = {t_fail:.9g} s "
-                     f"(step from {current_time:.9g} s of {step_size:g} s); state kept at the step start",
-                     Fmi2Status.error)
+                     f"(step from {current_time:.9g} s of {step_size:g} s); state kept at the step start"
+                     + (f"; {over}" if over else ""), Fmi2Status.error)
             return False
         self._rate_h = step_size
+        over = self._overload_message()
+        if over is not None and not self._overload:
+            self.log(over, Fmi2Status.warning)
+        self._overload = int(over is not None)
         return True
+
+    def _overload_message(self, with_output=True):
+        """The torque beyond the peak rating, as the log line naming it, its
+        value and the allowed range (None: within): ``tau_out``, what the
+        reducer carried; with ``with_output`` false (a step that failed) the
+        load the inputs put on it (tau_load or tau_link, tau_in x |ratio|)."""
+        peak = self.model.params["peak_torque"]
+        if with_output:
+            checks = [("tau_out", self._getters["tau_out"](), peak)]
+        else:
+            checks = []
+            if self._par["load_mode"] in (1, 2):
+                name = "tau_load" if self._par["load_mode"] == 1 else "tau_link"
+                checks.append((name, self._in[name], peak))
+            if self._par["drive_mode"] == 0:
+                checks.append(("tau_in", self._in["tau_in"], peak / abs(self.model.ratio)))
+        for name, value, limit in checks:
+            if abs(value) > limit:
+                return (f"overload: {name} = {value:g} N.m is outside the allowed range [{-limit:g}, "
+                        f"{limit:g}] N.m (peak_torque = {peak:g} N.m at the output, rated "
+                        f"{self.model.params['rated_torque']:g} N.m): the results are outside the "
+                        "model's validity (tooth breakage, bearing damage)")
+        return None
 
     # ---- FMU state ----------------------------------------------------------
     def _get_fmu_state(self):
         return {"par": dict(self._par), "in": dict(self._in), "initialized": self._initialized,
                 "errors": dict(self._errors),
-                "fmi_tol": self._fmi_tol, "w0": self._w0, "rate_h": getattr(self, "_rate_h", 0.0),
+                "fmi_tol": self._fmi_tol, "w0": self._w0, "overload": self._overload,
+                "rate_h": getattr(self, "_rate_h", 0.0),
                 "rate_start": dict(getattr(self, "_rate_start", {})),
                 "state": self.state.to_dict() if self.state is not None else None}
 
@@ -329,6 +375,7 @@ class ReducerSlave(Fmi2Slave):
         self._in = dict(s["in"])
         self._fmi_tol = s["fmi_tol"]
         self._w0 = s["w0"]
+        self._overload = s["overload"]
         self._errors = dict(s["errors"])
         self._initialized = s["initialized"]
         if self._initialized:

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 from ..engine.builder import Scales
+from ..engine.checks import ParameterError
 from ..params import Param
 
 CONTRACT_PARAMS = (
@@ -46,6 +47,23 @@ CONTRACT_PARAMS = (
     Param("te_scale", 1.0, "1", "study scale on every transmission-error harmonic amplitude",
           "FMU contract: 1 = the preset", lo=0.0, hi=1e3),
 )
+
+
+def torque_ratings(rated: float, rated_source: str, peak: float, peak_source: str) -> tuple:
+    """The reducer's output torque ratings [N*m] as parameters (contract:
+    the ``overload`` output, docs/fmu-contract.md)."""
+    return (Param("rated_torque", rated, "N.m", "rated (nominal) output torque, for reference",
+                  rated_source, lo=0.0, lo_open=True),
+            Param("peak_torque", peak, "N.m", "peak output torque (>= rated_torque): a step after "
+                  "which |tau_out| exceeds it sets overload = 1 and logs a warning: outside the "
+                  "model's validity (tooth breakage, bearing damage)", peak_source, lo=0.0,
+                  lo_open=True))
+
+
+def check_ratings(p: dict) -> None:
+    """peak_torque must not be below rated_torque."""
+    if p["peak_torque"] < p["rated_torque"]:
+        raise ParameterError("peak_torque", p["peak_torque"], f"[rated_torque = {p['rated_torque']:g}, inf)")
 
 
 def scales(p: dict) -> Scales:

@@ -22,7 +22,8 @@ from ..engine.codes import EL_DEFLECTION, EL_SIDE, EL_STIFFNESS
 from ..params import Param, resolve
 from ..engine.model import Excitation
 from ..units import ARCSEC
-from .base import CONTRACT_PARAMS, ElementOutput, Output, ReducerSpec, flange_free, scales
+from .base import (CONTRACT_PARAMS, ElementOutput, Output, ReducerSpec, check_ratings, flange_free, scales,
+                   torque_ratings)
 
 # Mesh stage-1 order of the paper-B planetary: f_m = (n_s - n_c) z_s / 60 with
 # i_1 = 1 + z_r/z_s = 1 + 72/18 = 5, so per input revolution z_s (1 - 1/i_1) = 14.4.
@@ -90,7 +91,12 @@ PARAMS = (
           hi=1e3, display="rpm"),
     Param("k_out_shaft", 0.0, "N.m/rad", "output shaft/flange stiffness; 0 = rigid (2 DOFs)",
           "chosen: rigid", lo=0.0, hi=1e12),
-)
+) + torque_ratings(
+    135.0, "chosen: the rated output torque of the 90AF25 planetary whose class and ratio the preset "
+    "follows (Lin et al. 2025, Machines 13(3) 245); the Unitree G1 knee actuator is limited to 139 N*m "
+    "(MuJoCo Menagerie unitree_g1)",
+    405.0, "chosen: 3 x rated, the emergency-stop torque servo planetary catalogues give (2-3 x "
+    "nominal); a rated load applied as a step overshoots to about 2 x")
 
 
 def curve_from(p: dict) -> Curve:
@@ -104,6 +110,7 @@ def curve_from(p: dict) -> Curve:
 def build(values: dict | None = None):
     """Compile a CompactReducer model from parameter overrides (SI units)."""
     p = resolve(PARAMS + CONTRACT_PARAMS, values)
+    check_ratings(p)
     N = p["ratio"]
     if abs(N) < 1.0:
         raise ParameterError("ratio", N, "[-1000, -1] or [1, 1000]")

@@ -36,7 +36,8 @@ from ..engine.model import Excitation
 from ..engine.spatial import AXES, bearing3d, bevel_normal, body3d, mesh3d
 from ..params import Param, resolve
 from ..units import DEG, KGMM2
-from .base import CONTRACT_PARAMS, ElementOutput, Output, ReducerSpec, flange_free, scales
+from .base import (CONTRACT_PARAMS, ElementOutput, Output, ReducerSpec, check_ratings, flange_free, scales,
+                   torque_ratings)
 from .ddr_kinematics import IncompatibleTeeth, ToothSet
 
 SRC = "DDR source paper (Double Differential Reducer for robot joints)"
@@ -105,7 +106,10 @@ PARAMS = (
           f"{LOST}; a 100 mm steel cage of about 0.3 kg", lo=0.0, lo_open=True, display="kg.mm2"),
     Param("mass_fill", 0.6, "1", "gear mass as a fraction of the solid disc of pitch radius and face width",
           "chosen: bevel blanks are cones with bores (0.5-0.7 of the disc)", lo=0.05, hi=1.0),
-)
+) + torque_ratings(
+    200.0, "the prototype's bench load, 200 N*m at 200 r/min (DDR paper, bench test)",
+    600.0, "chosen: 3 x rated, as for the planetaries (a rated load applied as a step overshoots to "
+    "about 2 x; the bench's output torque sensor spans 2000 N*m)")
 
 
 def tooth_set(p: dict) -> ToothSet:
@@ -164,6 +168,7 @@ def build(values: dict | None = None, *, integrator: str = "radau"):
     puts the fastest mode near 1.9e5 rad/s, which DOPRI5 must resolve at
     about 60 steps per 0.5 ms), "ros2" or "dopri5" (reference solutions)."""
     p = resolve(PARAMS + CONTRACT_PARAMS, values)
+    check_ratings(p)
     ts = tooth_set(p)
     if abs(p["ratio"] - ts.ratio) > 1e-9 * abs(ts.ratio):
         raise ParameterError("ratio", p["ratio"], f"{{{ts.ratio:.12g}}} (calculated from the tooth counts)")

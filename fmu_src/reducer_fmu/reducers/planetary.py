@@ -26,7 +26,8 @@ from ..params import Param, resolve
 from ..engine.model import Excitation
 from ..engine.modes import classify_planetary
 from ..units import DEG, G, KGMM2
-from .base import CONTRACT_PARAMS, ElementOutput, Output, ReducerSpec, flange_free, scales
+from .base import (CONTRACT_PARAMS, ElementOutput, Output, ReducerSpec, check_ratings, flange_free, scales,
+                   torque_ratings)
 from .gear_geometry import GearPair, iso1328_tolerances, planetary_ratio
 from .planetary_stage import StageSpec, add_stage
 from .tooth_contact import MicroGeometry
@@ -199,7 +200,10 @@ PARAMS = (
           lo=0.0, hi=1.0),
     Param("ratio", 25.0, "1", "signed ratio (calculated from the tooth counts; a value that disagrees "
           "is an error)", "= (1 + z_r1/z_s1)(1 + z_r2/z_s2) = 25 (Lin et al. 2025, Machines 13(3) 245)", lo=-1e4, hi=1e4),
-)
+) + torque_ratings(
+    135.0, "rated output torque 135 N*m (Lin et al. 2025, Machines 13(3) 245, test conditions)",
+    405.0, "chosen: 3 x rated, the emergency-stop torque servo planetary catalogues give (2-3 x "
+    "nominal); a rated load applied as a step overshoots to about 2 x")
 
 
 # Lin et al. 2025's tooth modification of the suns (stage 1: -0.8 um helix,
@@ -284,6 +288,7 @@ def build(values: dict | None = None, *, integrator: str = "radau"):
     dynamics of interest), "ros2" (order 2) or "dopri5" (explicit,
     resolves every mode: ~100x slower here; for reference solutions)."""
     p = resolve(PARAMS + CONTRACT_PARAMS, values)
+    check_ratings(p)
     i1 = planetary_ratio(p["z_s1"], p["z_r1"])
     i2 = planetary_ratio(p["z_s2"], p["z_r2"])
     ratio = i1 * i2

@@ -35,7 +35,8 @@ from ..engine.codes import EL_FORCE, EL_FX, EL_FY
 from ..engine.model import Excitation, Orbit
 from ..params import Param, resolve
 from ..units import DEG
-from .base import CONTRACT_PARAMS, ElementOutput, Output, ReducerSpec, flange_free, scales
+from .base import (CONTRACT_PARAMS, ElementOutput, Output, ReducerSpec, check_ratings, flange_free, scales,
+                   torque_ratings)
 from .ringplate_mechanism import InternalPair, counterweights, dead_point_margin, phase_difference
 
 T1 = "the source's Table 1, our reading (docs/ringplate.md)"
@@ -123,7 +124,10 @@ PARAMS = (
           lo=-0.1, hi=0.1, display="deg"),
     Param("gravity", 0, "", "1: gravity along -y on every body; 0: off", "chosen: off (the source's model "
           "has no gravity)", lo=0, hi=1, integer=True),
-)
+) + torque_ratings(
+    4000.0, "rated output torque about 4.0 kN*m (double-ring-plate reducer, Trans. Tianjin Univ. 2007, Table 1)",
+    12000.0, "chosen: 3 x rated, as for the planetaries (a rated load applied as a step overshoots "
+    "to about 2 x)")
 
 
 def pair(p: dict) -> InternalPair:
@@ -201,6 +205,7 @@ def series(*k):
 def build(values: dict | None = None, *, integrator: str = "dopri5"):
     """Compile the ring-plate model from parameter overrides (SI units)."""
     p = resolve(PARAMS + CONTRACT_PARAMS, values)
+    check_ratings(p)
     gp = check(p)
     for name, lo in (("s_plates", p["L_crank"]), ("s_plates", p["L_out"])):
         if p["s_plates"] >= lo:

@@ -25,11 +25,14 @@ enum { ROLE_INPUT, ROLE_OUTPUT, ROLE_SOLVER, ROLE_MODE, ROLE_FIXED_REAL, ROLE_FI
 #define FORMAT 3
 enum { IN_TAU_IN, IN_PHI_OUT, IN_W_OUT, IN_W_IN_REF, IN_TAU_LOAD, IN_TAU_LINK, N_IN };
 enum { OUT_TAU_OUT, OUT_PHI_IN, OUT_W_IN, OUT_TE, OUT_TAU_MOTOR, OUT_PHI_LOAD, OUT_W_LOAD, OUT_P_IN,
-       OUT_P_OUT, OUT_E_LOSS, N_OUT };
+       OUT_P_OUT, OUT_E_LOSS, OUT_OVERLOAD, N_OUT };
 enum { SOLVER_TOL, SOLVER_MAX_STEP };
 enum { MODE_DRIVE, MODE_LOAD };
 #define N_CALC 4
-#define STEP_BUDGET 5000000
+/* internal steps one doStep may take: STEP_BUDGET + H * STEP_RATE (an average
+ * of 10 ns per step over a long communication step; slave.py's step_budget) */
+#define STEP_BUDGET 20000
+#define STEP_RATE 1e8
 #define MSG 512
 
 typedef struct { int64_t role, index; double start, lo, hi; char name[64]; } var_t;
@@ -47,7 +50,7 @@ typedef struct {
 /* what getFMUstate saves: the engine state and everything the step depends on */
 typedef struct {
     double t, h, t_start, tol, fmi_tol, w0, rate_h, solver[2], in[N_IN];
-    int64_t mode[2], initialized, has_fmi_tol, n_state;
+    int64_t mode[2], initialized, has_fmi_tol, n_state, overload;
 } snap_t;
 
 typedef struct {
@@ -59,6 +62,7 @@ typedef struct {
     rc_work *work;            /* DOPRI5 / ROS2 scratch, or */
     rc_radau *radau;          /* Radau IIA's workspace carried between steps */
     double radau_coef[RC_RADAU_NCOEF];
+    double rated_torque, peak_torque;   /* the reducer's ratings [N*m] (fixed parameters) */
     double *y, *u, *Q, *el, *dy, *ysave;
     snap_t s;
     char *errors;   /* MSG bytes per value reference; "" = no error */
@@ -83,8 +87,8 @@ static void logf_(inst_t *c, fmi2Status st, const char *fmt, ...)
     }
     esc[k] = 0;
     if (c->cb.logger)
-        c->cb.logger(c->cb.componentEnvironment, c->name, st, st == fmi2OK ? "logAll" : "logStatusError",
-                     esc);
+        c->cb.logger(c->cb.componentEnvironment, c->name, st,
+                     st == fmi2OK ? "logAll" : st == fmi2Warning ? "logStatusWarning" : "logStatusError", esc);
 }
 
 static int read_i(FILE *f, int64_t *v, size_t k) { return fread(v, sizeof(int64_t), k, f) == k; }
@@ -115,6 +119,12 @@ static int load_resources(inst_t *c, const char *dir)
             && ln > 0 && ln < 64 && fread(v->name, 1, (size_t)ln, f) == (size_t)ln;
         v->start = d[0]; v->lo = d[1]; v->hi = d[2];
     }
+    c->rated_torque = c->peak_torque = -1.0;
+    for (int k = 0; ok && k < c->n_var; k++) {
+        if (strcmp(c->vars[k].name, "rated_torque") == 0) c->rated_torque = c->vars[k].start;
+        if (strcmp(c->vars[k].name, "peak_torque") == 0) c->peak_torque = c->vars[k].start;
+    }
+    ok = ok && c->peak_torque > 0.0 && c->rated_torque > 0.0;
     int64_t nvar;
     ok = ok && read_i(f, &nvar, 1) && nvar > 0;
     if (ok) {
@@ -508,6 +518,7 @@ static double output(inst_t *c, int64_t k)
     case OUT_P_IN: return tau_motor(c) * c->y[n + m->i_in];
     case OUT_P_OUT: return tau_out(c) * c->y[n + m->i_fl];
     case OUT_E_LOSS: return c->y[3 * n];
+    case OUT_OVERLOAD: return (double)c->s.overload;
     }
     return 0.0;
 }
@@ -540,7 +551,13 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
             return fmi2Error;
         switch (v->role) {
         case ROLE_INPUT: value[k] = c->s.in[v->index]; break;
-        case ROLE_OUTPUT: value[k] = output(c, v->index); break;
+        case ROLE_OUTPUT:
+            if (v->index == OUT_OVERLOAD) {
+                logf_(c, fmi2Error, "%s is an Integer variable", v->name);
+                return fmi2Error;
+            }
+            value[k] = output(c, v->index);
+            break;
         case ROLE_SOLVER: value[k] = c->s.solver[v->index]; break;
         case ROLE_FIXED_REAL: value[k] = v->start; break;
         case ROLE_CALC: value[k] = c->s.initialized ? c->cur->calc[v->index] : 0.0; break;
@@ -566,6 +583,8 @@ fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], siz
             value[k] = (fmi2Integer)v->start;
         else if (v->role == ROLE_EXTRA_INT)
             value[k] = (fmi2Integer)extra_output(c, v->index);
+        else if (v->role == ROLE_OUTPUT && v->index == OUT_OVERLOAD)
+            value[k] = (fmi2Integer)c->s.overload;
         else {
             logf_(c, fmi2Error, "%s is a Real variable", v->name);
             return fmi2Error;
@@ -658,6 +677,57 @@ static const char *status_text(int st)
     return "ok";
 }
 
+/* The torque beyond the peak rating written to buf as the line naming it,
+ * its value and the allowed range (0: within; slave.py's _overload_message):
+ * tau_out, what the reducer carried, or with with_out = 0 (a step that
+ * failed) the load the inputs put on it. */
+static int overload_text(inst_t *c, int with_out, char *buf, size_t size)
+{
+    variant_t *m = c->cur;
+    const char *names[3];
+    double vals[3], lims[3];
+    int k = 0;
+    if (with_out) {
+        names[k] = "tau_out";
+        vals[k] = tau_out(c);
+        lims[k++] = c->peak_torque;
+    } else {
+        if (m->load_mode == 1 || m->load_mode == 2) {
+            names[k] = m->load_mode == 1 ? "tau_load" : "tau_link";
+            vals[k] = c->s.in[m->load_mode == 1 ? IN_TAU_LOAD : IN_TAU_LINK];
+            lims[k++] = c->peak_torque;
+        }
+        if (m->drive_mode == 0) {
+            names[k] = "tau_in";
+            vals[k] = c->s.in[IN_TAU_IN];
+            lims[k++] = c->peak_torque / fabs(m->ratio);
+        }
+    }
+    for (int j = 0; j < k; j++)
+        if (fabs(vals[j]) > lims[j]) {
+            snprintf(buf, size, "overload: %s = %g N.m is outside the allowed range [%g, %g] N.m "
+                     "(peak_torque = %g N.m at the output, rated %g N.m): the results are outside the "
+                     "model's validity (tooth breakage, bearing damage)", names[j], vals[j], -lims[j],
+                     lims[j], c->peak_torque, c->rated_torque);
+            return 1;
+        }
+    return 0;
+}
+
+/* after a step: sets overload; its onset logs one warning */
+static fmi2Status overload_check(inst_t *c)
+{
+    char msg[MSG];
+    if (!overload_text(c, 1, msg, sizeof msg)) {
+        c->s.overload = 0;
+        return fmi2OK;
+    }
+    if (!c->s.overload)
+        logf_(c, fmi2Warning, "%s", msg);
+    c->s.overload = 1;
+    return fmi2Warning;
+}
+
 fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real H, fmi2Boolean noSetPrior)
 {
     inst_t *c = comp;
@@ -696,23 +766,27 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real H, fmi2Boolean no
         h_max = m->h_max;        /* DOPRI5 keeps its stability limit */
     double out[2];
     int64_t counts[2];
+    int64_t budget = STEP_BUDGET + (int64_t)fmin(H * STEP_RATE, 1e15);
     int st = m->radau ? rc_radau_advance(&m->A, c->radau, c->y, c->u, t, t + H, c->s.tol, c->s.h, h_max,
-                                         STEP_BUDGET, c->Q, c->el, out, counts)
+                                         budget, c->Q, c->el, out, counts)
                       : rc_advance(&m->A, c->work, c->y, c->u, t, t + H, c->s.tol, c->s.h, h_max,
-                                   STEP_BUDGET, c->Q, c->el, out, counts);
+                                   budget, c->Q, c->el, out, counts);
     if (st != RC_OK) {
         memcpy(c->y, c->ysave, (size_t)ns * sizeof(double));
         c->s.t = t_save;
         c->s.h = h_save;
         refresh(c);
+        char over[MSG] = "";
+        if (overload_text(c, 0, over + 2, sizeof over - 2))
+            memcpy(over, "; ", 2);
         logf_(c, fmi2Error, "simulation diverged: %s at t = %.9g s (step from %.9g s of %g s); state "
-              "kept at the step start", status_text(st), out[0], t, H);
+              "kept at the step start%s", status_text(st), out[0], t, H, over);
         return fmi2Discard;
     }
     c->s.t = t + H;
     c->s.h = out[1];
     c->s.rate_h = H;
-    return fmi2OK;
+    return overload_check(c);
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c) { (void)c; return fmi2Error; }
