@@ -16,9 +16,11 @@ CORE = Extension(
     "reducer_fmu.engine._reducer_core",
     sources=["fmu_src/reducer_fmu/engine/csrc/reducer_core.c",
              "fmu_src/reducer_fmu/engine/csrc/reducer_step.c",
-             "fmu_src/reducer_fmu/engine/csrc/reducer_radau.c"],
+             "fmu_src/reducer_fmu/engine/csrc/reducer_radau.c",
+             "fmu_src/reducer_fmu/engine/csrc/reducer_equilibrium.c"],
     depends=["fmu_src/reducer_fmu/engine/csrc/reducer_core.h"],
-    # no FMA contraction: the core gives the numba kernel's results bit for bit
+    # no FMA contraction: the package's core and a native FMU's (compiled by
+    # fmu/native.py with the same flag) give the same results bit for bit
     extra_compile_args=["-std=c99", "-O2", "-ffp-contract=off"],
     libraries=["m"],
 )

@@ -1,16 +1,25 @@
-"""The C core (engine/csrc through engine/ccore.py) against the numba kernel
-it replaces: the same equations written in the same order give the same
-floating-point results, so every comparison here is exact (bit for bit), over
-every registered reducer and every element kind."""
+"""The C core (engine/csrc through engine/ccore.py) on its own: its
+right-hand side against an independent numpy statement of the equations
+(benchmarks/numpy_rhs.py), its elastic Jacobian against finite differences
+of its forces, the step budget, repeatability, and the binding's guards; over
+every registered reducer, each integrator and every element kind. The
+physics (analytic solutions, energy balance, convergence) is tested
+through the same core everywhere else."""
 import pickle
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from reducer_fmu import reducers
-from reducer_fmu.engine import ccore, kernel, radau, stepping
-from reducer_fmu.engine.elements import KIND_NAMES
+from reducer_fmu.engine import ccore
+from reducer_fmu.engine.codes import N_EL_OUT, OK, TOO_MANY_STEPS
+from reducer_fmu.engine.elements import KIND_LINEAR, KIND_NAMES, KIND_RADIAL
 from reducer_fmu.engine.simulate import assembled_state
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+from numpy_rhs import make_rhs  # noqa: E402
 
 # each reducer with the explicit, the linearly implicit and the Radau loop;
 # the planetary also with its housing on the mounting (rotating frames,
@@ -27,87 +36,102 @@ def build(name, values, integrator):
     return spec.build(values) if integrator is None else spec.build(values, integrator=integrator)
 
 
-@pytest.fixture(scope="module", params=CASES, ids=lambda c: f"{c[0]}-{c[2] or 'default'}"
-                + ("-housing-axial" if c[1] else ""))
-def case(request):
-    m = build(*request.param)
+def loaded(m, seed=7):
+    """A deflected state: every DOF off its rigid position by one to three of
+    its deflection scales, alternating in sign (the compact's mesh twisted
+    through its backlash), with rates of a vibration of that size."""
     st = assembled_state(m, 0.3, 20.0 / m.ratio)
-    rng = np.random.default_rng(7)
+    rng = np.random.default_rng(seed)
     n = m.n_dof
     y = st.y.copy()
-    # deflect every element by one to three of the model's own deflection
-    # scales, alternating in sign (so the compact's mesh is twisted through its
-    # backlash), with rates of a vibration of that size
     sign = np.where(np.arange(n) % 2 == 0, 1.0, -1.0)
     y[:n] += sign * m.arrays.pos_scale * rng.uniform(1.0, 3.0, n)
     y[n:2 * n] += m.arrays.vel_scale * rng.uniform(-3.0, 3.0, n)
     u = np.zeros(n)
     u[m.ports["input"]] = 0.5
-    return m, y, u
+    return y, u
+
+
+@pytest.fixture(scope="module", params=CASES, ids=lambda c: f"{c[0]}-{c[2] or 'default'}"
+                + ("-housing-axial" if c[1] else ""))
+def case(request):
+    m = build(*request.param)
+    return (m, *loaded(m))
 
 
 def arrays(m):
-    return np.zeros(m.n_dof), np.zeros((len(m.element_names), kernel.N_EL_OUT))
+    return np.zeros(m.n_dof), np.zeros((len(m.element_names), N_EL_OUT))
 
 
-def test_kernel_calls_are_bit_identical(case):
+def test_rhs_equals_the_numpy_statement_of_the_equations(case):
+    """Where benchmarks/numpy_rhs.py writes the element kinds out (1-D and
+    radial elements, frames, coupled masses; no constant forces)."""
     m, y, u = case
+    A = m.arrays
+    if set(np.unique(A.el_kind)) - {KIND_LINEAR, KIND_RADIAL} or np.any(A.bias != 0.0):
+        pytest.skip("a kind the numpy statement does not write out (tested against analytic "
+                    "expectations in test_element_kinds.py)")
+    n = m.n_dof
+    dy = np.zeros(m.n_state)
+    ccore.core_of(m).rhs(y, u, dy, *arrays(m))
+    ref = make_rhs(m, u)(0.0, y[:2 * n])
+    assert np.abs(dy[n:2 * n]).max() > 0.0          # the state is loaded
+    np.testing.assert_allclose(dy[:2 * n], ref, rtol=0, atol=1e-11 * np.abs(ref).max())
+
+
+def test_elastic_jacobian_is_the_derivative_of_the_elastic_forces():
+    """K = -dQ/dq on a model whose forces depend on q only through its
+    springs (no ripple, TE, losses or backlash): central differences."""
+    m = build("compact", {"ripple": 0.0, "te1_amp": 0.0, "te2_amp": 0.0, "efficiency": 1.0,
+                          "backlash": 0.0, "k_out_shaft": 4e5, "load_mode": 1}, None)
+    y, _ = loaded(m)
+    n = m.n_dof
     core = ccore.core_of(m)
-    (Q1, e1), (Q2, e2) = arrays(m), arrays(m)
-    dy1, dy2 = np.zeros(m.n_state), np.zeros(m.n_state)
-    kernel.rhs_packed(*m.packed, y, u, dy1, Q1, e1)
-    core.rhs(y, u, dy2, Q2, e2)
-    assert np.abs(dy1[m.n_dof:2 * m.n_dof]).max() > 0.0          # the state is loaded
-    np.testing.assert_array_equal(dy2, dy1)
-    np.testing.assert_array_equal(Q2, Q1)
-    np.testing.assert_array_equal(e2, e1)
-    p1 = kernel.internal_forces_packed(*m.packed, y, Q1, e1)
-    assert core.internal_forces(y, Q2, e2) == tuple(p1)
-    assert core.energy(y) == kernel.energy_packed(*m.packed, y)
-    K1, K2 = np.zeros((m.n_dof, m.n_dof)), np.zeros((m.n_dof, m.n_dof))
-    kernel.elastic_stiffness(m.arrays, y, e1, K1)
-    core.elastic_stiffness(y, e2, K2)
-    assert np.abs(K1).max() > 0.0
-    np.testing.assert_array_equal(K2, K1)
+    Q, el = arrays(m)
+    core.internal_forces(y, Q, el)
+    K = np.zeros((n, n))
+    core.elastic_stiffness(y, el, K)
+    fd = np.zeros((n, n))
+    for j in range(n):
+        h = 1e-3 * m.arrays.pos_scale[j]
+        yp, ym = y.copy(), y.copy()
+        yp[j] += h
+        ym[j] -= h
+        Qp, Qm = np.zeros(n), np.zeros(n)
+        core.internal_forces(yp, Qp, arrays(m)[1])
+        core.internal_forces(ym, Qm, arrays(m)[1])
+        fd[:, j] = -(Qp - Qm) / (2 * h)
+    assert np.abs(K).max() > 0.0
+    np.testing.assert_allclose(K, fd, rtol=1e-6, atol=1e-9 * np.abs(K).max())
 
 
-def numba_advance(m):
-    """The numba loop of the model's method, with a Radau workspace carried
-    between calls as simulate.step carries it."""
-    if m.method != "radau":
-        return lambda *a: stepping.advance_packed(*m.packed, *a)
-    ws = radau.workspace(m)
-    return lambda *a: radau.advance_packed(*m.packed, *a, ws)
-
-
-def test_step_loop_is_bit_identical(case):
-    """DOPRI5, ROS2 or Radau IIA with error control and event location
-    (contacts open and close: the deflected start rattles in the backlash)
-    over 5 ms in ten calls (Radau carries its Jacobian, factorisations and
-    stages from one to the next; the input changes after the fifth)."""
+def test_step_loop_is_repeatable_and_keeps_its_budget(case):
+    """Two workspaces on the same start give the same trajectory bit for bit
+    in six calls (contacts open and close; the input changes after the
+    third; Radau carries its Jacobian from call to call): 3 ms for DOPRI5,
+    0.12 ms for the stiff methods, whose steps from this violently deflected
+    start are nanoseconds. A budget of 5 trial steps returns TOO_MANY_STEPS
+    after exactly 5 (accepted + rejected)."""
     m, y0, u0 = case
     core = ccore.core_of(m)
-    ws = ccore.Workspace(core)
-    ref = numba_advance(m)
-    (Q1, e1), (Q2, e2) = arrays(m), arrays(m)
-    y1, y2 = y0.copy(), y0.copy()
-    steps = 0
-    for k in range(10):
-        u = u0 if k < 5 else 2.0 * u0
-        t0, t1 = k * 5e-4, (k + 1) * 5e-4
-        r1 = ref(y1, u, t0, t1, 1e-6, 0.0, m.h_max, 10**7, Q1, e1)
-        r2 = core.advance(ws, y2, u, t0, t1, 1e-6, 0.0, m.h_max, 10**7, Q2, e2)
-        assert r2 == tuple(r1) and r1[0] == stepping.OK
-        np.testing.assert_array_equal(y2, y1)
-        np.testing.assert_array_equal(e2, e1)
-        steps += r1[3]
-    assert steps > 10
-    # a budget too small for the interval: the same status and kept state
-    y1, y2 = y0.copy(), y0.copy()
-    r1 = numba_advance(m)(y1, u0, 0.0, 0.005, 1e-6, 0.0, m.h_max, 5, Q1, e1)
-    r2 = core.advance(ccore.Workspace(core), y2, u0, 0.0, 0.005, 1e-6, 0.0, m.h_max, 5, Q2, e2)
-    assert r2 == tuple(r1) and r1[0] == stepping.TOO_MANY_STEPS
-    np.testing.assert_array_equal(y2, y1)
+    dt = 5e-4 if m.method == "dopri5" else 2e-5
+    runs = []
+    for _ in range(2):
+        ws, (Q, e), y = ccore.Workspace(core), arrays(m), y0.copy()
+        rows = []
+        for k in range(6):
+            u = u0 if k < 3 else 2.0 * u0
+            r = core.advance(ws, y, u, k * dt, (k + 1) * dt, 1e-6, 0.0, m.h_max, 10**7, Q, e)
+            assert r[0] == OK and r[1] == pytest.approx((k + 1) * dt, abs=1e-15)
+            rows.append((r, y.copy(), e.copy()))
+        runs.append(rows)
+    assert sum(r[3] for r, _, _ in runs[0]) > 10
+    for (r1, y1, e1), (r2, y2, e2) in zip(*runs):
+        assert r1 == r2
+        np.testing.assert_array_equal(y1, y2)
+        np.testing.assert_array_equal(e1, e2)
+    r = core.advance(ccore.Workspace(core), y0.copy(), u0, 0.0, 0.005, 1e-6, 0.0, m.h_max, 5, *arrays(m))
+    assert r[0] == TOO_MANY_STEPS and r[3] + r[4] == 5 and r[1] < 0.005
 
 
 def test_every_element_kind_and_the_coupled_mass_matrix_are_covered():
@@ -137,4 +161,4 @@ def test_core_and_workspace_pickle_as_fresh_objects():
     assert ws.ptr and ws.core.ref is not core.ref
     st = assembled_state(m, 0.0, 1.0)
     Q, e = arrays(m)
-    assert ws.core.advance(ws, st.y, st.u, 0.0, 1e-3, 1e-6, 0.0, m.h_max, 10**6, Q, e)[0] == 0
+    assert ws.core.advance(ws, st.y, st.u, 0.0, 1e-3, 1e-6, 0.0, m.h_max, 10**6, Q, e)[0] == OK

@@ -9,14 +9,13 @@ from reducer_fmu.engine.builder import Curve, ModelBuilder
 from reducer_fmu.engine.checks import ParameterError
 from reducer_fmu.engine.model import ModelArrays
 from reducer_fmu.engine.modes import modes, static_stiffness
-from reducer_fmu.engine.packing import unpack
+from reducer_fmu.engine.layout import field
 
 
 def test_packed_buffers_hold_every_field():
     m = compact(k_out_shaft=5e4, load_mode=1)
-    A = unpack(*m.packed)
-    for name in ModelArrays._fields:
-        np.testing.assert_array_equal(getattr(A, name), getattr(m.arrays, name), err_msg=name)
+    for k, name in enumerate(ModelArrays._fields):
+        np.testing.assert_array_equal(field(*m.packed, k), getattr(m.arrays, name).ravel(), err_msg=name)
 
 
 def test_model_is_immutable_and_states_are_independent():

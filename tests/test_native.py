@@ -83,26 +83,29 @@ def test_validate_and_model_description(both):
     assert te.find("Real").get("displayUnit") == "arcmin"
 
 
-def _pair(both, **params):
+def _pair(both, inputs=None, **params):
     spec, nat, nat_dir, py, py_dir = both
     a, b = Instance(py, py_dir), Instance(nat, nat_dir)
     for i in (a, b):
-        i.init(**params)
+        i.init(inputs, **params)
     return a, b
 
 
-@pytest.mark.parametrize("mode", ["bench", "cosim_link", "cosim_motion"])
+@pytest.mark.parametrize("mode", ["bench", "bench_loaded", "cosim_link", "cosim_motion"])
 def test_native_equals_the_python_fmu_bit_for_bit(both, mode):
     """The same outputs as the pythonfmu FMU at every communication point:
-    the bench (speed source, brake), the link inertia inside the FMU
+    the bench (speed source, brake), the bench from the static equilibrium
+    under its load (start_loaded = 1, the C core's), the link inertia inside the FMU
     (load_mode 2: rigid moves onto the link, mean link torque) and the
     flange following a prescribed motion (load_mode 0)."""
     spec = both[0]
     ratio = spec.build({}).ratio
     w_out = spec.default_speed_rpm * RPM / ratio
     tau = spec.default_load_nm / ratio
-    if mode == "bench":
+    if mode in ("bench", "bench_loaded"):
         params, inputs = {"drive_mode": 1, "load_mode": 1}, (lambda t: bench_inputs(spec))
+        if mode == "bench_loaded":
+            params["start_loaded"] = 1
     elif mode == "cosim_link":
         params = {"drive_mode": 0, "load_mode": 2}
         inputs = (lambda t: {"tau_in": tau * (1 + math.sin(300 * t)), "tau_link": -0.5 * spec.default_load_nm,
@@ -110,7 +113,10 @@ def test_native_equals_the_python_fmu_bit_for_bit(both, mode):
     else:
         params = {"drive_mode": 0, "load_mode": 0}
         inputs = (lambda t: {"tau_in": tau, "phi_out": w_out * t, "w_out": w_out})
-    a, b = _pair(both, **params)
+    a, b = _pair(both, inputs(0.0) if mode == "bench_loaded" else None, **params)
+    if mode == "bench_loaded":     # static balance at the start: the flange carries the brake torque
+        tau_load = inputs(0.0)["tau_load"]
+        assert a.get("tau_out")[0] == pytest.approx(tau_load, rel=1e-9) and b.get("tau_out") == a.get("tau_out")
     # with the reducer's extra outputs the native FMU carries (element quantities)
     names = BENCH_OUT + tuple(o.name for o in native_outputs(spec))
     assert len(names) > len(BENCH_OUT)
@@ -123,6 +129,39 @@ def test_native_equals_the_python_fmu_bit_for_bit(both, mode):
     finally:
         a.close()
         b.close()
+
+
+def test_study_scales_are_tunable_and_match_the_python_fmu(both):
+    """stiffness_scale, backlash_scale and te_scale set in the native FMU
+    (power laws on its built model) give the Python FMU's bench run (which
+    rebuilds the model) to integration accuracy, and the calculated
+    parameters scale as the contract says: output stiffness x s, lost motion
+    x the backlash scale; at the built scales the run is the built one bit
+    for bit (test above)."""
+    spec = both[0]
+    study = {"stiffness_scale": 2.5, "backlash_scale": 0.4, "te_scale": 1.6}
+    a, b = _pair(both, drive_mode=1, load_mode=1, **study)
+    ref_a, ref_b = _pair(both, drive_mode=1, load_mode=1)
+    calc = ("output_stiffness", "lost_motion")
+    try:
+        assert b.get(*study) == list(study.values())
+        ra = run(a, 60, 1e-4, lambda t: bench_inputs(spec))
+        rb = run(b, 60, 1e-4, lambda t: bench_inputs(spec))
+        r0 = run(ref_b, 60, 1e-4, lambda t: bench_inputs(spec))
+        tol = spec.default_tol
+        scale = np.abs(ra).max(axis=0) + 1e-12
+        np.testing.assert_allclose(rb / scale, ra / scale, rtol=0, atol=200 * tol)
+        assert np.abs(rb - r0).max(axis=0)[BENCH_OUT.index("te")] > 100 * tol * scale[BENCH_OUT.index("te")]
+        k, lm = b.get(*calc)
+        k0, lm0 = ref_b.get(*calc)
+        assert k == pytest.approx(2.5 * k0, rel=1e-12) and lm == pytest.approx(0.4 * lm0, rel=1e-12)
+        # the Python FMU's lost motion is two static solves of the rebuilt model
+        # (the backlash-alone swing less the elastic one, to 1e-5 of itself)
+        k_py, lm_py = a.get(*calc)
+        assert k_py == pytest.approx(k, rel=1e-9) and lm_py == pytest.approx(lm, rel=1e-4)
+    finally:
+        for i in (a, b, ref_a, ref_b):
+            i.close()
 
 
 def host_binary(tmp_path_factory):
@@ -262,7 +301,8 @@ def test_communication_point_going_backwards_is_discarded(inst):
 
 @pytest.mark.parametrize("name,value", [("tolerance", 0.0), ("tolerance", 0.5), ("max_step", -1.0),
                                         ("max_step", 2.0), ("drive_mode", 2), ("drive_mode", -1),
-                                        ("load_mode", 3)])
+                                        ("load_mode", 3), ("stiffness_scale", 0.0),
+                                        ("backlash_scale", -1.0), ("te_scale", 2e3)])
 def test_tunable_parameter_out_of_range_is_rejected_and_named(inst, name, value):
     inst.s.setupExperiment(startTime=0.0)
     default = inst.get(name)[0]

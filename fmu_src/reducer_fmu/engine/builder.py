@@ -9,6 +9,7 @@ or theta_in/ratio - theta_out at the output side).
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -17,7 +18,7 @@ import numpy as np
 from . import elements
 from .checks import check_range
 from .elements import KIND_ECCENTRIC, KIND_LINEAR, KIND_ORBIT_MESH, KIND_RADIAL, KIND_UNBALANCE
-from .ccore import curve_force
+from .laws import curve_force
 from .model import Model, ModelArrays
 from .layout import pack
 
@@ -109,6 +110,11 @@ def _min_stiffness_factor(ripple) -> float:
     all orders are whole numbers, else the bound 1 - sum|a|."""
     if not ripple:
         return 1.0
+    return _min_factor(tuple(tuple(r) for r in ripple))
+
+
+@functools.lru_cache(maxsize=256)
+def _min_factor(ripple: tuple) -> float:
     orders = np.array([r[0] for r in ripple])
     if np.all(orders == np.round(orders)):
         psi = np.linspace(0.0, 2 * np.pi, 8192, endpoint=False)

@@ -3,13 +3,12 @@
 The core is a plain C99 library (no Python API) that ``pip install`` builds
 into the package as ``_reducer_core*.so`` (setup.py); the native FMUs compile
 the same sources. It takes a model as the packed buffers of
-:func:`~reducer_fmu.engine.layout.pack` and gives the numba reference
-kernel's results bit for bit (tests/test_ccore.py). Nothing on this path
-imports numba.
+:func:`~reducer_fmu.engine.layout.pack`.
 
-Covered: the kernel (forces, right-hand side, energy, elastic Jacobian),
-the embedded-pair step loop (DOPRI5, ROS2) and Radau IIA, both with event
-location. The static equilibrium still runs in numba.
+Covered: the element laws (engine/laws.py binds them one by one), the kernel
+(forces, right-hand side, energy, elastic Jacobian), the embedded-pair step
+loop (DOPRI5, ROS2) and Radau IIA, both with event location, and the static
+equilibrium (equilibrium.py states it).
 """
 from __future__ import annotations
 
@@ -21,7 +20,8 @@ from pathlib import Path
 import numpy as np
 
 _HERE = Path(__file__).resolve().parent
-SOURCES = tuple(_HERE / "csrc" / f for f in ("reducer_core.c", "reducer_step.c", "reducer_radau.c"))
+SOURCES = tuple(_HERE / "csrc" / f for f in ("reducer_core.c", "reducer_step.c", "reducer_radau.c",
+                                             "reducer_equilibrium.c"))
 HEADER = _HERE / "csrc" / "reducer_core.h"
 
 _dp = ctypes.POINTER(ctypes.c_double)
@@ -85,8 +85,16 @@ def lib():
         L.rc_radau_reset.restype = None
         L.rc_radau_advance.argtypes = L.rc_advance.argtypes
         L.rc_radau_advance.restype = ctypes.c_int
-        L.rc_curve_force.argtypes = [ctypes.c_double] * 6
-        L.rc_curve_force.restype = ctypes.c_double
+        for name, nargs in (("rc_curve_force", 6), ("rc_curve_energy", 6), ("rc_curve_slope", 6),
+                            ("rc_loss_factor", 5), ("rc_friction_force", 4)):
+            getattr(L, name).argtypes = [ctypes.c_double] * nargs
+            getattr(L, name).restype = ctypes.c_double
+        L.rc_static_equilibrium.argtypes = [mp, _dp, _dp, ctypes.c_int64, ctypes.c_double, _ip, _dp]
+        L.rc_static_equilibrium.restype = ctypes.c_int
+        L.rc_dead_zone.argtypes = [ctypes.c_double, ctypes.c_double, _ip]
+        L.rc_dead_zone.restype = ctypes.c_double
+        L.rc_contact_force.argtypes = [ctypes.c_double, ctypes.c_double, ctypes.c_int64, ctypes.c_int64]
+        L.rc_contact_force.restype = ctypes.c_double
         _lib = L
     return _lib
 
@@ -119,17 +127,18 @@ class CoreModel:
         return (CoreModel, (self.F, self.I, self.name, self.method))
 
     def internal_forces(self, y, Q, el_out):
-        """As kernel.internal_forces: fills Q and el_out, returns (p_diss, p_par, p_frame)."""
+        """Generalised forces: fills Q and el_out (columns codes.EL_*), returns the dissipated,
+        parametric and frame powers (p_diss, p_par, p_frame) [W]."""
         p = np.zeros(3)
         lib().rc_internal_forces(self.ref, _d(y), _d(Q), _d(el_out), _d(p))
         return tuple(p)
 
     def rhs(self, y, u, dy, Q, el_out):
-        """As kernel.rhs: dy = f(y) with external forces u."""
+        """The right-hand side: dy = f(y) with external forces u."""
         lib().rc_rhs(self.ref, _d(y), _d(u), _d(dy), _d(Q), _d(el_out))
 
     def energy(self, y) -> float:
-        """As kernel.energy: kinetic plus potential energy [J]."""
+        """Kinetic plus potential energy [J]."""
         Q = np.zeros(self.n_dof)
         el = np.zeros((self.n_el, 11))
         return lib().rc_energy(self.ref, _d(y), _d(Q), _d(el))
@@ -149,13 +158,22 @@ class CoreModel:
         return lambda: f(ref, *args)
 
     def elastic_stiffness(self, y, el_out, K):
-        """As kernel.elastic_stiffness: K = -dQ/dq from el_out's local stiffnesses."""
+        """The elastic Jacobian K = -dQ/dq from el_out's local stiffnesses."""
         lib().rc_elastic_stiffness(self.ref, _d(y), _d(el_out), _d(K))
 
+    def static_equilibrium(self, y, u, max_iter: int, rtol: float):
+        """rc_static_equilibrium on ``y`` (in place when it converges):
+        (status RC_EQ_*, iterations, largest last correction in deflection scales)."""
+        it, worst = ctypes.c_int64(), ctypes.c_double()
+        st = lib().rc_static_equilibrium(self.ref, _d(y), _d(u), int(max_iter), float(rtol),
+                                         ctypes.byref(it), ctypes.byref(worst))
+        return int(st), int(it.value), float(worst.value)
+
     def advance(self, ws: "Workspace", y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):
-        """As stepping.advance_packed (DOPRI5, or ROS2 for a stiff model) or
-        radau.advance_packed (the model's method, with the Radau IIA workspace
-        carried in ``ws``): (status, t_reached, h_next, n_accepted, n_rejected)."""
+        """Advance ``y`` from t0 to t1 with the model's method (DOPRI5, ROS2 for
+        a stiff model, or Radau IIA with its workspace carried in ``ws``), error
+        control at ``tol``, first step ``h`` (<= 0: from h_max), steps <= h_max,
+        at most ``max_steps``: (status, t_reached, h_next, n_accepted, n_rejected)."""
         fn = lib().rc_radau_advance if self.method == "radau" else lib().rc_advance
         py, pu, pQ, pel = ws.pointers(y, u, Q, el_out)
         status = fn(self.ref, ws.ptr, py, pu, t0, t1, tol, h, h_max, int(max_steps), pQ, pel,
@@ -170,11 +188,6 @@ def radau_coefficients() -> np.ndarray:
     from . import radau_tableau as r
     return np.array([r.C1, r.C2, *r._T.ravel(), *r._TI.ravel(), r.U1, r.ALPHA, r.BETA,
                      r.DD1, r.DD2, r.DD3], dtype=np.float64)
-
-
-def curve_force(s: float, k1: float, k2: float, k3: float, s1: float, s2: float) -> float:
-    """The element law's three-segment stiffness curve (laws.curve_force), from the core."""
-    return lib().rc_curve_force(s, k1, k2, k3, s1, s2)
 
 
 class Workspace:

@@ -1,6 +1,6 @@
 """Numbers the engine's callers read: the columns of the per-element output
-array and the step loops' status codes. The C core (csrc/reducer_core.h) and
-the numba reference kernel use the same values.
+array and the step loops' status codes, the values of the C core's
+(csrc/reducer_core.h).
 
 Columns of ``el_out`` (one row per element): deflection, force, contact side
 (+1, 0 in the gap, -1), stiffness factor of the ripple, deflection rate,

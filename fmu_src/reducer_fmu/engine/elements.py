@@ -4,7 +4,7 @@ Every force element has a kind (``ModelArrays.el_kind``); what each kind
 reads from the arrays and where its law lives:
 
 ========== ================================================= =====================
-kind       deflection                                        law (kernel.py)
+kind       deflection                                        law (csrc/reducer_core.c)
 ========== ================================================= =====================
 LINEAR     d = c . q + e0 + TE, 1-D (meshes, shafts, the      ``_linear_element``
            torsional and axial parts of bearings)

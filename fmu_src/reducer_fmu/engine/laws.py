@@ -1,6 +1,9 @@
-"""Component laws, each a small compiled function (separable, as in Modelica's
-Rotational library). Units are those of the element: a torsional element works
-in rad and N*m, a translational one in m and N.
+"""Component laws (separable, as in Modelica's Rotational library), stated
+here and computed by the engine's C core (``csrc/reducer_core.c``, section
+"laws"): each function below calls the core's own, so the law documented and
+tested here is the one the engine integrates. Units are those of the
+element: a torsional element works in rad and N*m, a translational one in m
+and N.
 
 Sign convention of a force element: its deflection ``d`` is positive when the
 driving side leads; a positive element force ``F`` pushes the driven side
@@ -9,70 +12,38 @@ is ``-F * dd/dq_j``.
 """
 from __future__ import annotations
 
-import math
+import ctypes
 
-from ._jit import njit
+from .ccore import lib
 
 
-@njit
-def curve_force(s, k1, k2, k3, s1, s2):
+def curve_force(s, k1, k2, k3, s1, s2) -> float:
     """Three-segment odd stiffness curve (catalogue style) [N*m or N].
 
     ``s`` is the elastic deflection after backlash; slopes ``k1`` up to ``s1``,
     ``k2`` up to ``s2``, ``k3`` beyond. A linear spring has ``k1 = k2 = k3``.
     """
-    a = abs(s)
-    if a <= s1:
-        f = k1 * a
-    elif a <= s2:
-        f = k1 * s1 + k2 * (a - s1)
-    else:
-        f = k1 * s1 + k2 * (s2 - s1) + k3 * (a - s2)
-    return f if s >= 0.0 else -f
+    return lib().rc_curve_force(s, k1, k2, k3, s1, s2)
 
 
-@njit
-def curve_energy(s, k1, k2, k3, s1, s2):
+def curve_energy(s, k1, k2, k3, s1, s2) -> float:
     """Potential energy of :func:`curve_force`, the integral from 0 to ``s`` [J]."""
-    a = abs(s)
-    if a <= s1:
-        return 0.5 * k1 * a * a
-    e1 = 0.5 * k1 * s1 * s1
-    f1 = k1 * s1
-    if a <= s2:
-        x = a - s1
-        return e1 + f1 * x + 0.5 * k2 * x * x
-    x2 = s2 - s1
-    e2 = e1 + f1 * x2 + 0.5 * k2 * x2 * x2
-    f2 = f1 + k2 * x2
-    x = a - s2
-    return e2 + f2 * x + 0.5 * k3 * x * x
+    return lib().rc_curve_energy(s, k1, k2, k3, s1, s2)
 
 
-@njit
-def curve_slope(s, k1, k2, k3, s1, s2):
+def curve_slope(s, k1, k2, k3, s1, s2) -> float:
     """Local stiffness dF/ds of :func:`curve_force`."""
-    a = abs(s)
-    if a <= s1:
-        return k1
-    if a <= s2:
-        return k2
-    return k3
+    return lib().rc_curve_slope(s, k1, k2, k3, s1, s2)
 
 
-@njit
-def dead_zone(d, gap):
+def dead_zone(d, gap) -> tuple:
     """Backlash / clearance dead zone: elastic deflection of a contact with
     half-gap ``gap`` >= 0, and the contact side (+1, 0 in the gap, -1)."""
-    if d > gap:
-        return d - gap, 1
-    if d < -gap:
-        return d + gap, -1
-    return 0.0, 0
+    side = ctypes.c_int64()
+    return lib().rc_dead_zone(d, gap, ctypes.byref(side)), side.value
 
 
-@njit
-def contact_force(fc, fd, side, has_gap):
+def contact_force(fc, fd, side, has_gap) -> float:
     """Combine spring force ``fc`` and damper force ``fd`` of a contact.
 
     Without a gap this is a plain spring-damper (``fc + fd``). With a gap it is
@@ -80,21 +51,10 @@ def contact_force(fc, fd, side, has_gap):
     force is limited to the spring force, so the contact never pulls and the
     force does not jump when contact starts.
     """
-    if not has_gap:
-        return fc + fd
-    if side > 0:
-        if fc + fd <= 0.0:
-            return 0.0
-        return fc + min(fc, fd)
-    if side < 0:
-        if fc + fd >= 0.0:
-            return 0.0
-        return fc + max(fc, fd)
-    return 0.0
+    return lib().rc_contact_force(fc, fd, int(side), int(bool(has_gap)))
 
 
-@njit
-def loss_factor(force, drive_speed, eta, feps, veps):
+def loss_factor(force, drive_speed, eta, feps, veps) -> float:
     """Factor on the driving side's reaction for a mesh of efficiency ``eta``.
 
     Power flows forward when the driving side pushes along its motion
@@ -103,14 +63,9 @@ def loss_factor(force, drive_speed, eta, feps, veps):
     regularised by ``tanh(force/feps) * tanh(drive_speed/veps)`` so the law is
     smooth through standstill and load reversal.
     """
-    if eta == 1.0:
-        return 1.0
-    sigma = math.tanh(force / feps) * math.tanh(drive_speed / veps)
-    inv = 1.0 / eta
-    return 0.5 * (inv + eta) + 0.5 * sigma * (inv - eta)
+    return lib().rc_loss_factor(force, drive_speed, eta, feps, veps)
 
 
-@njit
-def friction_force(u, cv, tc, ueps):
+def friction_force(u, cv, tc, ueps) -> float:
     """Viscous plus regularised Coulomb friction opposing the speed ``u``."""
-    return cv * u + tc * math.tanh(u / ueps)
+    return lib().rc_friction_force(u, cv, tc, ueps)

@@ -1,5 +1,5 @@
 """Model arrays packed into two flat buffers, the form the C core (and the
-numba reference kernel) takes a model in: one float64 buffer ``F`` and one
+C core takes a model in: one float64 buffer ``F`` and one
 int64 buffer ``I``, so a compiled call gets two pointers instead of 53 arrays.
 
 Layout: ``I[3k:3k+3]`` = (offset, length, buffer: 0 = F, 1 = I) of field k of
@@ -35,3 +35,9 @@ def pack(arrays: ModelArrays):
     F.setflags(write=False)
     I.setflags(write=False)
     return F, I
+
+
+def field(F, I, k: int) -> np.ndarray:
+    """Flat data of field ``k`` (in ``ModelArrays._fields`` order) from the buffers."""
+    off, length, buf = (int(x) for x in I[3 * k:3 * k + 3])
+    return (F if buf == 0 else I)[off:off + length]

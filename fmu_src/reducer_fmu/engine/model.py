@@ -2,7 +2,7 @@
 
 The split follows MuJoCo's mjModel/mjData: a :class:`Model` holds topology and
 parameters as flat, read-only numpy arrays (bundled in :class:`ModelArrays`,
-the only thing the numba kernel sees), a :class:`State` holds what changes
+what the C core integrates), a :class:`State` holds what changes
 during a run. Many states may share one model.
 
 Coordinates and signs
@@ -60,7 +60,7 @@ class ModelArrays(NamedTuple):
     cmb_dof: np.ndarray
     cmb_coef: np.ndarray
     cmb_off: np.ndarray       # [n_cmb] constant offset of each combination
-    # force elements, one row each, of the kind ``el_kind`` (KIND_* in kernel.py):
+    # force elements, one row each, of the kind ``el_kind`` (KIND_* in elements.py):
     # deflection = sum(c_j q_j) + e0 + TE along the element's terms (its x
     # direction for the 2-D kinds, whose y direction is combination el_ycmb)
     el_ptr: np.ndarray
@@ -177,7 +177,7 @@ class Model:
     excitations: tuple = ()           # Excitation, ...
     params: dict = field(default_factory=dict)
     layout: object = None
-    packed: tuple = ()                # (F, I) buffers of ``arrays`` for compiled calls (packing.py)
+    packed: tuple = ()                # (F, I) buffers of ``arrays`` for the C core (layout.py)
     method: str = "dopri5"            # integrator: "dopri5" | "ros2" | "radau" (builder.compile)
     orbits: tuple = ()                # Orbit, ...: pairs moving on a crank's circle (rigid)
 

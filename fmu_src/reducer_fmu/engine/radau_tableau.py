@@ -2,7 +2,7 @@
 the nodes, the eigenbasis T of A^-1 (one real eigenvalue u1 and the pair
 alpha +- i beta) and the embedded-error weights dd (Hairer & Wanner, Solving
 ODEs II, IV.8). Computed once with numpy/LAPACK; the C core takes them as
-data (ccore.radau_coefficients), so it and the numba reference agree bit for bit.
+data (ccore.radau_coefficients).
 """
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Plain-function API over the compiled kernel: step, probe, simulate.
+"""Plain-function API over the C core: step, probe, simulate.
 
 The FMU, the analysis tools and the co-simulation all advance a
 :class:`~reducer_fmu.engine.model.State` with :func:`step` and read it with

@@ -12,8 +12,20 @@ ratio, kinematics, orbits and calculated parameters.
 Physical parameters are fixed when the FMU is built (``values``: e.g.
 ``reducer-fmu build --native compact --set J_load=0.1``) and declared as
 constants (causality local, variability constant); drive_mode, load_mode,
-tolerance and max_step stay tunable parameters. Setting a constant to another
-value is refused with a log line that says how to bake a variant.
+tolerance, max_step, start_loaded and the contract's study scales
+(stiffness_scale, backlash_scale, te_scale) stay tunable parameters. Setting a constant to
+another value is refused with a log line that says how to bake a variant.
+
+A study scale reaches the packed model through power laws the build derives
+and verifies (:func:`study_rules`): every entry of each variant's float
+buffer, and its step limit and calculated parameters, is its built value
+times ``(scale / built scale) ** p`` with p in {-1, -1/2, 0, 1/2, 1} (a
+stiffness x s, a damping coefficient x sqrt(s), a deflection scale / s, the
+step limit / sqrt(s), ...), checked against models built at other values of
+each scale and at all three changed together. The wrapper applies them at
+initialisation; at the built values it uses the built buffer unchanged. A
+scale whose model does not follow power laws stays a constant (the build says
+which entry broke them).
 Of the reducer's extra outputs (``ReducerSpec.outputs``) a native FMU carries
 the element quantities (``ElementOutput``); the others are Python functions of
 the state and only in the Python FMU.
@@ -22,6 +34,7 @@ from __future__ import annotations
 
 import shutil
 import subprocess
+import sys
 import tempfile
 import zipfile
 from pathlib import Path
@@ -39,10 +52,19 @@ NATIVE_DIR = Path(__file__).resolve().parent / "csrc"
 WRAPPER = NATIVE_DIR / "fmi2_reducer.c"
 MAGIC = 0x52434D4F44454C31        # "RCMODEL1"
 (ROLE_INPUT, ROLE_OUTPUT, ROLE_SOLVER, ROLE_MODE, ROLE_FIXED_REAL, ROLE_FIXED_INT, ROLE_CALC,
- ROLE_EXTRA_REAL, ROLE_EXTRA_INT) = range(9)
-FORMAT = 3
-MODES = ("drive_mode", "load_mode")
+ ROLE_EXTRA_REAL, ROLE_EXTRA_INT, ROLE_STUDY) = range(10)
+FORMAT = 4
+MODES = ("drive_mode", "load_mode", "start_loaded")
 SOLVER = ("tolerance", "max_step")
+STUDY = ("stiffness_scale", "backlash_scale", "te_scale")
+EXPONENTS = (-1.0, -0.5, 0.0, 0.5, 1.0)
+PROBES = (0.1, 0.5, 2.0, 10.0)          # scale / built scale, where inside the range
+COMBINED = (1.7, 0.6, 1.3)              # all three changed together
+RULE_RTOL = 1e-11
+
+
+class NotPowerLaw(ValueError):
+    """A study scale changes an entry of the model other than by a power law."""
 
 
 def fmi_headers() -> Path:
@@ -60,8 +82,9 @@ def native_outputs(spec) -> tuple:
     return tuple(o for o in spec.outputs if isinstance(o.value, ElementOutput) and o.rate_of is None)
 
 
-def native_variables(spec):
-    """(Var, role, index) for each FMI variable in value-reference order."""
+def native_variables(spec, study=STUDY):
+    """(Var, role, index) for each FMI variable in value-reference order;
+    ``study``: the study scales the FMU keeps tunable."""
     rows = [(v, ROLE_INPUT, k) for k, v in enumerate(INPUTS)]
     rows += [(v, ROLE_OUTPUT, k) for k, v in enumerate(OUTPUTS)]
     rows += [(Var(o.name, "output", o.unit, o.description, display=o.display, integer=o.integer),
@@ -73,6 +96,8 @@ def native_variables(spec):
             rows.append((v, ROLE_MODE, MODES.index(p.name)))
         elif p.name in SOLVER:
             rows.append((v, ROLE_SOLVER, SOLVER.index(p.name)))
+        elif p.name in study:
+            rows.append((v, ROLE_STUDY, STUDY.index(p.name)))
         else:
             rows.append((v, ROLE_FIXED_INT if v.integer else ROLE_FIXED_REAL, 0))
     rows += [(v, ROLE_CALC, k) for k, v in enumerate(CALCULATED)]
@@ -89,6 +114,105 @@ def _variants(spec, values):
     return out
 
 
+def _scalars(m, lm: float) -> np.ndarray:
+    """What the wrapper reads of a variant besides its buffers: the step limit
+    and the calculated parameters (in N_CALC order)."""
+    c = coupling(m)
+    return np.array([m.h_max, c.stiffness, c.input_inertia, c.flange_inertia, lm])
+
+
+def _fields(I, nF: int):
+    """Per entry of the float buffer: its field's name and index in it."""
+    from ..engine.model import ModelArrays
+    names, index = np.empty(nF, dtype=object), np.zeros(nF, dtype=int)
+    for k, name in enumerate(ModelArrays._fields):
+        off, n, buf = (int(x) for x in I[3 * k:3 * k + 3])
+        if buf == 0:
+            names[off:off + n] = name
+            index[off:off + n] = np.arange(n)
+    return names, index
+
+
+def _exponents(x0, xr: dict, what, field=None, weights=()) -> np.ndarray:
+    """Per entry the exponent p with xr[r] = x0 * r**p for every probe r, to
+    RULE_RTOL of the largest entry of its field (``field``: each entry's field
+    name). Entries of the fields in ``weights`` (the error-control scales,
+    which the builder takes as the min/max of several deflection scales) get
+    the exponent they follow at 2 x the built value, unchecked."""
+    x0 = np.asarray(x0, dtype=float)
+    field = np.array(["scalar"] * x0.size, dtype=object) if field is None else field
+    exempt = np.isin(field, list(weights))
+    p = np.zeros(x0.size)
+    r2 = 2.0 if 2.0 in xr else max(xr, key=lambda r: abs(np.log(r)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        est = np.log(np.abs(xr[r2] / x0)) / np.log(r2)
+    for i in np.flatnonzero((x0 != 0.0) & np.isfinite(x0) & np.isfinite(est)):
+        p[i] = min(EXPONENTS, key=lambda e: abs(e - est[i]))
+    for r, x in xr.items():
+        pred = x0 * np.power(r, p)
+        size = np.zeros(x0.size)
+        for name in set(field):
+            sel = field == name
+            size[sel] = max(np.abs(x0[sel]).max(initial=0.0), np.abs(x[sel]).max(initial=0.0))
+        with np.errstate(invalid="ignore"):
+            ok = (x == pred) | (np.abs(x - pred) <= RULE_RTOL * size) | exempt
+        if not ok.all():
+            i = int(np.flatnonzero(~ok)[0])
+            raise NotPowerLaw(f"{what(i)}: {x0[i]!r} at the built value, {x[i]!r} at {r:g} x it "
+                              f"(not {x0[i]!r} x {r:g}**p for p in {EXPONENTS})")
+    return p
+
+
+WEIGHTS = ("pos_scale", "vel_scale")
+
+
+def study_rules(spec, values: dict, variants, lm0: float):
+    """The study scales' power laws (module docstring): ({name: [per variant
+    exponents of F]}, {name: [per variant exponents of the scalars]}) for the
+    scales that follow them, and {name: reason} for those that stay constant."""
+    resolved = dict(variants[0][2].params)
+    table = {p.name: p for p in spec.all_params}
+    rules, srules, fixed = {}, {}, {}
+    for name in STUDY:
+        s0 = resolved[name]
+        if not s0 > 0.0:
+            fixed[name] = f"built at {name} = {s0:g}: a power law cannot leave 0"
+            continue
+        probes = [r for r in PROBES if table[name].lo <= s0 * r <= table[name].hi]
+        try:
+            per_f, per_s = [], []
+            lms = {r: lost_motion(spec, {**values, name: s0 * r}) for r in probes}
+            for dm, lm_, m in variants:
+                F0, I0 = m.packed
+                Fr, Sr = {}, {}
+                for r in probes:
+                    mr = spec.build({**values, "drive_mode": dm, "load_mode": lm_, name: s0 * r})
+                    if not np.array_equal(mr.packed[1], I0) or mr.packed[0].size != F0.size:
+                        raise NotPowerLaw(f"the model's layout changes with {name}")
+                    Fr[r], Sr[r] = mr.packed[0], _scalars(mr, lms[r])
+                names, idx = _fields(I0, F0.size)
+                per_f.append(_exponents(F0, Fr, lambda i: f"{name}: {names[i]}[{idx[i]}]", names,
+                                        WEIGHTS))
+                per_s.append(_exponents(_scalars(m, lm0), Sr, lambda i: f"{name}: scalar {i}"))
+            rules[name], srules[name] = per_f, per_s
+        except NotPowerLaw as e:
+            fixed[name] = str(e)
+    if rules:                     # every tunable scale changed at once
+        change = {n: resolved[n] * c for n, c in zip(STUDY, COMBINED) if n in rules}
+        for k, (dm, lm_, m) in enumerate(variants):
+            F = spec.build({**values, **change, "drive_mode": dm, "load_mode": lm_}).packed[0]
+            names, idx = _fields(m.packed[1], F.size)
+            pred = m.packed[0].copy()
+            for n in rules:
+                pred = pred * np.power(change[n] / resolved[n], rules[n][k])
+            try:
+                _exponents(pred, {1.0: F}, lambda i: f"{names[i]}[{idx[i]}]", names, WEIGHTS)
+            except NotPowerLaw as e:
+                reason = f"the scales' power laws do not combine when {', '.join(rules)} change together: {e}"
+                return {}, {}, {n: reason for n in STUDY}
+    return rules, srules, fixed
+
+
 def _resolved(spec, values: dict) -> dict:
     """Start value of every parameter: the model's resolved values with
     ``values`` applied, and the solver settings (checked against their range)."""
@@ -99,22 +223,21 @@ def _resolved(spec, values: dict) -> dict:
     return out
 
 
-def write_model_bin(path: Path, spec, values: dict, rows) -> dict:
+def write_model_bin(path: Path, spec, values: dict, rows, variants, lm: float, rules=None,
+                    srules=None) -> dict:
     """resources/model.bin (layout read by fmi2_reducer.c's load_resources);
     returns the start value of every parameter."""
     resolved = _resolved(spec, values)
-    values = {k: v for k, v in values.items() if k not in SOLVER}
-    variants = _variants(spec, values)
-    try:
-        lm = lost_motion(spec, values)
-    except Exception as e:           # the FMU must not carry a made-up number
-        raise RuntimeError(f"{spec.fmu_name}: lost_motion could not be computed: {e}") from e
+    rules, srules = rules or {}, srules or {}
     chunks = [np.array([MAGIC, FORMAT, len(rows)], dtype="<i8").tobytes(),
               ccore.radau_coefficients().astype("<f8").tobytes()]
+    table = {p.name: p for p in spec.all_params + solver_params(spec)}
     for v, role, idx in rows:
         start = resolved.get(v.name, v.start) if v.causality == "parameter" else v.start
         name = v.name.encode()
-        chunks += [np.array([role, idx], dtype="<i8").tobytes(),
+        p = table.get(v.name)
+        open_ = (int(p.lo_open) | 2 * int(p.hi_open)) if p is not None else 0
+        chunks += [np.array([role, idx, open_], dtype="<i8").tobytes(),
                    np.array([start, v.lo, v.hi], dtype="<f8").tobytes(),
                    np.array([len(name)], dtype="<i8").tobytes(), name]
     chunks.append(np.array([len(variants)], dtype="<i8").tobytes())
@@ -132,6 +255,14 @@ def write_model_bin(path: Path, spec, values: dict, rows) -> dict:
             chunks += [np.array([o.x, o.y, o.crank], dtype="<i8").tobytes(),
                        np.array([o.radius, o.phase], dtype="<f8").tobytes()]
         chunks += [F.astype("<f8").tobytes(), I.astype("<i8").tobytes()]
+        k = [j for j, v in enumerate(variants) if v[0] == dm and v[1] == lm_][0]
+        rows_ = [(i, STUDY.index(n), rules[n][k][i]) for n in rules for i in np.flatnonzero(rules[n][k])]
+        chunks.append(np.array([len(rows_), *[x for i, n, _ in rows_ for x in (i, n)]], dtype="<i8").tobytes())
+        chunks.append(np.array([p for _, _, p in rows_], dtype="<f8").tobytes())
+        sexp = np.zeros((5, len(STUDY)))
+        for n in srules:
+            sexp[:, STUDY.index(n)] = srules[n][k]
+        chunks.append(sexp.astype("<f8").tobytes())
     path.write_bytes(b"".join(chunks))
     return resolved
 
@@ -213,13 +344,23 @@ def build_native(spec, dest_dir, values: dict | None = None, name: str | None = 
     dest_dir = Path(dest_dir)
     dest_dir.mkdir(parents=True, exist_ok=True)
     out = dest_dir / f"{name}.fmu"
-    rows = native_variables(spec)
+    model_values = {k: v for k, v in values.items() if k not in SOLVER}
+    variants = _variants(spec, model_values)
+    try:
+        lm = lost_motion(spec, model_values)
+    except Exception as e:           # the FMU must not carry a made-up number
+        raise RuntimeError(f"{spec.fmu_name}: lost_motion could not be computed: {e}") from e
+    rules, srules, fixed = study_rules(spec, model_values, variants, lm)
+    for n, why in fixed.items():
+        print(f"note: {name}: {n} stays a constant in the native FMU ({why})", file=sys.stderr)
+    rows = native_variables(spec, study=tuple(rules))
     with tempfile.TemporaryDirectory(prefix="reducer_fmu_native_") as tmp:
         work = Path(tmp)
         (work / "resources").mkdir()
         (work / "binaries" / "linux64").mkdir(parents=True)
         (work / "sources").mkdir()
-        resolved = write_model_bin(work / "resources" / "model.bin", spec, values, rows)
+        resolved = write_model_bin(work / "resources" / "model.bin", spec, values, rows, variants, lm,
+                                   rules, srules)
         compile_library(work / "binaries" / "linux64" / f"{name}.so", name)
         sources = []
         for f in (WRAPPER, *ccore.SOURCES, ccore.HEADER):

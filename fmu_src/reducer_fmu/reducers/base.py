@@ -79,7 +79,7 @@ def flange_free(p: dict) -> bool:
 @dataclass(frozen=True)
 class ElementOutput:
     """An output value that is one element quantity, ``state.el[element(model),
-    column]`` (columns ``reducer_fmu.engine.kernel.EL_*``): data rather than
+    column]`` (columns ``reducer_fmu.engine.codes.EL_*``): data rather than
     code, so a native FMU can carry it (``element`` is resolved when it is built)."""
 
     element: Callable           # model -> element index
@@ -93,7 +93,7 @@ class ElementOutput:
 class Output:
     """An extra FMU output: ``value(model, state) -> float``; ``state.Q`` and
     ``state.el`` hold the forces and element quantities of the state
-    (columns ``reducer_fmu.engine.kernel.EL_*``)."""
+    (columns ``reducer_fmu.engine.codes.EL_*``)."""
 
     name: str
     unit: str

@@ -27,6 +27,7 @@ Formulas (standard involute gearing, no profile shift unless given):
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -159,6 +160,16 @@ def contact_line_length(u, eps_alpha: float, eps_beta: float):
     return total / eps_alpha
 
 
+@functools.lru_cache(maxsize=64)
+def _contact_line_spectrum(eps_alpha: float, eps_beta: float, samples: int) -> np.ndarray:
+    """Fourier coefficients of contact_line_length over one cycle (every build
+    of a planetary asks for the same few)."""
+    u = np.arange(samples) / samples
+    c = np.fft.rfft(contact_line_length(u, eps_alpha, eps_beta)) / samples
+    c.setflags(write=False)
+    return c
+
+
 def contact_line_ripple(eps_alpha: float, eps_beta: float, n_harmonics: int, phase: float = 0.0,
                         samples: int = 8192):
     """Stiffness ripple [(order, amplitude, phase)] of the contact-line length
@@ -166,8 +177,7 @@ def contact_line_ripple(eps_alpha: float, eps_beta: float, n_harmonics: int, pha
     the mean), centred on mesh phase ``phase`` as
     builder.rectangular_mesh_stiffness: for eps_beta = 0 it is that
     rectangular wave; for a whole-number eps_beta the length is constant."""
-    u = np.arange(samples) / samples
-    c = np.fft.rfft(contact_line_length(u, eps_alpha, eps_beta)) / samples
+    c = _contact_line_spectrum(float(eps_alpha), float(eps_beta), int(samples))
     out = []
     for n in range(1, int(n_harmonics) + 1):
         a = 2.0 * abs(c[n])

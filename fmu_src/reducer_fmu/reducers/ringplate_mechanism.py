@@ -10,6 +10,7 @@ theta + phase_k on both crankshafts.
 from __future__ import annotations
 
 import cmath
+import functools
 import math
 from dataclasses import dataclass
 
@@ -112,14 +113,18 @@ def dead_point_margin(phases, A_in: float, A_s: float, n: int = 1440) -> tuple:
     :func:`mechanism_jacobian` over one input revolution and where it falls,
     sampled every 360/n deg and at every plate's own dead points (theta +
     phase_k = 0 or 180 deg), where the minimum lies."""
+    return _dead_point_margin(tuple(float(p) for p in phases), float(A_in), float(A_s), int(n))
+
+
+@functools.lru_cache(maxsize=32)
+def _dead_point_margin(phases: tuple, A_in: float, A_s: float, n: int) -> tuple:
     th = list(np.linspace(0.0, 2 * math.pi, n, endpoint=False))
     for ph in phases:
         th += [(-ph) % (2 * math.pi), (math.pi - ph) % (2 * math.pi)]
-    best = (math.inf, 0.0)
-    for t in th:
-        s = np.linalg.svd(mechanism_jacobian(t, phases, A_in, A_s), compute_uv=False)[-1]
-        best = min(best, (float(s), float(t)))
-    return best
+    J = np.array([mechanism_jacobian(t, phases, A_in, A_s) for t in th])
+    s = np.linalg.svd(J, compute_uv=False)[:, -1]
+    k = min(range(len(th)), key=lambda i: (float(s[i]), float(th[i])))
+    return float(s[k]), float(th[k])
 
 
 @dataclass(frozen=True)

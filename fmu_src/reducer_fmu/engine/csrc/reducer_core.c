@@ -1,8 +1,10 @@
-/* reducer_core: kernel and element laws (the C twin of engine/laws.py and
- * engine/kernel.py; docs/engine.md has the equations and sign conventions:
- * an element's positive force pushes its driven side forward, the
- * generalised force on DOF j is -F dd/dq_j). The operations are written in
- * the order of the Python sources so both give the same floating-point results. */
+/* reducer_core: the element laws (stated in engine/laws.py) and the kernel:
+ * generalised forces, right-hand side, energy and elastic Jacobian of a
+ * packed model. docs/engine.md has the equations and sign conventions: an
+ * element's positive force pushes its driven side forward, the generalised
+ * force on DOF j is -F dd/dq_j. For every free DOF i,
+ * mass[i] dv_i/dt = Q_i(q, v) + u_i; a prescribed DOF has dv/dt = 0 and its
+ * source supplies the reaction -(Q_i + u_i). */
 #include "reducer_core.h"
 
 #include <math.h>
@@ -53,7 +55,7 @@ int rc_unpack(const double *F, int64_t nF, const int64_t *I, int64_t nI, rc_mode
     return 0;
 }
 
-/* ---- laws (engine/laws.py) --------------------------------------------- */
+/* ---- laws (stated in engine/laws.py) ---------------------------------- */
 
 static double curve_force(double s, double k1, double k2, double k3, double s1, double s2)
 {
@@ -138,6 +140,40 @@ static double friction_force(double u, double cv, double tc, double ueps)
     return cv * u + tc * tanh(u / ueps);
 }
 
+/* the laws exported one by one: engine/laws.py states and binds them */
+double rc_curve_energy(double s, double k1, double k2, double k3, double s1, double s2)
+{
+    return curve_energy(s, k1, k2, k3, s1, s2);
+}
+
+double rc_curve_slope(double s, double k1, double k2, double k3, double s1, double s2)
+{
+    return curve_slope(s, k1, k2, k3, s1, s2);
+}
+
+double rc_dead_zone(double d, double gap, int64_t *side)
+{
+    int sd;
+    double r = dead_zone(d, gap, &sd);
+    *side = sd;
+    return r;
+}
+
+double rc_contact_force(double fc, double fd, int64_t side, int64_t has_gap)
+{
+    return contact_force(fc, fd, (int)side, (int)has_gap);
+}
+
+double rc_loss_factor(double force, double drive_speed, double eta, double feps, double veps)
+{
+    return loss_factor(force, drive_speed, eta, feps, veps);
+}
+
+double rc_friction_force(double u, double cv, double tc, double ueps)
+{
+    return friction_force(u, cv, tc, ueps);
+}
+
 static int law_region(double s, int side, double fc, double fd, int has_gap, double s1, double s2)
 {
     double a = fabs(s);
@@ -152,7 +188,7 @@ static int law_region(double s, int side, double fc, double fd, int has_gap, dou
     return 9 * (side + 1) + 3 * mode + seg;
 }
 
-/* ---- kernel (engine/kernel.py) ----------------------------------------- */
+/* ---- kernel ------------------------------------------------------------ */
 
 static inline void combination(const rc_model *A, int64_t c, const double *y, int64_t n,
                                double *val, double *rate)
@@ -671,6 +707,24 @@ static void orbit_stiffness(const rc_model *A, int64_t e, const double *y, int64
             for (int q = 0; q < 3; q++)
                 for (int64_t jb = lo[q]; jb < hi[q]; jb++)
                     K[dof[p][ja] * n + dof[q][jb]] += k * wt[p] * coef[p][ja] * wt[q] * coef[q][jb];
+}
+
+void rc_orbit_gradient(const rc_model *A, int64_t e, const double *y, double flank, double *g)
+{
+    int64_t n = A->n;
+    for (int64_t i = 0; i < n; i++)
+        g[i] = 0.0;
+    orbit_geo geo = orbit_geometry(A, e, y, n);
+    double cb = A->el_par[3 * e] / (geo.a * geo.a);
+    double sa = sqrt(fmax(0.0, 1.0 - geo.ca * geo.ca));
+    double wt[3] = {1.0, -cb * geo.ry + flank * sa * geo.rx / geo.a, cb * geo.rx + flank * sa * geo.ry / geo.a};
+    for (int64_t a = A->el_ptr[e]; a < A->el_ptr[e + 1]; a++)
+        g[A->el_dof[a]] += A->el_coef[a];
+    for (int p = 1; p < 3; p++) {
+        int64_t c = A->el_ref[3 * e + p - 1];
+        for (int64_t a = A->cmb_ptr[c]; a < A->cmb_ptr[c + 1]; a++)
+            g[A->cmb_dof[a]] += wt[p] * A->cmb_coef[a];
+    }
 }
 
 void rc_elastic_stiffness(const rc_model *A, const double *y, const double *el_out, double *K)

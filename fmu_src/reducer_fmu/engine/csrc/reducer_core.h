@@ -1,7 +1,7 @@
 /* reducer_core: the engine's C99 core (kernel, element laws, DOPRI5 and ROS2
  * with event location). No dependencies beyond libc and libm.
  *
- * A model is the pair of packed buffers written by engine/packing.py: F
+ * A model is the pair of packed buffers written by engine/layout.py: F
  * (float64) and I (int64), I[3k:3k+3] = (offset, length, buffer 0 = F, 1 = I)
  * of field k in the order of ModelArrays (engine/model.py). rc_model holds
  * pointers into them; it owns nothing.
@@ -54,9 +54,18 @@ typedef struct rc_work rc_work;
 /* Fill A from the packed buffers; 0 on success, -1 if the header is inconsistent. */
 int rc_unpack(const double *F, int64_t nF, const int64_t *I, int64_t nI, rc_model *A);
 
-/* The three-segment odd stiffness curve of a force element (engine/laws.py's
- * curve_force): force at elastic deflection s after backlash. */
+/* The element laws, one by one (stated in engine/laws.py, which binds them):
+ * the three-segment odd stiffness curve (force at elastic deflection s after
+ * backlash), its energy and slope, the dead zone (elastic deflection, side
+ * +1/0/-1), the ElastoBacklash contact force, the mesh-loss factor and the
+ * regularised friction force. */
 double rc_curve_force(double s, double k1, double k2, double k3, double s1, double s2);
+double rc_curve_energy(double s, double k1, double k2, double k3, double s1, double s2);
+double rc_curve_slope(double s, double k1, double k2, double k3, double s1, double s2);
+double rc_dead_zone(double d, double gap, int64_t *side);
+double rc_contact_force(double fc, double fd, int64_t side, int64_t has_gap);
+double rc_loss_factor(double force, double drive_speed, double eta, double feps, double veps);
+double rc_friction_force(double u, double cv, double tc, double ueps);
 
 /* Generalised forces Q [n] and element quantities el_out [n_el][11] at y;
  * p[0..2] = dissipated power, parametric power, frame power. */
@@ -67,6 +76,18 @@ void rc_rhs(const rc_model *A, const double *y, const double *u, double *dy, dou
 double rc_energy(const rc_model *A, const double *y, double *Q, double *el_out);
 /* Elastic Jacobian -dQ/dq [n][n] from the current local stiffnesses in el_out. */
 void rc_elastic_stiffness(const rc_model *A, const double *y, const double *el_out, double *K);
+/* Gradient g [n] of orbit mesh e's deflection on flank +1 or -1 at y (TE left out). */
+void rc_orbit_gradient(const rc_model *A, int64_t e, const double *y, double flank, double *g);
+
+/* ---- static equilibrium (reducer_equilibrium.c) ---- */
+enum { RC_EQ_OK, RC_EQ_SINGULAR, RC_EQ_NO_CONVERGENCE, RC_EQ_NO_MEMORY };
+/* Move y's free coordinates to the static equilibrium under u at y's speeds
+ * (engine/equilibrium.py states the method): converged when every correction
+ * is below rtol deflection scales or four spacings of its coordinate. y is
+ * changed only on RC_EQ_OK. iterations: Newton iterations used; worst: the
+ * last largest correction in deflection scales (for the message). */
+int rc_static_equilibrium(const rc_model *A, double *y, const double *u, int64_t max_iter, double rtol,
+                          int64_t *iterations, double *worst);
 
 rc_work *rc_work_new(const rc_model *A);
 void rc_work_free(rc_work *w);
@@ -97,7 +118,7 @@ double rc_locate_switch(const rc_model *A, int kind, double h, const double *a0,
                         double *Qs, double *els);
 
 /* ---- Radau IIA (reducer_radau.c) ---- */
-/* Coefficients of the method as radau.py computes them (its eigenbasis of
+/* Coefficients of the method as radau_tableau.py computes them (its eigenbasis of
  * A^-1 comes from LAPACK, so the core takes them as data): c1, c2, T[9],
  * TI[9] (row major), u1, alpha, beta, dd[3]. */
 #define RC_RADAU_NCOEF 26

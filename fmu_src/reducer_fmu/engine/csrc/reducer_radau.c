@@ -1,8 +1,20 @@
-/* reducer_core: Radau IIA (order 5, 3 stages), the C twin of engine/radau.py
- * (Hairer & Wanner's RADAU5 specialised to the engine's first-order form;
- * the docstring there has the method). Complex arithmetic is written out
- * with CPython's formulas for the product and the quotient, which numba
- * uses too, so both give the same floating-point results. */
+/* reducer_core: Radau IIA (order 5, 3 stages, L-stable) for stiff models:
+ * Hairer & Wanner's RADAU5 (Solving ODEs II, IV.8) specialised to the
+ * engine's first-order form y = (q, v, W) with v' = M_ff^-1 (Q + u)_f.
+ * - The collocation system is solved by simplified Newton iterations in the
+ *   eigenbasis of A^-1 (one real and one complex linear system each).
+ * - The Jacobian is the engine's elastic one at the step start (every
+ *   element's current stiffness K and the linear damping C), so
+ *   (lambda I - J) z = r reduces to the n x n system
+ *   (lambda^2 M + lambda C + K) z_q = M r_v + (lambda M + C) r_q over the free
+ *   DOFs, with z_v = lambda z_q - r_q.
+ * - Error estimate: RADAU5's embedded order-3 solution filtered by
+ *   (u1/h I - J)^-1 (L-stable: its stiff residue is damped, not reported),
+ *   with the deflection and velocity scales of reducer_step.c.
+ * - Law-branch switches are located on the collocation polynomial and the
+ *   step is redone up to the switch, as in reducer_step.c.
+ * The complex product and quotient are CPython's formulas, and float ** int is
+ * by squaring (the engine's results were first established with them). */
 #include "reducer_core.h"
 
 #include <math.h>
@@ -36,7 +48,7 @@ static inline cx cx_div(cx a, cx b)      /* CPython's _Py_c_quot */
 }
 static inline cx cx_real(double x) { return cx_of(x, 0.0); }
 
-/* numba's float ** int (exponentiation by squaring) */
+/* float ** int by squaring */
 static double int_power(double a, int64_t b)
 {
     double r = 1.0;
@@ -58,7 +70,7 @@ enum { CARRY_VALID, CARRY_H_FACT, CARRY_SMOOTH, CARRY_H_PREV, CARRY_T, CARRY_FAC
 struct rc_radau {
     int64_t n, m, ne, nf;
     double coef[RC_RADAU_NCOEF];
-    /* carried between calls (radau.RadauWork) */
+    /* carried between calls */
     double *Kc, *S1, *Zp, *y_end, *u_end, carry[8];
     cx *S2;
     int64_t *p1, *p2, *kreg;

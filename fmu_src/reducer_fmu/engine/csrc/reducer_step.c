@@ -1,7 +1,13 @@
-/* reducer_core: the embedded-pair step loop (the C twin of engine/stepping.py,
- * engine/dopri5.py and engine/ros2.py): DOPRI5, or ROS2 for a model compiled
- * stiff, with error control on deflection scales, step clipping and law-branch
- * switches located on the step's cubic Hermite interpolant. */
+/* reducer_core: the embedded-pair step loop: DOPRI5 (Dormand-Prince 5(4),
+ * explicit), or for a model compiled stiff ROS2 (Verwer et al. 1999, order 2,
+ * L-stable; W = I - g h J solved over the free DOFs as the SPD system
+ * M + g h C + (g h)^2 K by its Cholesky factor). A trial step is accepted when
+ * the RMS of err_i / sc_i is <= 1 with sc_i = tol pos_scale_i (coordinates)
+ * and tol vel_scale_i (velocities): tol is a relative tolerance on deflections
+ * and their rates, not on absolute angles and speeds (docs/engine.md,
+ * "Integrator and error control"). Steps are limited to h_max and clipped to
+ * end at t1; law-branch switches (contact, damper branch, curve segment) are
+ * located on the step's cubic Hermite interpolant. */
 #include "reducer_core.h"
 
 #include <math.h>
@@ -244,7 +250,7 @@ int64_t rc_changed_elements(const rc_model *A, const double *el_out, const int64
 }
 
 /* Weights of the Radau IIA stages in the collocation polynomial at fraction
- * th of the step (stepping.colloc_weights). */
+ * th of the step. */
 void rc_colloc_weights(double th, double *l1, double *l2, double *l3)
 {
     double c1 = (4.0 - sqrt(6.0)) / 10.0;

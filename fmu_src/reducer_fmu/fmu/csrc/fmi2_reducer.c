@@ -21,13 +21,15 @@
 #include "reducer_core.h"
 
 enum { ROLE_INPUT, ROLE_OUTPUT, ROLE_SOLVER, ROLE_MODE, ROLE_FIXED_REAL, ROLE_FIXED_INT, ROLE_CALC,
-       ROLE_EXTRA_REAL, ROLE_EXTRA_INT };
-#define FORMAT 3
+       ROLE_EXTRA_REAL, ROLE_EXTRA_INT, ROLE_STUDY };
+#define FORMAT 4
+#define N_STUDY 3           /* stiffness_scale, backlash_scale, te_scale */
+#define N_SCALAR 5          /* h_max, then the N_CALC calculated parameters */
 enum { IN_TAU_IN, IN_PHI_OUT, IN_W_OUT, IN_W_IN_REF, IN_TAU_LOAD, IN_TAU_LINK, N_IN };
 enum { OUT_TAU_OUT, OUT_PHI_IN, OUT_W_IN, OUT_TE, OUT_TAU_MOTOR, OUT_PHI_LOAD, OUT_W_LOAD, OUT_P_IN,
        OUT_P_OUT, OUT_E_LOSS, OUT_OVERLOAD, N_OUT };
 enum { SOLVER_TOL, SOLVER_MAX_STEP };
-enum { MODE_DRIVE, MODE_LOAD };
+enum { MODE_DRIVE, MODE_LOAD, MODE_START };
 #define N_CALC 4
 /* internal steps one doStep may take: STEP_BUDGET + H * STEP_RATE (an average
  * of 10 ns per step over a long communication step; slave.py's step_budget) */
@@ -35,22 +37,27 @@ enum { MODE_DRIVE, MODE_LOAD };
 #define STEP_RATE 1e8
 #define MSG 512
 
-typedef struct { int64_t role, index; double start, lo, hi; char name[64]; } var_t;
+typedef struct { int64_t role, index, open; double start, lo, hi; char name[64]; } var_t;
+/* open: bit 0 the lower bound is excluded, bit 1 the upper */
 typedef struct { int64_t x, y, crank; double radius, phase; } orbit_t;
 
 typedef struct {
-    int64_t drive_mode, load_mode, n, i_in, i_fl, nF, nI, n_orb, radau, n_extra;
+    int64_t drive_mode, load_mode, n, i_in, i_fl, nF, nI, n_orb, radau, n_extra, n_rule;
     double ratio, h_max, J_load, calc[N_CALC];
-    double *kin, *F;
+    double h_max0, calc0[N_CALC];       /* at the built study scales */
+    double *kin, *F, *F0;               /* F: the model at the instance's scales; F0: as built */
     int64_t *I, *extra;     /* extra outputs: (element, el_out column) pairs */
+    int64_t *rule;          /* study power laws: (F entry, scale) pairs, with */
+    double *rule_exp;       /*   their exponents; F[i] = F0[i] (s / s_built)^p */
+    double sexp[N_SCALAR][N_STUDY];     /* the same for h_max and calc */
     orbit_t *orb;
     rc_model A;
 } variant_t;
 
 /* what getFMUstate saves: the engine state and everything the step depends on */
 typedef struct {
-    double t, h, t_start, tol, fmi_tol, w0, rate_h, solver[2], in[N_IN];
-    int64_t mode[2], initialized, has_fmi_tol, n_state, overload;
+    double t, h, t_start, tol, fmi_tol, w0, rate_h, solver[2], in[N_IN], study[N_STUDY];
+    int64_t mode[3], initialized, has_fmi_tol, n_state, overload;
 } snap_t;
 
 typedef struct {
@@ -63,6 +70,7 @@ typedef struct {
     rc_radau *radau;          /* Radau IIA's workspace carried between steps */
     double radau_coef[RC_RADAU_NCOEF];
     double rated_torque, peak_torque;   /* the reducer's ratings [N*m] (fixed parameters) */
+    double study_built[N_STUDY];        /* the scales the model was built at */
     double *y, *u, *Q, *el, *dy, *ysave;
     snap_t s;
     char *errors;   /* MSG bytes per value reference; "" = no error */
@@ -115,7 +123,8 @@ static int load_resources(inst_t *c, const char *dir)
         var_t *v = &c->vars[k];
         int64_t ln;
         double d[3];
-        ok = read_i(f, &v->role, 1) && read_i(f, &v->index, 1) && read_d(f, d, 3) && read_i(f, &ln, 1)
+        ok = read_i(f, &v->role, 1) && read_i(f, &v->index, 1) && read_i(f, &v->open, 1) && read_d(f, d, 3)
+            && read_i(f, &ln, 1)
             && ln > 0 && ln < 64 && fread(v->name, 1, (size_t)ln, f) == (size_t)ln;
         v->start = d[0]; v->lo = d[1]; v->hi = d[2];
     }
@@ -161,6 +170,22 @@ static int load_resources(inst_t *c, const char *dir)
         }
         ok = ok && read_d(f, m->F, (size_t)m->nF) && read_i(f, m->I, (size_t)m->nI)
             && rc_unpack(m->F, m->nF, m->I, m->nI, &m->A) == 0 && m->A.n == m->n;
+        ok = ok && read_i(f, &m->n_rule, 1) && m->n_rule >= 0 && m->n_rule <= N_STUDY * m->nF;
+        if (ok) {
+            m->rule = malloc((size_t)(2 * m->n_rule + 1) * sizeof(int64_t));
+            m->rule_exp = malloc((size_t)(m->n_rule + 1) * sizeof(double));
+            m->F0 = malloc((size_t)(m->nF + 1) * sizeof(double));
+            ok = m->rule && m->rule_exp && m->F0 && read_i(f, m->rule, (size_t)(2 * m->n_rule))
+                && read_d(f, m->rule_exp, (size_t)m->n_rule) && read_d(f, &m->sexp[0][0], N_SCALAR * N_STUDY);
+        }
+        for (int64_t r = 0; ok && r < m->n_rule; r++)
+            ok = m->rule[2 * r] >= 0 && m->rule[2 * r] < m->nF && m->rule[2 * r + 1] >= 0
+                && m->rule[2 * r + 1] < N_STUDY;
+        if (ok) {
+            memcpy(m->F0, m->F, (size_t)m->nF * sizeof(double));
+            m->h_max0 = m->h_max;
+            memcpy(m->calc0, m->calc, sizeof m->calc);
+        }
         for (int64_t e = 0; ok && e < m->n_extra; e++)
             ok = m->extra[2 * e] >= 0 && m->extra[2 * e] < m->A.n_el && m->extra[2 * e + 1] >= 0
                 && m->extra[2 * e + 1] < RC_N_EL_OUT;
@@ -180,6 +205,7 @@ static void free_inst(inst_t *c)
     for (int k = 0; c->variants && k < c->n_variants; k++) {
         free(c->variants[k].kin); free(c->variants[k].orb);
         free(c->variants[k].F); free(c->variants[k].I); free(c->variants[k].extra);
+        free(c->variants[k].F0); free(c->variants[k].rule); free(c->variants[k].rule_exp);
     }
     free(c->variants);
     free(c->vars);
@@ -198,6 +224,7 @@ static void defaults(inst_t *c)
         if (v->role == ROLE_INPUT) c->s.in[v->index] = v->start;
         if (v->role == ROLE_SOLVER) c->s.solver[v->index] = v->start;
         if (v->role == ROLE_MODE) c->s.mode[v->index] = (int64_t)v->start;
+        if (v->role == ROLE_STUDY) c->s.study[v->index] = c->study_built[v->index] = v->start;
         c->errors[(size_t)k * MSG] = 0;
     }
     c->cur = NULL;
@@ -354,6 +381,31 @@ static void apply_inputs(inst_t *c)
         c->u[m->i_fl] += c->s.in[IN_TAU_LINK];
 }
 
+/* The current variant's buffer, step limit and calculated parameters at the
+ * instance's study scales: the built ones where every scale is as built. */
+static void apply_study(inst_t *c)
+{
+    variant_t *m = c->cur;
+    double r[N_STUDY];
+    int same = 1;
+    for (int k = 0; k < N_STUDY; k++) {
+        r[k] = c->study_built[k] > 0.0 ? c->s.study[k] / c->study_built[k] : 1.0;
+        same = same && r[k] == 1.0;
+    }
+    memcpy(m->F, m->F0, (size_t)m->nF * sizeof(double));
+    m->h_max = m->h_max0;
+    memcpy(m->calc, m->calc0, sizeof m->calc);
+    if (same)
+        return;
+    for (int64_t j = 0; j < m->n_rule; j++)
+        m->F[m->rule[2 * j]] *= pow(r[m->rule[2 * j + 1]], m->rule_exp[j]);
+    for (int k = 0; k < N_STUDY; k++) {
+        m->h_max *= pow(r[k], m->sexp[0][k]);
+        for (int i = 0; i < N_CALC; i++)
+            m->calc[i] *= pow(r[k], m->sexp[i + 1][k]);
+    }
+}
+
 static int select_variant(inst_t *c)
 {
     for (int k = 0; k < c->n_variants; k++) {
@@ -374,6 +426,7 @@ static int select_variant(inst_t *c)
                 if (!(c->work || c->radau) || !c->el)
                     return -1;
             }
+            apply_study(c);
             if (c->radau)       /* a fresh start or a restored state: no carried Jacobian */
                 rc_radau_reset(c->radau);
             return 1;
@@ -422,6 +475,26 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp)
     c->s.n_state = 3 * n + 3;
     apply_inputs(c);
     c->s.w0 = c->y[n + m->i_fl];
+    if (c->s.mode[MODE_START]) {    /* start from the static equilibrium under the inputs */
+        int64_t it;
+        double worst;
+        int st = rc_static_equilibrium(&m->A, c->y, c->u, 200, 1e-10, &it, &worst);
+        if (st != RC_EQ_OK) {
+            int vr = 0;
+            for (int k = 0; k < c->n_var; k++)
+                if (c->vars[k].role == ROLE_MODE && c->vars[k].index == MODE_START)
+                    vr = k;
+            if (st == RC_EQ_SINGULAR)
+                snprintf(c->errors + (size_t)vr * MSG, MSG, "start_loaded = 1: the free stiffness matrix "
+                         "is singular (a free rigid-body mode): no static equilibrium under load");
+            else
+                snprintf(c->errors + (size_t)vr * MSG, MSG, "start_loaded = 1: Newton's method for the "
+                         "static equilibrium did not converge in 200 iterations (largest correction %.3g "
+                         "deflection scales) (and by load continuation from 100x the load)", worst);
+            logf_(c, fmi2Error, "%s", c->errors + (size_t)vr * MSG);
+            return st == RC_EQ_NO_MEMORY ? fmi2Fatal : fmi2Error;
+        }
+    }
     c->s.rate_h = 0.0;
     c->s.initialized = 1;
     refresh(c);
@@ -559,6 +632,7 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
             value[k] = output(c, v->index);
             break;
         case ROLE_SOLVER: value[k] = c->s.solver[v->index]; break;
+        case ROLE_STUDY: value[k] = c->s.study[v->index]; break;
         case ROLE_FIXED_REAL: value[k] = v->start; break;
         case ROLE_CALC: value[k] = c->s.initialized ? c->cur->calc[v->index] : 0.0; break;
         case ROLE_EXTRA_REAL: value[k] = extra_output(c, v->index); break;
@@ -627,10 +701,17 @@ static fmi2Status set_value(inst_t *c, fmi2ValueReference vr, double x)
             return reject(c, vr, fmt, x);
         }
     } else {
-        if (!(x >= v->lo && x <= v->hi) || (v->role == ROLE_MODE && x != floor(x)))
-            return reject(c, vr, "%s = %g is outside the allowed range [%g, %g]; value not applied", x);
+        int lo_ok = (v->open & 1) ? x > v->lo : x >= v->lo, hi_ok = (v->open & 2) ? x < v->hi : x <= v->hi;
+        if (!(lo_ok && hi_ok) || (v->role == ROLE_MODE && x != floor(x))) {
+            char fmt[MSG];
+            snprintf(fmt, sizeof fmt, "%%s = %%g is outside the allowed range %c%%g, %%g%c; value not applied",
+                     (v->open & 1) ? '(' : '[', (v->open & 2) ? ')' : ']');
+            return reject(c, vr, fmt, x);
+        }
         if (v->role == ROLE_SOLVER)
             c->s.solver[v->index] = x;
+        else if (v->role == ROLE_STUDY)
+            c->s.study[v->index] = x;
         else
             c->s.mode[v->index] = (int64_t)x;
     }
