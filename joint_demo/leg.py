@@ -98,6 +98,14 @@ def squat_pose(knee: float):
     return hip, knee, ankle, slide
 
 
+def squat_slide_rate(knee: float) -> float:
+    """d(slide)/d(knee) [m/rad] along :func:`squat_pose`: the hip-to-ankle
+    distance D = sqrt(L_t^2 + L_s^2 + 2 L_t L_s cos knee) shortens as the knee
+    flexes, dD/dknee = -L_t L_s sin(knee) / D."""
+    D = math.sqrt(L_THIGH ** 2 + L_SHANK ** 2 + 2 * L_THIGH * L_SHANK * math.cos(knee))
+    return -L_THIGH * L_SHANK * math.sin(knee) / D
+
+
 def link_inertia(leg: Leg, data: mujoco.MjData, joint: str = "knee") -> float:
     """Joint-space inertia of ``joint`` at the current pose (without armature)."""
     M = np.zeros((leg.model.nv, leg.model.nv))

@@ -40,7 +40,7 @@ import mujoco
 import numpy as np
 
 from .fmu_io import FMI2_WARNING, ReducerFMU
-from .leg import DEFAULT_ARMATURE, DEFAULT_RATIO, Leg, link_inertia, load, squat_pose
+from .leg import DEFAULT_ARMATURE, DEFAULT_RATIO, Leg, link_inertia, load, squat_pose, squat_slide_rate
 
 SCENARIOS = Path(__file__).with_name("scenarios")
 JOINTS = ("hip", "knee", "ankle")
@@ -168,8 +168,7 @@ def _pd(sc, leg, data, q_ref, qd_ref, joint, q_meas, qd_meas, support: bool):
             # foot on the ground: along the squat manifold the knee also carries
             # the pelvis weight, d(slide)/d(knee) x the slide's bias force
             k = min(max(q_meas, 1e-3), 2.3)
-            ds = (squat_pose(k + 1e-5)[3] - squat_pose(k - 1e-5)[3]) / 2e-5
-            tau += data.qfrc_bias[leg.dadr["slide"]] * ds
+            tau += data.qfrc_bias[leg.dadr["slide"]] * squat_slide_rate(k)
     return tau
 
 

@@ -378,3 +378,15 @@ def test_fmpy_command_line_bench_run(built, tmp_path):
     late = data["time"] > 0.2
     assert data["w_load"][late].mean() == pytest.approx(w / ratio, rel=1e-3)
     assert data["tau_out"][late].mean() == pytest.approx(math.copysign(load, ratio), rel=2e-2)
+
+
+@pytest.mark.parametrize("spec", SPECS, ids=NAMES)
+def test_info_lists_every_parameter_with_its_value_unit_and_source(spec):
+    from reducer_fmu.cli import info
+    table = info(spec.name, params=True)["parameters"]
+    assert list(table) == [p.name for p in spec.all_params]
+    built = spec.build({}).params
+    for name, row in table.items():
+        assert row["source"].strip(), name
+        assert row["value"] == built[name]
+    assert table["peak_torque"]["value"] >= table["rated_torque"]["value"] > 0.0

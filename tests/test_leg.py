@@ -232,3 +232,11 @@ def test_the_leg_takes_a_native_fmu_built_for_the_knee(native_fmus, compact_fmu,
     for series in ("tau_knee", "te", "phi_in"):
         np.testing.assert_array_equal(getattr(nat, series), getattr(py, series))
     np.testing.assert_array_equal(nat.q["knee"], py.q["knee"])
+
+
+def test_squat_slide_rate_is_the_derivative_of_the_squat_slide():
+    from joint_demo.leg import squat_slide_rate
+    for k in (0.05, 0.6, 1.3, 2.2):
+        h = 1e-6
+        fd = (squat_pose(k + h)[3] - squat_pose(k - h)[3]) / (2 * h)
+        assert squat_slide_rate(k) == pytest.approx(fd, rel=1e-7)

@@ -50,7 +50,13 @@ def cmd_build(args) -> int:
     return 1 if bad else 0
 
 
-def info(name: str) -> dict:
+def parameter_table(spec, values: dict) -> dict:
+    """{name: {value (SI), unit, description, source}} of every parameter."""
+    return {p.name: {"value": values[p.name], "unit": p.unit, "description": p.description,
+                     "source": p.source} for p in spec.all_params}
+
+
+def info(name: str, params: bool = False) -> dict:
     from .engine.modes import modes
     from .reducers.contract import coupling, lost_motion
     spec = reducers.get(name)
@@ -58,6 +64,7 @@ def info(name: str) -> dict:
     md = modes(cosim)
     c = coupling(cosim)
     orders = cosim.excitation_orders
+    extra = {"parameters": parameter_table(spec, cosim.params)} if params else {}
     return {
         "model": spec.fmu_name, "ratio": cosim.ratio, "n_dof": cosim.n_dof,
         "dofs": list(cosim.dof_names),
@@ -69,11 +76,12 @@ def info(name: str) -> dict:
         "natural_frequencies_Hz (flange held, input free)": [float(f) for f in md.frequencies_hz[:6]],
         "highest_frequency_Hz": cosim.omega_max / (2 * math.pi),
         "excitation_Hz_per_1000rpm_input": {k: v * 1000.0 / 60.0 for k, v in orders.items()},
+        **extra,
     }
 
 
 def cmd_info(args) -> int:
-    d = info(args.model)
+    d = info(args.model, params=args.params)
     if args.json:
         print(json.dumps(d, indent=2))
         return 0
@@ -90,6 +98,10 @@ def cmd_info(args) -> int:
     print("  excitation frequencies per 1000 rpm input [Hz]:")
     for k, v in d["excitation_Hz_per_1000rpm_input"].items():
         print(f"    {k:<26} {v:10.3f}")
+    if args.params:
+        print("  parameters (SI) and their sources:")
+        for k, p in d["parameters"].items():
+            print(f"    {k:<18} {p['value']:<12.6g} {p['unit']:<10} {p['source']}")
     return 0
 
 
@@ -447,6 +459,7 @@ def main(argv=None) -> int:
     b.set_defaults(func=cmd_build)
     i = sub.add_parser("info", help="ratio, DOFs, stiffness, natural and mesh frequencies")
     i.add_argument("model")
+    i.add_argument("--params", action="store_true", help="also every parameter's value (SI), unit and source")
     i.add_argument("--json", action="store_true")
     i.set_defaults(func=cmd_info)
     mo = sub.add_parser("modes", help="natural frequencies and mode families (Lin & Parker for planetaries)")
