@@ -230,3 +230,22 @@ def check_overload(inst, spec, factor):
     assert onsets or overload_lines(inst, "tau_load", bad, peak), \
         f"{factor} x peak_torque neither overloaded the reducer nor failed: {inst.log}"
     reset_and_reuse(inst)
+
+
+def check_no_equilibrium(inst):
+    """start_loaded = 1 with the input torque-driven and the flange free
+    under a brake torque (a free rigid-body mode under net load): one
+    fmi2Error line names start_loaded and says there is no equilibrium, the
+    instance refuses to step, then reset and a valid run."""
+    inst.log.clear()
+    inst.s.setupExperiment(startTime=0.0)
+    inst.set(tau_load=10.0, drive_mode=0, load_mode=1, start_loaded=1)
+    inst.s.enterInitializationMode()
+    try:
+        inst.s.exitInitializationMode()
+    except FMICallException:
+        pass                 # the native FMU returns fmi2Error; pythonfmu's can only log
+    assert [m for s, m in inst.log if s == 3 and "start_loaded = 1" in m and "no static equilibrium" in m], \
+        inst.log
+    assert_step_refused(inst, "start_loaded")
+    reset_and_reuse(inst)

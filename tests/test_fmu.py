@@ -10,7 +10,7 @@ from fmpy import extract, read_model_description
 
 from helpers import (Instance, assert_error_logged as _assert_error_logged, assert_step_refused as
                      _assert_step_refused, check_backwards_communication_point, check_bad_step_size,
-                     check_non_finite_input, check_overload, fmpy_cli_bench, reset_and_reuse as _reset_and_reuse)
+                     check_no_equilibrium, check_non_finite_input, check_overload, fmpy_cli_bench, reset_and_reuse as _reset_and_reuse)
 from reducer_fmu import reducers, step
 from reducer_fmu.engine.simulate import assembled_state, flange_torque, transmission_error
 from reducer_fmu.units import RPM
@@ -307,6 +307,10 @@ def test_inconsistent_parameters_are_reported_at_initialization(reducer_fmus, tm
             _reset_and_reuse(inst)
         finally:
             inst.close()
+
+
+def test_start_loaded_without_an_equilibrium_is_reported(inst):
+    check_no_equilibrium(inst)
 
 
 @pytest.mark.parametrize("factor", [1.5, 1e7], ids=["1.5x_peak", "far_beyond"])

@@ -15,7 +15,7 @@ from fmpy import extract
 from fmpy.fmi1 import FMICallException
 
 from helpers import (Instance, assert_error_logged, assert_step_refused, check_backwards_communication_point,
-                     check_bad_step_size, check_non_finite_input, check_overload, reset_and_reuse, set_rejected)
+                     check_bad_step_size, check_no_equilibrium, check_non_finite_input, check_overload, reset_and_reuse, set_rejected)
 from reducer_fmu import reducers
 from reducer_fmu.fmu.build import validate
 from reducer_fmu.fmu.native import build_native, fmi_headers, native_outputs
@@ -326,6 +326,10 @@ def test_fixed_parameter_is_refused_with_how_to_bake_it(inst):
     inst.s.exitInitializationMode()
     assert_step_refused(inst, "J_load")
     reset_and_reuse(inst)
+
+
+def test_start_loaded_without_an_equilibrium_is_reported(inst):
+    check_no_equilibrium(inst)
 
 
 @pytest.mark.parametrize("factor", [1.5, 1e7], ids=["1.5x_peak", "far_beyond"])
