@@ -17,7 +17,8 @@ CORE = Extension(
     sources=["fmu_src/reducer_fmu/engine/csrc/reducer_core.c",
              "fmu_src/reducer_fmu/engine/csrc/reducer_step.c",
              "fmu_src/reducer_fmu/engine/csrc/reducer_radau.c",
-             "fmu_src/reducer_fmu/engine/csrc/reducer_equilibrium.c"],
+             "fmu_src/reducer_fmu/engine/csrc/reducer_equilibrium.c",
+             "fmu_src/reducer_fmu/engine/csrc/reducer_mass.c"],
     depends=["fmu_src/reducer_fmu/engine/csrc/reducer_core.h"],
     # no FMA contraction: the package's core and a native FMU's (compiled by
     # fmu/native.py with the same flag) give the same results bit for bit

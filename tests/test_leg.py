@@ -220,17 +220,23 @@ def test_hip_and_ankle_can_go_through_their_own_fmu_instances(fmu):
 
 
 def test_the_leg_takes_a_native_fmu_built_for_the_knee(native_fmus, compact_fmu, tmp_path):
-    """A native FMU's J_load is built in: the leg refuses one built for another
-    link inertia and names the variant to bake; the variant built with the
-    knee's link inertia gives the Python FMU's run bit for bit."""
+    """A native FMU whose J_load is built in (the planetary's: its damping
+    follows the load inertia) is refused for another link inertia, naming the
+    variant to bake; the compact variant built with the knee's link inertia
+    gives the Python FMU's run bit for bit, and the compact FMU built with the
+    default J_load, whose J_load is tunable, gives that run to integration
+    accuracy."""
     with pytest.raises(ValueError, match=r"J_load.*--native.*--set J_load="):
-        run("squat", fmu=native_fmus["compact"], duration=0.01)
+        run("squat", fmu=native_fmus["planetary"], duration=0.01)
     J = link_inertias("squat")["knee"]
     knee = build_native(reducers.get("compact"), tmp_path, values={"J_load": J}, name="CompactKnee")
     nat, py = run("squat", fmu=knee, duration=0.05), run("squat", fmu=compact_fmu, duration=0.05)
+    tuned = run("squat", fmu=native_fmus["compact"], duration=0.05)
     assert np.abs(nat.tau_knee).max() > 10.0
     for series in ("tau_knee", "te", "phi_in"):
         np.testing.assert_array_equal(getattr(nat, series), getattr(py, series))
+        ref = getattr(nat, series)
+        np.testing.assert_allclose(getattr(tuned, series), ref, rtol=0, atol=1e-6 * np.abs(ref).max())
     np.testing.assert_array_equal(nat.q["knee"], py.q["knee"])
 
 

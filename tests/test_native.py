@@ -164,6 +164,38 @@ def test_study_scales_are_tunable_and_match_the_python_fmu(both):
             i.close()
 
 
+def test_j_load_is_tunable_where_it_follows_the_mass_matrix(both):
+    """Where J_load enters only the masses (the compact, the DDR) it stays a
+    parameter of the native FMU: a bench run at 3 x the built value gives
+    the Python FMU's to integration accuracy, and the flange inertia grows by
+    the difference. Where it also sets damping coefficients (the planetary,
+    the ring-plate) it is a constant."""
+    spec, nat, nat_dir = both[:3]
+    tunable = {"compact": True, "ddr": True, "planetary": False, "ringplate": False}[spec.name]
+    i = Instance(nat, nat_dir)
+    try:
+        is_param = i.md.modelVariables[i.vr["J_load"]].causality == "parameter"
+    finally:
+        i.close()
+    assert is_param == tunable
+    if not tunable:
+        return
+    J0 = spec.build({}).params["J_load"]
+    a, b = _pair(both, drive_mode=1, load_mode=1, J_load=3 * J0)
+    ref = Instance(nat, nat_dir)
+    ref.init(drive_mode=1, load_mode=1)
+    try:
+        ra = run(a, 60, 1e-4, lambda t: bench_inputs(spec))
+        rb = run(b, 60, 1e-4, lambda t: bench_inputs(spec))
+        scale = np.abs(ra).max(axis=0) + 1e-12
+        np.testing.assert_allclose(rb / scale, ra / scale, rtol=0, atol=200 * spec.default_tol)
+        (fl,), (fl0,) = b.get("flange_inertia"), ref.get("flange_inertia")
+        assert fl == pytest.approx(fl0 + 2 * J0, rel=1e-12) and a.get("flange_inertia")[0] == pytest.approx(fl, rel=1e-12)
+    finally:
+        for x in (a, b, ref):
+            x.close()
+
+
 def host_binary(tmp_path_factory):
     """tests/c_host/fmi2_host.c built with gcc (with AddressSanitizer when the
     toolchain has it: heap misuse inside the FMU then aborts the host)."""
@@ -317,14 +349,14 @@ def test_tunable_parameter_out_of_range_is_rejected_and_named(inst, name, value)
 
 def test_fixed_parameter_is_refused_with_how_to_bake_it(inst):
     inst.s.setupExperiment(startTime=0.0)
-    (j,) = inst.get("J_load")
-    inst.set(J_load=j)                       # its own value is accepted
-    set_rejected(inst, J_load=2 * j)
-    assert inst.get("J_load")[0] == j
-    assert any("J_load" in m and "--set J_load=" in m for s, m in inst.log if s == 3)
+    (j,) = inst.get("rated_torque")
+    inst.set(rated_torque=j)                       # its own value is accepted
+    set_rejected(inst, rated_torque=2 * j)
+    assert inst.get("rated_torque")[0] == j
+    assert any("rated_torque" in m and "--set rated_torque=" in m for s, m in inst.log if s == 3)
     inst.s.enterInitializationMode()
     inst.s.exitInitializationMode()
-    assert_step_refused(inst, "J_load")
+    assert_step_refused(inst, "rated_torque")
     reset_and_reuse(inst)
 
 

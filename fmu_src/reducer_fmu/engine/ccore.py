@@ -21,7 +21,7 @@ import numpy as np
 
 _HERE = Path(__file__).resolve().parent
 SOURCES = tuple(_HERE / "csrc" / f for f in ("reducer_core.c", "reducer_step.c", "reducer_radau.c",
-                                             "reducer_equilibrium.c"))
+                                             "reducer_equilibrium.c", "reducer_mass.c"))
 HEADER = _HERE / "csrc" / "reducer_core.h"
 
 _dp = ctypes.POINTER(ctypes.c_double)
@@ -89,6 +89,8 @@ def lib():
                             ("rc_loss_factor", 5), ("rc_friction_force", 4)):
             getattr(L, name).argtypes = [ctypes.c_double] * nargs
             getattr(L, name).restype = ctypes.c_double
+        L.rc_mass_derived.argtypes = [mp, _dp, _dp, _dp, _dp]
+        L.rc_mass_derived.restype = ctypes.c_int
         L.rc_static_equilibrium.argtypes = [mp, _dp, _dp, ctypes.c_int64, ctypes.c_double, _ip, _dp]
         L.rc_static_equilibrium.restype = ctypes.c_int
         L.rc_dead_zone.argtypes = [ctypes.c_double, ctypes.c_double, _ip]
@@ -160,6 +162,15 @@ class CoreModel:
     def elastic_stiffness(self, y, el_out, K):
         """The elastic Jacobian K = -dQ/dq from el_out's local stiffnesses."""
         lib().rc_elastic_stiffness(self.ref, _d(y), _d(el_out), _d(K))
+
+    def mass_derived(self, K_ff, K_diag):
+        """rc_mass_derived on this model's buffers (which must be a writable
+        copy): rewrites minv's free block and vel_scale; (status, omega_max, h_max)."""
+        w, h = ctypes.c_double(), ctypes.c_double()
+        st = lib().rc_mass_derived(self.ref, _d(np.ascontiguousarray(K_ff, dtype=float)),
+                                   _d(np.ascontiguousarray(K_diag, dtype=float)), ctypes.byref(w),
+                                   ctypes.byref(h))
+        return int(st), float(w.value), float(h.value)
 
     def static_equilibrium(self, y, u, max_iter: int, rtol: float):
         """rc_static_equilibrium on ``y`` (in place when it converges):

@@ -26,6 +26,12 @@ each scale and at all three changed together. The wrapper applies them at
 initialisation; at the built values it uses the built buffer unchanged. A
 scale whose model does not follow power laws stays a constant (the build says
 which entry broke them).
+
+J_load stays a parameter where it enters the packed model only through the
+masses (:func:`j_load_rules`): affine entries, plus the inverse mass matrix,
+the velocity error scales and the step limit, which the wrapper recomputes
+from the mass matrix (csrc/reducer_mass.c), all checked against rebuilt
+models.
 Of the reducer's extra outputs (``ReducerSpec.outputs``) a native FMU carries
 the element quantities (``ElementOutput``); the others are Python functions of
 the state and only in the Python FMU.
@@ -52,7 +58,7 @@ NATIVE_DIR = Path(__file__).resolve().parent / "csrc"
 WRAPPER = NATIVE_DIR / "fmi2_reducer.c"
 MAGIC = 0x52434D4F44454C31        # "RCMODEL1"
 (ROLE_INPUT, ROLE_OUTPUT, ROLE_SOLVER, ROLE_MODE, ROLE_FIXED_REAL, ROLE_FIXED_INT, ROLE_CALC,
- ROLE_EXTRA_REAL, ROLE_EXTRA_INT, ROLE_STUDY) = range(10)
+ ROLE_EXTRA_REAL, ROLE_EXTRA_INT, ROLE_STUDY, ROLE_JLOAD) = range(11)
 FORMAT = 4
 MODES = ("drive_mode", "load_mode", "start_loaded")
 SOLVER = ("tolerance", "max_step")
@@ -61,6 +67,9 @@ EXPONENTS = (-1.0, -0.5, 0.0, 0.5, 1.0)
 PROBES = (0.1, 0.5, 2.0, 10.0)          # scale / built scale, where inside the range
 COMBINED = (1.7, 0.6, 1.3)              # all three changed together
 RULE_RTOL = 1e-11
+J_PROBES = (0.5, 2.0)                   # J_load / built J_load
+DERIVED = ("minv", "vel_scale")         # rebuilt from the mass matrix (csrc/reducer_mass.c)
+DERIVED_RTOL = 1e-9
 
 
 class NotPowerLaw(ValueError):
@@ -82,9 +91,10 @@ def native_outputs(spec) -> tuple:
     return tuple(o for o in spec.outputs if isinstance(o.value, ElementOutput) and o.rate_of is None)
 
 
-def native_variables(spec, study=STUDY):
+def native_variables(spec, study=STUDY, j_load=True):
     """(Var, role, index) for each FMI variable in value-reference order;
-    ``study``: the study scales the FMU keeps tunable."""
+    ``study``: the study scales the FMU keeps tunable; ``j_load``: whether
+    J_load is."""
     rows = [(v, ROLE_INPUT, k) for k, v in enumerate(INPUTS)]
     rows += [(v, ROLE_OUTPUT, k) for k, v in enumerate(OUTPUTS)]
     rows += [(Var(o.name, "output", o.unit, o.description, display=o.display, integer=o.integer),
@@ -98,6 +108,8 @@ def native_variables(spec, study=STUDY):
             rows.append((v, ROLE_SOLVER, SOLVER.index(p.name)))
         elif p.name in study:
             rows.append((v, ROLE_STUDY, STUDY.index(p.name)))
+        elif p.name == "J_load" and j_load:
+            rows.append((v, ROLE_JLOAD, 0))
         else:
             rows.append((v, ROLE_FIXED_INT if v.integer else ROLE_FIXED_REAL, 0))
     rows += [(v, ROLE_CALC, k) for k, v in enumerate(CALCULATED)]
@@ -213,6 +225,72 @@ def study_rules(spec, values: dict, variants, lm0: float):
     return rules, srules, fixed
 
 
+def _close(x, ref, names, exempt=()) -> int:
+    """Index of the first entry of x not within DERIVED_RTOL of ref (of its
+    field's largest entry), -1 if none."""
+    size = np.zeros(x.size)
+    for name in set(names):
+        sel = names == name
+        size[sel] = max(np.abs(x[sel]).max(initial=0.0), np.abs(ref[sel]).max(initial=0.0))
+    with np.errstate(invalid="ignore"):
+        ok = (x == ref) | (np.abs(x - ref) <= DERIVED_RTOL * size) | np.isin(names, list(exempt))
+    bad = np.flatnonzero(~ok)
+    return int(bad[0]) if bad.size else -1
+
+
+def j_load_rules(spec, values: dict, variants, lm0: float):
+    """How J_load enters each variant: (rules, None) with per variant (F
+    entries and their slopes dF/dJ, the calculated parameters' slopes, the
+    free block and the diagonal of the stiffness at every element's largest
+    slope), or (None, reason) when J_load must stay a constant. Every other
+    entry is affine in J_load (masses), checked at 0.5 and 2 x the built
+    value; minv, vel_scale and the step limit follow from the mass matrix
+    (csrc/reducer_mass.c), whose result is checked against the rebuilt
+    models too."""
+    from ..engine import elements
+    J0 = float(variants[0][2].params["J_load"])
+    p = {q.name: q for q in spec.all_params}["J_load"]
+    probes = [r for r in J_PROBES if (J0 * r > p.lo or (not p.lo_open and J0 * r == p.lo)) and J0 * r <= p.hi]
+    if not (J0 > 0.0 and len(probes) == 2):
+        return None, f"built at J_load = {J0:g}: no room to probe it"
+    lms = {r: lost_motion(spec, {**values, "J_load": J0 * r}) for r in probes}
+    rules = []
+    for dm, lm_, m in variants:
+        F0, I0 = m.packed
+        names, idx = _fields(I0, F0.size)
+        built = {r: spec.build({**values, "drive_mode": dm, "load_mode": lm_, "J_load": J0 * r})
+                 for r in probes}
+        if any(not np.array_equal(b.packed[1], I0) for b in built.values()):
+            return None, "the model's layout changes with J_load"
+        r2 = probes[-1]
+        F2 = built[r2].packed[0]
+        with np.errstate(invalid="ignore"):
+            slope = np.where(F2 == F0, 0.0, (F2 - F0) / ((r2 - 1.0) * J0))
+        slope[np.isin(names, DERIVED)] = 0.0
+        s0 = _scalars(m, lm0)[1:]
+        cslope = (_scalars(built[r2], lms[r2])[1:] - s0) / ((r2 - 1.0) * J0)
+        A = m.arrays
+        K = elements.stiffness_matrix(A, use_max=True)
+        free = A.prescribed == 0
+        K_ff, K_diag = K[np.ix_(free, free)].copy(), np.diag(K).copy()
+        for r, b in built.items():
+            F = F0 + (r - 1.0) * J0 * slope
+            core = ccore.CoreModel(F, I0, name=m.name, method=m.method)
+            st, _, h = core.mass_derived(K_ff, K_diag)
+            bad = _close(F, b.packed[0], names)
+            if st != 0 or bad >= 0:
+                where = f"{names[bad]}[{idx[bad]}]" if bad >= 0 else "the mass matrix"
+                return None, f"{where} does not follow J_load affinely (masses) or through the mass matrix"
+            if abs(h - b.h_max) > DERIVED_RTOL * b.h_max:
+                return None, "the step limit does not follow J_load through the mass matrix"
+            calc = s0 + (r - 1.0) * J0 * cslope
+            if _close(calc, _scalars(b, lms[r])[1:], np.array(["calc"] * 4, dtype=object)) >= 0:
+                return None, "a calculated parameter is not affine in J_load"
+        nz = np.flatnonzero(slope)
+        rules.append((nz, slope[nz], cslope, K_ff, K_diag))
+    return rules, None
+
+
 def _resolved(spec, values: dict) -> dict:
     """Start value of every parameter: the model's resolved values with
     ``values`` applied, and the solver settings (checked against their range)."""
@@ -224,7 +302,7 @@ def _resolved(spec, values: dict) -> dict:
 
 
 def write_model_bin(path: Path, spec, values: dict, rows, variants, lm: float, rules=None,
-                    srules=None) -> dict:
+                    srules=None, jrules=None) -> dict:
     """resources/model.bin (layout read by fmi2_reducer.c's load_resources);
     returns the start value of every parameter."""
     resolved = _resolved(spec, values)
@@ -263,6 +341,13 @@ def write_model_bin(path: Path, spec, values: dict, rows, variants, lm: float, r
         for n in srules:
             sexp[:, STUDY.index(n)] = srules[n][k]
         chunks.append(sexp.astype("<f8").tobytes())
+        if jrules is None:
+            chunks.append(np.array([-1], dtype="<i8").tobytes())
+        else:
+            nz, sl, cs, K_ff, K_diag = jrules[k]
+            chunks += [np.array([nz.size, *nz], dtype="<i8").tobytes(), sl.astype("<f8").tobytes(),
+                       np.asarray(cs, dtype="<f8").tobytes(), np.array([K_ff.shape[0]], dtype="<i8").tobytes(),
+                       K_ff.astype("<f8").tobytes(), K_diag.astype("<f8").tobytes()]
     path.write_bytes(b"".join(chunks))
     return resolved
 
@@ -351,16 +436,19 @@ def build_native(spec, dest_dir, values: dict | None = None, name: str | None = 
     except Exception as e:           # the FMU must not carry a made-up number
         raise RuntimeError(f"{spec.fmu_name}: lost_motion could not be computed: {e}") from e
     rules, srules, fixed = study_rules(spec, model_values, variants, lm)
+    jrules, why = j_load_rules(spec, model_values, variants, lm)
+    if why:
+        fixed["J_load"] = why
     for n, why in fixed.items():
         print(f"note: {name}: {n} stays a constant in the native FMU ({why})", file=sys.stderr)
-    rows = native_variables(spec, study=tuple(rules))
+    rows = native_variables(spec, study=tuple(rules), j_load=jrules is not None)
     with tempfile.TemporaryDirectory(prefix="reducer_fmu_native_") as tmp:
         work = Path(tmp)
         (work / "resources").mkdir()
         (work / "binaries" / "linux64").mkdir(parents=True)
         (work / "sources").mkdir()
         resolved = write_model_bin(work / "resources" / "model.bin", spec, values, rows, variants, lm,
-                                   rules, srules)
+                                   rules, srules, jrules)
         compile_library(work / "binaries" / "linux64" / f"{name}.so", name)
         sources = []
         for f in (WRAPPER, *ccore.SOURCES, ccore.HEADER):

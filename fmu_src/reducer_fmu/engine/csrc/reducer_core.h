@@ -79,6 +79,17 @@ void rc_elastic_stiffness(const rc_model *A, const double *y, const double *el_o
 /* Gradient g [n] of orbit mesh e's deflection on flank +1 or -1 at y (TE left out). */
 void rc_orbit_gradient(const rc_model *A, int64_t e, const double *y, double flank, double *g);
 
+/* ---- derived from the mass matrix (reducer_mass.c) ---- */
+/* With A's mass (or mfull) and pos_scale set: the free block of A->minv
+ * (coupled models) and A->vel_scale rewritten in place (the caller's
+ * buffer), the highest natural frequency omega_max [rad/s] of
+ * K_ff x = w^2 M_ff x and the step limit h_max [s], as builder.compile
+ * derives them. K_ff: the free block (nf x nf) of the stiffness at every
+ * element's largest slope and ripple peak; K_diag: its full diagonal (n).
+ * Returns 0, 1 if M_ff is not positive definite, -1 without memory. */
+int rc_mass_derived(const rc_model *A, const double *K_ff, const double *K_diag, double *omega_max,
+                    double *h_max);
+
 /* ---- static equilibrium (reducer_equilibrium.c) ---- */
 enum { RC_EQ_OK, RC_EQ_SINGULAR, RC_EQ_NO_CONVERGENCE, RC_EQ_NO_MEMORY };
 /* Move y's free coordinates to the static equilibrium under u at y's speeds

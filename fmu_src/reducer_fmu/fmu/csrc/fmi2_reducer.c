@@ -21,7 +21,7 @@
 #include "reducer_core.h"
 
 enum { ROLE_INPUT, ROLE_OUTPUT, ROLE_SOLVER, ROLE_MODE, ROLE_FIXED_REAL, ROLE_FIXED_INT, ROLE_CALC,
-       ROLE_EXTRA_REAL, ROLE_EXTRA_INT, ROLE_STUDY };
+       ROLE_EXTRA_REAL, ROLE_EXTRA_INT, ROLE_STUDY, ROLE_JLOAD };
 #define FORMAT 4
 #define N_STUDY 3           /* stiffness_scale, backlash_scale, te_scale */
 #define N_SCALAR 5          /* h_max, then the N_CALC calculated parameters */
@@ -50,13 +50,17 @@ typedef struct {
     int64_t *rule;          /* study power laws: (F entry, scale) pairs, with */
     double *rule_exp;       /*   their exponents; F[i] = F0[i] (s / s_built)^p */
     double sexp[N_SCALAR][N_STUDY];     /* the same for h_max and calc */
+    int64_t n_jrule, nf;    /* J_load: n_jrule < 0 fixed; else F[jrule[j]] += dJ jslope[j], */
+    int64_t *jrule;         /*   calc += dJ cjslope, then minv, vel_scale, h_max from the */
+    double *jslope, cjslope[N_CALC];    /*   mass matrix (rc_mass_derived) with */
+    double *K_ff, *K_diag, *K_work;     /*   K_ff, K_diag x the stiffness scale */
     orbit_t *orb;
     rc_model A;
 } variant_t;
 
 /* what getFMUstate saves: the engine state and everything the step depends on */
 typedef struct {
-    double t, h, t_start, tol, fmi_tol, w0, rate_h, solver[2], in[N_IN], study[N_STUDY];
+    double t, h, t_start, tol, fmi_tol, w0, rate_h, solver[2], in[N_IN], study[N_STUDY], J_load;
     int64_t mode[3], initialized, has_fmi_tol, n_state, overload;
 } snap_t;
 
@@ -71,6 +75,7 @@ typedef struct {
     double radau_coef[RC_RADAU_NCOEF];
     double rated_torque, peak_torque;   /* the reducer's ratings [N*m] (fixed parameters) */
     double study_built[N_STUDY];        /* the scales the model was built at */
+    double J_built;                     /* the J_load it was built with */
     double *y, *u, *Q, *el, *dy, *ysave;
     snap_t s;
     char *errors;   /* MSG bytes per value reference; "" = no error */
@@ -181,6 +186,23 @@ static int load_resources(inst_t *c, const char *dir)
         for (int64_t r = 0; ok && r < m->n_rule; r++)
             ok = m->rule[2 * r] >= 0 && m->rule[2 * r] < m->nF && m->rule[2 * r + 1] >= 0
                 && m->rule[2 * r + 1] < N_STUDY;
+        ok = ok && read_i(f, &m->n_jrule, 1) && m->n_jrule >= -1 && m->n_jrule <= m->nF;
+        if (ok && m->n_jrule >= 0) {
+            m->jrule = malloc((size_t)(m->n_jrule + 1) * sizeof(int64_t));
+            m->jslope = malloc((size_t)(m->n_jrule + 1) * sizeof(double));
+            ok = m->jrule && m->jslope && read_i(f, m->jrule, (size_t)m->n_jrule)
+                && read_d(f, m->jslope, (size_t)m->n_jrule) && read_d(f, m->cjslope, N_CALC)
+                && read_i(f, &m->nf, 1) && m->nf >= 0 && m->nf <= m->n;
+            if (ok) {
+                m->K_ff = malloc((size_t)(m->nf * m->nf + 1) * sizeof(double));
+                m->K_diag = malloc((size_t)(m->n + 1) * sizeof(double));
+                m->K_work = malloc((size_t)(m->nf * m->nf + m->n + 1) * sizeof(double));
+                ok = m->K_ff && m->K_diag && m->K_work && read_d(f, m->K_ff, (size_t)(m->nf * m->nf))
+                    && read_d(f, m->K_diag, (size_t)m->n);
+            }
+            for (int64_t j = 0; ok && j < m->n_jrule; j++)
+                ok = m->jrule[j] >= 0 && m->jrule[j] < m->nF;
+        }
         if (ok) {
             memcpy(m->F0, m->F, (size_t)m->nF * sizeof(double));
             m->h_max0 = m->h_max;
@@ -206,6 +228,8 @@ static void free_inst(inst_t *c)
         free(c->variants[k].kin); free(c->variants[k].orb);
         free(c->variants[k].F); free(c->variants[k].I); free(c->variants[k].extra);
         free(c->variants[k].F0); free(c->variants[k].rule); free(c->variants[k].rule_exp);
+        free(c->variants[k].jrule); free(c->variants[k].jslope); free(c->variants[k].K_ff);
+        free(c->variants[k].K_diag); free(c->variants[k].K_work);
     }
     free(c->variants);
     free(c->vars);
@@ -225,6 +249,7 @@ static void defaults(inst_t *c)
         if (v->role == ROLE_SOLVER) c->s.solver[v->index] = v->start;
         if (v->role == ROLE_MODE) c->s.mode[v->index] = (int64_t)v->start;
         if (v->role == ROLE_STUDY) c->s.study[v->index] = c->study_built[v->index] = v->start;
+        if (v->role == ROLE_JLOAD) c->s.J_load = c->J_built = v->start;
         c->errors[(size_t)k * MSG] = 0;
     }
     c->cur = NULL;
@@ -382,8 +407,9 @@ static void apply_inputs(inst_t *c)
 }
 
 /* The current variant's buffer, step limit and calculated parameters at the
- * instance's study scales: the built ones where every scale is as built. */
-static void apply_study(inst_t *c)
+ * instance's study scales and J_load: the built ones where all are as built.
+ * Nonzero if the mass matrix with that J_load is not positive definite. */
+static int apply_study(inst_t *c)
 {
     variant_t *m = c->cur;
     double r[N_STUDY];
@@ -395,8 +421,9 @@ static void apply_study(inst_t *c)
     memcpy(m->F, m->F0, (size_t)m->nF * sizeof(double));
     m->h_max = m->h_max0;
     memcpy(m->calc, m->calc0, sizeof m->calc);
-    if (same)
-        return;
+    double dJ = m->n_jrule >= 0 ? c->s.J_load - c->J_built : 0.0;
+    if (same && dJ == 0.0)
+        return 0;
     for (int64_t j = 0; j < m->n_rule; j++)
         m->F[m->rule[2 * j]] *= pow(r[m->rule[2 * j + 1]], m->rule_exp[j]);
     for (int k = 0; k < N_STUDY; k++) {
@@ -404,6 +431,18 @@ static void apply_study(inst_t *c)
         for (int i = 0; i < N_CALC; i++)
             m->calc[i] *= pow(r[k], m->sexp[i + 1][k]);
     }
+    if (dJ == 0.0)
+        return 0;
+    for (int64_t j = 0; j < m->n_jrule; j++)
+        m->F[m->jrule[j]] += dJ * m->jslope[j];
+    for (int i = 0; i < N_CALC; i++)
+        m->calc[i] += dJ * m->cjslope[i];
+    double *Kf = m->K_work, *Kd = m->K_work + m->nf * m->nf, w;
+    for (int64_t i = 0; i < m->nf * m->nf; i++)
+        Kf[i] = m->K_ff[i] * r[0];          /* r[0]: stiffness_scale / built */
+    for (int64_t i = 0; i < m->n; i++)
+        Kd[i] = m->K_diag[i] * r[0];
+    return rc_mass_derived(&m->A, Kf, Kd, &w, &m->h_max);
 }
 
 static int select_variant(inst_t *c)
@@ -426,7 +465,8 @@ static int select_variant(inst_t *c)
                 if (!(c->work || c->radau) || !c->el)
                     return -1;
             }
-            apply_study(c);
+            if (apply_study(c) != 0)
+                return -1;
             if (c->radau)       /* a fresh start or a restored state: no carried Jacobian */
                 rc_radau_reset(c->radau);
             return 1;
@@ -558,7 +598,7 @@ static double link_torque(inst_t *c)
         free(Qs);
         free(els);
     }
-    return m->J_load * acc - c->s.in[IN_TAU_LINK];
+    return (m->n_jrule >= 0 ? c->s.J_load : m->J_load) * acc - c->s.in[IN_TAU_LINK];
 }
 
 static double tau_motor(inst_t *c)
@@ -633,6 +673,7 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
             break;
         case ROLE_SOLVER: value[k] = c->s.solver[v->index]; break;
         case ROLE_STUDY: value[k] = c->s.study[v->index]; break;
+        case ROLE_JLOAD: value[k] = c->s.J_load; break;
         case ROLE_FIXED_REAL: value[k] = v->start; break;
         case ROLE_CALC: value[k] = c->s.initialized ? c->cur->calc[v->index] : 0.0; break;
         case ROLE_EXTRA_REAL: value[k] = extra_output(c, v->index); break;
@@ -712,6 +753,8 @@ static fmi2Status set_value(inst_t *c, fmi2ValueReference vr, double x)
             c->s.solver[v->index] = x;
         else if (v->role == ROLE_STUDY)
             c->s.study[v->index] = x;
+        else if (v->role == ROLE_JLOAD)
+            c->s.J_load = x;
         else
             c->s.mode[v->index] = (int64_t)x;
     }
