@@ -237,12 +237,15 @@ def testbench(fmu_path, *, speed_rpm: float | None = None, load_nm: float | None
     params.update({k: v for k, v in sv.items() if k in params})
     ratio = params.get("ratio", float("nan"))
     t = res["time"]
-    over = np.flatnonzero(res["overload"])
-    if over.size:
-        print(f"warning: {Path(fmu_path).stem} {speed_rpm:g} rpm {load_nm:g} N·m: the reducer carried "
-              f"more than its peak_torque of {params.get('peak_torque', float('nan')):g} N·m "
-              f"(overload) from t = {t[over[0]]:.4g} s in {over.size} of {t.size} samples",
-              file=sys.stderr)
+    over = np.asarray(res["overload"]) != 0
+    for window, kind in ((t >= transient, "warning"), (t < transient, "note")):
+        hit = np.flatnonzero(over & window)
+        if hit.size:   # in the start-up transient (excluded from the analysis) a note, else a warning
+            where = "" if kind == "warning" else f" during the start-up transient (t < {transient:g} s)"
+            print(f"{kind}: {Path(fmu_path).stem} {speed_rpm:g} rpm {load_nm:g} N·m: the reducer carried "
+                  f"more than its peak_torque of {params.get('peak_torque', float('nan')):g} N·m "
+                  f"(overload){where} from t = {t[hit[0]]:.4g} s in {hit.size} of {int(window.sum())} "
+                  "samples", file=sys.stderr)
     exc = excitations(spec, params, speed_rpm) if spec is not None else []
     return BenchResult(str(fmu_path), speed_rpm, load_nm, dt, t, res["w_in"], res["w_load"],
                        res["tau_out"], res["tau_motor"], res["te"], res["phi_load"], t >= transient, ratio, exc,
