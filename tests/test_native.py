@@ -246,6 +246,29 @@ def test_plain_c_host_loads_runs_and_frees_100_times(host, both):
     assert vals == list(ref)
 
 
+def test_plain_c_host_runs_the_tuned_and_loaded_start(host, both):
+    """The run-time model changes (study scales, J_load where tunable) and the
+    static-equilibrium start in the plain C host: 20 cycles (under
+    AddressSanitizer where available), outputs equal to fmpy's run."""
+    spec = both[0]
+    i = Instance(both[1], both[2])
+    j_tunable = i.md.modelVariables[i.vr["J_load"]].causality == "parameter"
+    i.close()
+    params = {"drive_mode": 1, "load_mode": 1, "start_loaded": 1, "stiffness_scale": 1.5,
+              "backlash_scale": 0.5, "te_scale": 2.0}
+    if j_tunable:
+        params["J_load"] = 2.0 * spec.build({}).params["J_load"]
+    inputs = bench_inputs(spec)
+    vals, _ = host_run(host, both, 0.002, 1e-4, params, inputs, BENCH_OUT, repeat=20)
+    i = Instance(both[1], both[2])
+    try:
+        i.init(inputs=inputs, **params)
+        ref = run(i, 20, 1e-4)[-1]
+    finally:
+        i.close()
+    assert vals == list(ref)
+
+
 def test_million_steps_without_memory_growth_and_repeatable(host, native_fmus, tmp_path):
     """10^6 doSteps of 0.1 ms of the compact reducer at its bench point: peak
     resident memory grows by less than 10 MB after the first 1 %, and a
