@@ -199,3 +199,22 @@ def test_an_eccentric_error_strains_the_over_constrained_linkage_in_proportion()
     assert forces["dphi_s2", 2e-4] == pytest.approx(2 * forces["dphi_s2", 1e-4], rel=1e-3)
     m, st, _ = _at_rest({"backlash_scale": 0.0})
     assert st.el[m.layout["ecc"]["s1"], EL_FORCE] < 1e-6
+
+
+def test_loaded_start_moves_the_plates_at_their_rigid_centripetal_acceleration():
+    """The equilibrium at speed is taken along the rigid motion: every orbiting
+    plate accelerates at -e w^2 (cos, sin)(theta + phase) of its crank, every
+    other free DOF not at all (to 1e-9 of e w^2)."""
+    m = SPEC.build(dict(drive_mode=1, load_mode=1, J_load=SPEC.bench_J_load))
+    st = assembled_state(m, 0.0, W_IN / m.ratio)
+    st.u[m.ports["flange"]] = math.copysign(4000.0, -m.ratio)
+    static_equilibrium(m, st)
+    from reducer_fmu.engine.simulate import accelerations
+    a, n = accelerations(m, st), m.n_dof
+    scale = max(o.radius for o in m.orbits) * W_IN ** 2
+    for o in m.orbits:
+        th, w = st.y[o.crank], st.y[n + o.crank]
+        assert a[o.x] == pytest.approx(-o.radius * w * w * math.cos(th + o.phase), abs=1e-9 * scale)
+        assert a[o.y] == pytest.approx(-o.radius * w * w * math.sin(th + o.phase), abs=1e-9 * scale)
+    free = [i for i in range(n) if not m.arrays.prescribed[i] and all(i not in (o.x, o.y) for o in m.orbits)]
+    assert np.abs(a[free]).max() < 1e-9 * scale

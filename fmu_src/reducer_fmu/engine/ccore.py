@@ -91,7 +91,8 @@ def lib():
             getattr(L, name).restype = ctypes.c_double
         L.rc_mass_derived.argtypes = [mp, _dp, _dp, _dp, _dp]
         L.rc_mass_derived.restype = ctypes.c_int
-        L.rc_static_equilibrium.argtypes = [mp, _dp, _dp, ctypes.c_int64, ctypes.c_double, _ip, _dp]
+        L.rc_static_equilibrium.argtypes = [mp, _dp, _dp, ctypes.c_int64, _ip, _dp, ctypes.c_int64,
+                                            ctypes.c_double, _ip, _dp]
         L.rc_static_equilibrium.restype = ctypes.c_int
         L.rc_dead_zone.argtypes = [ctypes.c_double, ctypes.c_double, _ip]
         L.rc_dead_zone.restype = ctypes.c_double
@@ -172,12 +173,16 @@ class CoreModel:
                                    ctypes.byref(h))
         return int(st), float(w.value), float(h.value)
 
-    def static_equilibrium(self, y, u, max_iter: int, rtol: float):
-        """rc_static_equilibrium on ``y`` (in place when it converges):
+    def static_equilibrium(self, y, u, max_iter: int, rtol: float, orbits=()):
+        """rc_static_equilibrium on ``y`` (in place when it converges), the
+        ``orbits`` (model.orbits) at their rigid centripetal accelerations:
         (status RC_EQ_*, iterations, largest last correction in deflection scales)."""
         it, worst = ctypes.c_int64(), ctypes.c_double()
-        st = lib().rc_static_equilibrium(self.ref, _d(y), _d(u), int(max_iter), float(rtol),
-                                         ctypes.byref(it), ctypes.byref(worst))
+        dofs = np.array([[o.x, o.y, o.crank] for o in orbits] or np.zeros((0, 3)), dtype=np.int64)
+        geo = np.array([[o.radius, o.phase] for o in orbits] or np.zeros((0, 2)), dtype=np.float64)
+        st = lib().rc_static_equilibrium(self.ref, _d(y), _d(u), len(orbits),
+                                         np.ascontiguousarray(dofs).ctypes.data_as(_ip), _d(np.ascontiguousarray(geo)),
+                                         int(max_iter), float(rtol), ctypes.byref(it), ctypes.byref(worst))
         return int(st), int(it.value), float(worst.value)
 
     def advance(self, ws: "Workspace", y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):

@@ -4,11 +4,13 @@ A reducer assembled at its rigid kinematic position and then loaded goes
 through a load-step transient (every mesh and bearing rings, lightly damped,
 and backlash rattles until it decays). :func:`static_equilibrium` instead
 moves the free coordinates to where, at the state's current speeds and
-inputs, the generalised forces balance::
+inputs, the generalised forces balance the rigid motion's inertia::
 
-    Q_f(q, v) + u_f = 0        (free DOFs; then M a = 0)
+    Q_f(q, v) + u_f = (M a_rigid)_f     (free DOFs)
 
-Speeds are kept (a rigidly rotating reducer: the frame, damping and
+a_rigid is zero but on the pairs that orbit a crank (``model.orbits``: a
+ring-plate's plates), which move at their centripetal -e w^2 (cos, sin)(theta
++ phase). Speeds are kept (a rigidly rotating reducer: the frame, damping and
 transmission-error rate forces at those speeds are part of ``Q``). Prescribed
 coordinates are kept too. Solved by Newton's method with the elements'
 current stiffness as Jacobian; an element inside its backlash or clearance
@@ -58,7 +60,7 @@ def static_equilibrium(model: Model, state: State, *, max_iter: int = MAX_ITER, 
     Raises :class:`NoEquilibrium` if the free stiffness is singular (a free
     rigid-body mode: e.g. torque-driven input with a free load) or both fail.
     """
-    status, it, worst = core_of(model).static_equilibrium(state.y, state.u, max_iter, rtol)
+    status, it, worst = core_of(model).static_equilibrium(state.y, state.u, max_iter, rtol, model.orbits)
     if status == 1:
         raise _Singular(f"{model.name}: the free stiffness matrix is singular (a free rigid-body mode): "
                         "no static equilibrium under load")

@@ -92,13 +92,16 @@ int rc_mass_derived(const rc_model *A, const double *K_ff, const double *K_diag,
 
 /* ---- static equilibrium (reducer_equilibrium.c) ---- */
 enum { RC_EQ_OK, RC_EQ_SINGULAR, RC_EQ_NO_CONVERGENCE, RC_EQ_NO_MEMORY };
-/* Move y's free coordinates to the static equilibrium under u at y's speeds
- * (engine/equilibrium.py states the method): converged when every correction
+/* Move y's free coordinates to the equilibrium under u at y's speeds, the
+ * orbiting pairs at their rigid centripetal accelerations (n_orbits pairs:
+ * orbit_dofs x, y, crank and orbit_geometry radius, phase per pair;
+ * engine/equilibrium.py states the method): converged when every correction
  * is below rtol deflection scales or four spacings of its coordinate. y is
  * changed only on RC_EQ_OK. iterations: Newton iterations used; worst: the
  * last largest correction in deflection scales (for the message). */
-int rc_static_equilibrium(const rc_model *A, double *y, const double *u, int64_t max_iter, double rtol,
-                          int64_t *iterations, double *worst);
+int rc_static_equilibrium(const rc_model *A, double *y, const double *u, int64_t n_orbits,
+                          const int64_t *orbit_dofs, const double *orbit_geometry, int64_t max_iter,
+                          double rtol, int64_t *iterations, double *worst);
 
 rc_work *rc_work_new(const rc_model *A);
 void rc_work_free(rc_work *w);

@@ -1,5 +1,6 @@
-/* reducer_core: the static equilibrium under load, Q_f(q, v) + u_f = 0 on the
- * free coordinates at the state's speeds (engine/equilibrium.py states the
+/* reducer_core: the static equilibrium under load, Q_f(q, v) + u_f = (M a)_f
+ * on the free coordinates at the state's speeds, a the rigid accelerations
+ * (the orbiting pairs' centripetal ones; engine/equilibrium.py states the
  * method): Newton's method with the elements' current stiffness as Jacobian,
  * an element inside its backlash counted with its contact stiffness, the
  * step doubled while the residual does not change (a gap closing), an orbit
@@ -121,9 +122,29 @@ static double condition(const double *S, int64_t nf, const int64_t *piv, double 
     return a1 * inv1;
 }
 
+typedef struct { int64_t n; const int64_t *i; const double *d; } orbits_t;
+
+/* R -= (M a)_f with a the rigid acceleration of the orbiting pairs at y:
+ * -radius w^2 (cos, sin)(theta + phase), theta and w the crank's angle and speed. */
+static void orbit_inertia(const rc_model *A, const orbits_t *orb, const double *y, eq_work *w)
+{
+    int64_t n = A->n;
+    for (int64_t o = 0; o < orb->n; o++) {
+        int64_t dx = orb->i[3 * o], dy = orb->i[3 * o + 1], c = orb->i[3 * o + 2];
+        double r = orb->d[2 * o], ph = orb->d[2 * o + 1], om = y[n + c];
+        double ax = -r * om * om * cos(y[c] + ph), ay = -r * om * om * sin(y[c] + ph);
+        for (int64_t a = 0; a < w->nf; a++) {
+            int64_t i = w->free[a];
+            double mx = A->coupled ? A->mfull[i * n + dx] : (i == dx ? A->mass[i] : 0.0);
+            double my = A->coupled ? A->mfull[i * n + dy] : (i == dy ? A->mass[i] : 0.0);
+            w->R[a] -= mx * ax + my * ay;
+        }
+    }
+}
+
 /* One Newton solve from y under the load u; RC_EQ_* status. */
-static int newton(const rc_model *A, eq_work *w, double *y, const double *u, int64_t max_iter, double rtol,
-                  int64_t *iterations, double *worst)
+static int newton(const rc_model *A, eq_work *w, double *y, const double *u, const orbits_t *orb,
+                  int64_t max_iter, double rtol, int64_t *iterations, double *worst)
 {
     int64_t n = w->n, nf = w->nf;
     double *el = w->el, grow = 1.0;
@@ -141,6 +162,7 @@ static int newton(const rc_model *A, eq_work *w, double *y, const double *u, int
                 ELO(e, RC_EL_STIFFNESS) = A->el_k[3 * e] * ELO(e, RC_EL_KSCALE);
         for (int64_t a = 0; a < nf; a++)
             w->R[a] = w->Q[w->free[a]] + u[w->free[a]];
+        orbit_inertia(A, orb, y, w);
         int any_virtual = 0;
         for (int64_t e = 0; e < A->n_el; e++) {    /* orbit meshes inside their backlash */
             w->virt[e] = 0;
@@ -208,9 +230,11 @@ static int newton(const rc_model *A, eq_work *w, double *y, const double *u, int
     return RC_EQ_NO_CONVERGENCE;
 }
 
-int rc_static_equilibrium(const rc_model *A, double *y, const double *u, int64_t max_iter, double rtol,
-                          int64_t *iterations, double *worst)
+int rc_static_equilibrium(const rc_model *A, double *y, const double *u, int64_t n_orbits,
+                          const int64_t *orbit_dofs, const double *orbit_geometry, int64_t max_iter,
+                          double rtol, int64_t *iterations, double *worst)
 {
+    orbits_t orb = {n_orbits, orbit_dofs, orbit_geometry};
     eq_work w;
     if (eq_alloc(&w, A) != 0)
         return RC_EQ_NO_MEMORY;
@@ -222,7 +246,7 @@ int rc_static_equilibrium(const rc_model *A, double *y, const double *u, int64_t
     }
     memcpy(y1, y, (size_t)m * sizeof(double));
     *worst = 0.0;
-    int st = newton(A, &w, y1, u, max_iter, rtol, &it, worst);
+    int st = newton(A, &w, y1, u, &orb, max_iter, rtol, &it, worst);
     *iterations = it;
     if (st == RC_EQ_NO_CONVERGENCE) {
         /* load continuation: 100 x the load, where the contacts close, then
@@ -234,7 +258,7 @@ int rc_static_equilibrium(const rc_model *A, double *y, const double *u, int64_t
             double lam = k == 8 ? 1.0 : pow(10.0, 2.0 * (8 - k) / 8.0);
             for (int64_t i = 0; i < A->n; i++)
                 ul[i] = lam * u[i];
-            st = newton(A, &w, y1, ul, max_iter, rtol, &it, worst);
+            st = newton(A, &w, y1, ul, &orb, max_iter, rtol, &it, worst);
             *iterations += it;
             if (st != RC_EQ_OK) {
                 st = RC_EQ_NO_CONVERGENCE;

@@ -516,9 +516,16 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp)
     apply_inputs(c);
     c->s.w0 = c->y[n + m->i_fl];
     if (c->s.mode[MODE_START]) {    /* start from the static equilibrium under the inputs */
-        int64_t it;
-        double worst;
-        int st = rc_static_equilibrium(&m->A, c->y, c->u, 200, 1e-10, &it, &worst);
+        int64_t it, *od = malloc((size_t)(3 * m->n_orb + 1) * sizeof(int64_t));
+        double worst, *og = malloc((size_t)(2 * m->n_orb + 1) * sizeof(double));
+        for (int64_t o = 0; od && og && o < m->n_orb; o++) {
+            od[3 * o] = m->orb[o].x; od[3 * o + 1] = m->orb[o].y; od[3 * o + 2] = m->orb[o].crank;
+            og[2 * o] = m->orb[o].radius; og[2 * o + 1] = m->orb[o].phase;
+        }
+        int st = od && og ? rc_static_equilibrium(&m->A, c->y, c->u, m->n_orb, od, og, 200, 1e-10, &it, &worst)
+                          : RC_EQ_NO_MEMORY;
+        free(od);
+        free(og);
         if (st != RC_EQ_OK) {
             int vr = 0;
             for (int k = 0; k < c->n_var; k++)
