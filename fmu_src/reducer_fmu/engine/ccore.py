@@ -25,6 +25,8 @@ SOURCES = tuple(_HERE / "csrc" / f for f in ("reducer_core.c", "reducer_step.c",
 HEADER = _HERE / "csrc" / "reducer_core.h"
 
 _dp = ctypes.POINTER(ctypes.c_double)
+# rc_orbit (reducer_core.h): x, y, crank DOFs, radius, phase
+ORBIT_DTYPE = np.dtype([("x", "<i8"), ("y", "<i8"), ("crank", "<i8"), ("radius", "<f8"), ("phase", "<f8")])
 _ip = ctypes.POINTER(ctypes.c_int64)
 
 
@@ -91,7 +93,7 @@ def lib():
             getattr(L, name).restype = ctypes.c_double
         L.rc_mass_derived.argtypes = [mp, _dp, _dp, _dp, _dp]
         L.rc_mass_derived.restype = ctypes.c_int
-        L.rc_static_equilibrium.argtypes = [mp, _dp, _dp, ctypes.c_int64, _ip, _dp, ctypes.c_int64,
+        L.rc_static_equilibrium.argtypes = [mp, _dp, _dp, ctypes.c_int64, ctypes.c_void_p, ctypes.c_int64,
                                             ctypes.c_double, _ip, _dp]
         L.rc_static_equilibrium.restype = ctypes.c_int
         L.rc_dead_zone.argtypes = [ctypes.c_double, ctypes.c_double, _ip]
@@ -178,11 +180,9 @@ class CoreModel:
         ``orbits`` (model.orbits) at their rigid centripetal accelerations:
         (status RC_EQ_*, iterations, largest last correction in deflection scales)."""
         it, worst = ctypes.c_int64(), ctypes.c_double()
-        dofs = np.array([[o.x, o.y, o.crank] for o in orbits] or np.zeros((0, 3)), dtype=np.int64)
-        geo = np.array([[o.radius, o.phase] for o in orbits] or np.zeros((0, 2)), dtype=np.float64)
-        st = lib().rc_static_equilibrium(self.ref, _d(y), _d(u), len(orbits),
-                                         np.ascontiguousarray(dofs).ctypes.data_as(_ip), _d(np.ascontiguousarray(geo)),
-                                         int(max_iter), float(rtol), ctypes.byref(it), ctypes.byref(worst))
+        orb = np.array([(o.x, o.y, o.crank, o.radius, o.phase) for o in orbits], dtype=ORBIT_DTYPE)
+        st = lib().rc_static_equilibrium(self.ref, _d(y), _d(u), orb.size, orb.ctypes.data, int(max_iter),
+                                         float(rtol), ctypes.byref(it), ctypes.byref(worst))
         return int(st), int(it.value), float(worst.value)
 
     def advance(self, ws: "Workspace", y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out):

@@ -79,6 +79,16 @@ void rc_elastic_stiffness(const rc_model *A, const double *y, const double *el_o
 /* Gradient g [n] of orbit mesh e's deflection on flank +1 or -1 at y (TE left out). */
 void rc_orbit_gradient(const rc_model *A, int64_t e, const double *y, double flank, double *g);
 
+/* ---- dense linear algebra (reducer_radau.c) ---- */
+/* In-place LU of the n x n matrix S with partial pivoting (row swaps in piv;
+ * a zero pivot is left in place: check the diagonal), and the solve with it. */
+void rc_lu(double *S, int64_t n, int64_t *piv);
+void rc_lu_solve(const double *S, int64_t n, const int64_t *piv, double *b);
+
+/* A translation pair (DOFs x, y) that moves on a circle of ``radius`` about
+ * the angle of DOF ``crank`` under rigid kinematics (engine/model.py Orbit). */
+typedef struct { int64_t x, y, crank; double radius, phase; } rc_orbit;
+
 /* ---- derived from the mass matrix (reducer_mass.c) ---- */
 /* With A's mass (or mfull) and pos_scale set: the free block of A->minv
  * (coupled models) and A->vel_scale rewritten in place (the caller's
@@ -93,15 +103,14 @@ int rc_mass_derived(const rc_model *A, const double *K_ff, const double *K_diag,
 /* ---- static equilibrium (reducer_equilibrium.c) ---- */
 enum { RC_EQ_OK, RC_EQ_SINGULAR, RC_EQ_NO_CONVERGENCE, RC_EQ_NO_MEMORY };
 /* Move y's free coordinates to the equilibrium under u at y's speeds, the
- * orbiting pairs at their rigid centripetal accelerations (n_orbits pairs:
- * orbit_dofs x, y, crank and orbit_geometry radius, phase per pair;
- * engine/equilibrium.py states the method): converged when every correction
+ * n_orbits orbiting pairs at their rigid centripetal accelerations
+ * (engine/equilibrium.py states the method): converged when every correction
  * is below rtol deflection scales or four spacings of its coordinate. y is
  * changed only on RC_EQ_OK. iterations: Newton iterations used; worst: the
  * last largest correction in deflection scales (for the message). */
 int rc_static_equilibrium(const rc_model *A, double *y, const double *u, int64_t n_orbits,
-                          const int64_t *orbit_dofs, const double *orbit_geometry, int64_t max_iter,
-                          double rtol, int64_t *iterations, double *worst);
+                          const rc_orbit *orbits, int64_t max_iter, double rtol, int64_t *iterations,
+                          double *worst);
 
 rc_work *rc_work_new(const rc_model *A);
 void rc_work_free(rc_work *w);

@@ -62,50 +62,6 @@ static int eq_alloc(eq_work *w, const rc_model *A)
     return 0;
 }
 
-/* In-place LU of the nf x nf matrix S with partial pivoting; 0 if a pivot is exactly 0. */
-static int lu(double *S, int64_t nf, int64_t *piv)
-{
-    for (int64_t k = 0; k < nf; k++) {
-        int64_t p = k;
-        for (int64_t i = k + 1; i < nf; i++)
-            if (fabs(S[i * nf + k]) > fabs(S[p * nf + k]))
-                p = i;
-        piv[k] = p;
-        if (S[p * nf + k] == 0.0)
-            return 0;
-        if (p != k)
-            for (int64_t j = 0; j < nf; j++) {
-                double t = S[k * nf + j];
-                S[k * nf + j] = S[p * nf + j];
-                S[p * nf + j] = t;
-            }
-        for (int64_t i = k + 1; i < nf; i++) {
-            double f = S[i * nf + k] / S[k * nf + k];
-            S[i * nf + k] = f;
-            for (int64_t j = k + 1; j < nf; j++)
-                S[i * nf + j] -= f * S[k * nf + j];
-        }
-    }
-    return 1;
-}
-
-static void lu_solve(const double *S, int64_t nf, const int64_t *piv, double *b)
-{
-    for (int64_t k = 0; k < nf; k++) {
-        double t = b[k];
-        b[k] = b[piv[k]];
-        b[piv[k]] = t;
-    }
-    for (int64_t i = 0; i < nf; i++)
-        for (int64_t j = 0; j < i; j++)
-            b[i] -= S[i * nf + j] * b[j];
-    for (int64_t i = nf - 1; i >= 0; i--) {
-        for (int64_t j = i + 1; j < nf; j++)
-            b[i] -= S[i * nf + j] * b[j];
-        b[i] /= S[i * nf + i];
-    }
-}
-
 /* 1-norm condition number of the factored matrix (original 1-norm a1). */
 static double condition(const double *S, int64_t nf, const int64_t *piv, double a1, double *col)
 {
@@ -113,7 +69,7 @@ static double condition(const double *S, int64_t nf, const int64_t *piv, double 
     for (int64_t j = 0; j < nf; j++) {
         for (int64_t i = 0; i < nf; i++)
             col[i] = i == j ? 1.0 : 0.0;
-        lu_solve(S, nf, piv, col);
+        rc_lu_solve(S, nf, piv, col);
         double s = 0.0;
         for (int64_t i = 0; i < nf; i++)
             s += fabs(col[i]);
@@ -122,17 +78,16 @@ static double condition(const double *S, int64_t nf, const int64_t *piv, double 
     return a1 * inv1;
 }
 
-typedef struct { int64_t n; const int64_t *i; const double *d; } orbits_t;
-
 /* R -= (M a)_f with a the rigid acceleration of the orbiting pairs at y:
  * -radius w^2 (cos, sin)(theta + phase), theta and w the crank's angle and speed. */
-static void orbit_inertia(const rc_model *A, const orbits_t *orb, const double *y, eq_work *w)
+static void orbit_inertia(const rc_model *A, int64_t n_orb, const rc_orbit *orb, const double *y, eq_work *w)
 {
     int64_t n = A->n;
-    for (int64_t o = 0; o < orb->n; o++) {
-        int64_t dx = orb->i[3 * o], dy = orb->i[3 * o + 1], c = orb->i[3 * o + 2];
-        double r = orb->d[2 * o], ph = orb->d[2 * o + 1], om = y[n + c];
-        double ax = -r * om * om * cos(y[c] + ph), ay = -r * om * om * sin(y[c] + ph);
+    for (int64_t o = 0; o < n_orb; o++) {
+        int64_t dx = orb[o].x, dy = orb[o].y, c = orb[o].crank;
+        double om = y[n + c];
+        double ax = -orb[o].radius * om * om * cos(y[c] + orb[o].phase);
+        double ay = -orb[o].radius * om * om * sin(y[c] + orb[o].phase);
         for (int64_t a = 0; a < w->nf; a++) {
             int64_t i = w->free[a];
             double mx = A->coupled ? A->mfull[i * n + dx] : (i == dx ? A->mass[i] : 0.0);
@@ -143,8 +98,8 @@ static void orbit_inertia(const rc_model *A, const orbits_t *orb, const double *
 }
 
 /* One Newton solve from y under the load u; RC_EQ_* status. */
-static int newton(const rc_model *A, eq_work *w, double *y, const double *u, const orbits_t *orb,
-                  int64_t max_iter, double rtol, int64_t *iterations, double *worst)
+static int newton(const rc_model *A, eq_work *w, double *y, const double *u, int64_t n_orb,
+                  const rc_orbit *orb, int64_t max_iter, double rtol, int64_t *iterations, double *worst)
 {
     int64_t n = w->n, nf = w->nf;
     double *el = w->el, grow = 1.0;
@@ -162,7 +117,7 @@ static int newton(const rc_model *A, eq_work *w, double *y, const double *u, con
                 ELO(e, RC_EL_STIFFNESS) = A->el_k[3 * e] * ELO(e, RC_EL_KSCALE);
         for (int64_t a = 0; a < nf; a++)
             w->R[a] = w->Q[w->free[a]] + u[w->free[a]];
-        orbit_inertia(A, orb, y, w);
+        orbit_inertia(A, n_orb, orb, y, w);
         int any_virtual = 0;
         for (int64_t e = 0; e < A->n_el; e++) {    /* orbit meshes inside their backlash */
             w->virt[e] = 0;
@@ -198,9 +153,12 @@ static int newton(const rc_model *A, eq_work *w, double *y, const double *u, con
             a1 = fmax(a1, s);
         }
         memcpy(w->dq, w->R, (size_t)nf * sizeof(double));
-        int ok = lu(w->Kff, nf, w->piv);
+        rc_lu(w->Kff, nf, w->piv);
+        int ok = 1;
+        for (int64_t a = 0; ok && a < nf; a++)
+            ok = w->Kff[a * nf + a] != 0.0;
         if (ok)
-            lu_solve(w->Kff, nf, w->piv, w->dq);
+            rc_lu_solve(w->Kff, nf, w->piv, w->dq);
         for (int64_t a = 0; ok && a < nf; a++)
             ok = isfinite(w->dq[a]);
         if (!ok || condition(w->Kff, nf, w->piv, a1, w->col) > 1e14) {
@@ -231,10 +189,9 @@ static int newton(const rc_model *A, eq_work *w, double *y, const double *u, con
 }
 
 int rc_static_equilibrium(const rc_model *A, double *y, const double *u, int64_t n_orbits,
-                          const int64_t *orbit_dofs, const double *orbit_geometry, int64_t max_iter,
-                          double rtol, int64_t *iterations, double *worst)
+                          const rc_orbit *orbits, int64_t max_iter, double rtol, int64_t *iterations,
+                          double *worst)
 {
-    orbits_t orb = {n_orbits, orbit_dofs, orbit_geometry};
     eq_work w;
     if (eq_alloc(&w, A) != 0)
         return RC_EQ_NO_MEMORY;
@@ -246,7 +203,7 @@ int rc_static_equilibrium(const rc_model *A, double *y, const double *u, int64_t
     }
     memcpy(y1, y, (size_t)m * sizeof(double));
     *worst = 0.0;
-    int st = newton(A, &w, y1, u, &orb, max_iter, rtol, &it, worst);
+    int st = newton(A, &w, y1, u, n_orbits, orbits, max_iter, rtol, &it, worst);
     *iterations = it;
     if (st == RC_EQ_NO_CONVERGENCE) {
         /* load continuation: 100 x the load, where the contacts close, then
@@ -258,7 +215,7 @@ int rc_static_equilibrium(const rc_model *A, double *y, const double *u, int64_t
             double lam = k == 8 ? 1.0 : pow(10.0, 2.0 * (8 - k) / 8.0);
             for (int64_t i = 0; i < A->n; i++)
                 ul[i] = lam * u[i];
-            st = newton(A, &w, y1, ul, &orb, max_iter, rtol, &it, worst);
+            st = newton(A, &w, y1, ul, n_orbits, orbits, max_iter, rtol, &it, worst);
             *iterations += it;
             if (st != RC_EQ_OK) {
                 st = RC_EQ_NO_CONVERGENCE;

@@ -149,9 +149,10 @@ rc_radau *rc_radau_new(const rc_model *A, const double *coef)
     return w;
 }
 
-/* ---- dense LU with partial pivoting (radau._lu, _lu_solve), real and complex ---- */
+/* ---- dense LU with partial pivoting, real (rc_lu, rc_lu_solve: also the
+ * static equilibrium's) and complex ---- */
 
-static void lu_real(double *S, int64_t n, int64_t *piv)
+void rc_lu(double *S, int64_t n, int64_t *piv)
 {
     for (int64_t k = 0; k < n; k++) {
         int64_t p = k;
@@ -213,7 +214,7 @@ static void lu_cx(cx *S, int64_t n, int64_t *piv)
     }
 }
 
-static void lu_solve_real(const double *S, int64_t n, const int64_t *piv, double *b)
+void rc_lu_solve(const double *S, int64_t n, const int64_t *piv, double *b)
 {
     for (int64_t k = 0; k < n; k++) {
         int64_t p = piv[k];
@@ -317,7 +318,7 @@ static void solve_real(const rc_model *A, double lam, const double *S, const int
         }
         rhs_f[a] = acc;
     }
-    lu_solve_real(S, nf, piv, rhs_f);
+    rc_lu_solve(S, nf, piv, rhs_f);
     for (int64_t a = 0; a < nf; a++) {
         int64_t i = w->free_idx[a];
         z[i] = rhs_f[a];
@@ -456,7 +457,7 @@ int rc_radau_advance(const rc_model *A, rc_radau *w, double *y, const double *u,
         }
         if (fabs(h - h_fact) > 1e-6 * h) {
             assemble_real(A, U1 / h, Kc, S1, w);
-            lu_real(S1, w->nf, w->p1);
+            rc_lu(S1, w->nf, w->p1);
             assemble_cx(A, cx_div(cx_of(ALPHA, -BETA), cx_real(h)), Kc, S2, w);
             lu_cx(S2, w->nf, w->p2);
             h_fact = h;

@@ -39,7 +39,6 @@ enum { MODE_DRIVE, MODE_LOAD, MODE_START };
 
 typedef struct { int64_t role, index, open; double start, lo, hi; char name[64]; } var_t;
 /* open: bit 0 the lower bound is excluded, bit 1 the upper */
-typedef struct { int64_t x, y, crank; double radius, phase; } orbit_t;
 
 typedef struct {
     int64_t drive_mode, load_mode, n, i_in, i_fl, nF, nI, n_orb, radau, n_extra, n_rule;
@@ -54,7 +53,7 @@ typedef struct {
     int64_t *jrule;         /*   calc += dJ cjslope, then minv, vel_scale, h_max from the */
     double *jslope, cjslope[N_CALC];    /*   mass matrix (rc_mass_derived) with */
     double *K_ff, *K_diag, *K_work;     /*   K_ff, K_diag x the stiffness scale */
-    orbit_t *orb;
+    rc_orbit *orb;
     rc_model A;
 } variant_t;
 
@@ -163,7 +162,7 @@ static int load_resources(inst_t *c, const char *dir)
         if (!ok)
             break;
         m->kin = malloc((size_t)m->n * sizeof(double));
-        m->orb = calloc((size_t)(m->n_orb + 1), sizeof(orbit_t));
+        m->orb = calloc((size_t)(m->n_orb + 1), sizeof(rc_orbit));
         m->F = malloc((size_t)(m->nF + 1) * sizeof(double));
         m->I = malloc((size_t)m->nI * sizeof(int64_t));
         ok = m->kin && m->orb && m->F && m->I && read_d(f, m->kin, (size_t)m->n);
@@ -171,7 +170,7 @@ static int load_resources(inst_t *c, const char *dir)
             int64_t oi[3];
             double od[2];
             ok = read_i(f, oi, 3) && read_d(f, od, 2);
-            m->orb[o] = (orbit_t){oi[0], oi[1], oi[2], od[0], od[1]};
+            m->orb[o] = (rc_orbit){oi[0], oi[1], oi[2], od[0], od[1]};
         }
         ok = ok && read_d(f, m->F, (size_t)m->nF) && read_i(f, m->I, (size_t)m->nI)
             && rc_unpack(m->F, m->nF, m->I, m->nI, &m->A) == 0 && m->A.n == m->n;
@@ -345,13 +344,13 @@ static void refresh(inst_t *c)
     rc_internal_forces(&c->cur->A, c->y, c->Q, c->el, p);
 }
 
-static void orbit_pos(const orbit_t *o, double th, double *px, double *py)
+static void orbit_pos(const rc_orbit *o, double th, double *px, double *py)
 {
     *px = o->radius * (cos(th + o->phase) - cos(o->phase));
     *py = o->radius * (sin(th + o->phase) - sin(o->phase));
 }
 
-static void orbit_vel(const orbit_t *o, double th, double w, double *vx, double *vy)
+static void orbit_vel(const rc_orbit *o, double th, double w, double *vx, double *vy)
 {
     *vx = -o->radius * w * sin(th + o->phase);
     *vy = o->radius * w * cos(th + o->phase);
@@ -371,7 +370,7 @@ static void rigid_move(inst_t *c, double dq, double dw)
         c->y[n + i] += m->kin[i] * dw;
     }
     for (int64_t o = 0; o < m->n_orb && o < 64; o++) {
-        const orbit_t *b = &m->orb[o];
+        const rc_orbit *b = &m->orb[o];
         double p0x, p0y, v0x, v0y, p1x, p1y, v1x, v1y;
         orbit_pos(b, th0[o], &p0x, &p0y);
         orbit_vel(b, th0[o], w0[o], &v0x, &v0y);
@@ -506,7 +505,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp)
         c->y[n + i] = m->kin[i] * w_out;
     }
     for (int64_t o = 0; o < m->n_orb; o++) {
-        const orbit_t *b = &m->orb[o];
+        const rc_orbit *b = &m->orb[o];
         orbit_pos(b, c->y[b->crank], &c->y[b->x], &c->y[b->y]);
         orbit_vel(b, c->y[b->crank], c->y[n + b->crank], &c->y[n + b->x], &c->y[n + b->y]);
     }
@@ -516,16 +515,9 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp)
     apply_inputs(c);
     c->s.w0 = c->y[n + m->i_fl];
     if (c->s.mode[MODE_START]) {    /* start from the static equilibrium under the inputs */
-        int64_t it, *od = malloc((size_t)(3 * m->n_orb + 1) * sizeof(int64_t));
-        double worst, *og = malloc((size_t)(2 * m->n_orb + 1) * sizeof(double));
-        for (int64_t o = 0; od && og && o < m->n_orb; o++) {
-            od[3 * o] = m->orb[o].x; od[3 * o + 1] = m->orb[o].y; od[3 * o + 2] = m->orb[o].crank;
-            og[2 * o] = m->orb[o].radius; og[2 * o + 1] = m->orb[o].phase;
-        }
-        int st = od && og ? rc_static_equilibrium(&m->A, c->y, c->u, m->n_orb, od, og, 200, 1e-10, &it, &worst)
-                          : RC_EQ_NO_MEMORY;
-        free(od);
-        free(og);
+        int64_t it;
+        double worst;
+        int st = rc_static_equilibrium(&m->A, c->y, c->u, m->n_orb, m->orb, 200, 1e-10, &it, &worst);
         if (st != RC_EQ_OK) {
             int vr = 0;
             for (int k = 0; k < c->n_var; k++)
