@@ -230,13 +230,11 @@ def host_run(host, both, t_end, H, params, inputs, outputs, repeat=1, env=None):
     return vals, rss
 
 
-def test_plain_c_host_loads_runs_and_frees_100_times(host, both):
-    """No Python in the host's process; 100 instantiate-run-free cycles (under
-    AddressSanitizer where available); the outputs equal fmpy's run of the
-    same FMU through the same communication points."""
-    spec = both[0]
-    params, inputs = {"drive_mode": 1, "load_mode": 1}, bench_inputs(spec)
-    vals, _ = host_run(host, both, 0.002, 1e-4, params, inputs, BENCH_OUT, repeat=100)
+def host_equals_fmpy(host, both, params, repeat):
+    """The plain C host's outputs after 2 ms of the bench (``repeat``
+    instantiate-run-free cycles) equal fmpy's run through the same points."""
+    inputs = bench_inputs(both[0])
+    vals, _ = host_run(host, both, 0.002, 1e-4, params, inputs, BENCH_OUT, repeat=repeat)
     i = Instance(both[1], both[2])
     try:
         i.init(inputs=inputs, **params)
@@ -244,6 +242,13 @@ def test_plain_c_host_loads_runs_and_frees_100_times(host, both):
     finally:
         i.close()
     assert vals == list(ref)
+
+
+def test_plain_c_host_loads_runs_and_frees_100_times(host, both):
+    """No Python in the host's process; 100 instantiate-run-free cycles (under
+    AddressSanitizer where available); the outputs equal fmpy's run of the
+    same FMU through the same communication points."""
+    host_equals_fmpy(host, both, {"drive_mode": 1, "load_mode": 1}, repeat=100)
 
 
 def test_plain_c_host_runs_the_tuned_and_loaded_start(host, both):
@@ -258,15 +263,7 @@ def test_plain_c_host_runs_the_tuned_and_loaded_start(host, both):
               "backlash_scale": 0.5, "te_scale": 2.0}
     if j_tunable:
         params["J_load"] = 2.0 * spec.build({}).params["J_load"]
-    inputs = bench_inputs(spec)
-    vals, _ = host_run(host, both, 0.002, 1e-4, params, inputs, BENCH_OUT, repeat=20)
-    i = Instance(both[1], both[2])
-    try:
-        i.init(inputs=inputs, **params)
-        ref = run(i, 20, 1e-4)[-1]
-    finally:
-        i.close()
-    assert vals == list(ref)
+    host_equals_fmpy(host, both, params, repeat=20)
 
 
 def test_million_steps_without_memory_growth_and_repeatable(host, native_fmus, tmp_path):

@@ -145,6 +145,18 @@ def _fields(I, nF: int):
     return names, index
 
 
+def _within(x, ref, names, rtol: float, exempt=()) -> np.ndarray:
+    """Mask of the entries of x equal to ref, or within rtol of the largest
+    entry of their field in either (``names``: each entry's field), or in an
+    ``exempt`` field."""
+    size = np.zeros(x.size)
+    for name in set(names):
+        sel = names == name
+        size[sel] = max(np.abs(x[sel]).max(initial=0.0), np.abs(ref[sel]).max(initial=0.0))
+    with np.errstate(invalid="ignore"):
+        return (x == ref) | (np.abs(x - ref) <= rtol * size) | np.isin(names, list(exempt))
+
+
 def _exponents(x0, xr: dict, what, field=None, weights=()) -> np.ndarray:
     """Per entry the exponent p with xr[r] = x0 * r**p for every probe r, to
     RULE_RTOL of the largest entry of its field (``field``: each entry's field
@@ -153,7 +165,6 @@ def _exponents(x0, xr: dict, what, field=None, weights=()) -> np.ndarray:
     the exponent they follow at 2 x the built value, unchecked."""
     x0 = np.asarray(x0, dtype=float)
     field = np.array(["scalar"] * x0.size, dtype=object) if field is None else field
-    exempt = np.isin(field, list(weights))
     p = np.zeros(x0.size)
     r2 = 2.0 if 2.0 in xr else max(xr, key=lambda r: abs(np.log(r)))
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -161,13 +172,7 @@ def _exponents(x0, xr: dict, what, field=None, weights=()) -> np.ndarray:
     for i in np.flatnonzero((x0 != 0.0) & np.isfinite(x0) & np.isfinite(est)):
         p[i] = min(EXPONENTS, key=lambda e: abs(e - est[i]))
     for r, x in xr.items():
-        pred = x0 * np.power(r, p)
-        size = np.zeros(x0.size)
-        for name in set(field):
-            sel = field == name
-            size[sel] = max(np.abs(x0[sel]).max(initial=0.0), np.abs(x[sel]).max(initial=0.0))
-        with np.errstate(invalid="ignore"):
-            ok = (x == pred) | (np.abs(x - pred) <= RULE_RTOL * size) | exempt
+        ok = _within(x, x0 * np.power(r, p), field, RULE_RTOL, weights)
         if not ok.all():
             i = int(np.flatnonzero(~ok)[0])
             raise NotPowerLaw(f"{what(i)}: {x0[i]!r} at the built value, {x[i]!r} at {r:g} x it "
@@ -178,10 +183,11 @@ def _exponents(x0, xr: dict, what, field=None, weights=()) -> np.ndarray:
 WEIGHTS = ("pos_scale", "vel_scale")
 
 
-def study_rules(spec, values: dict, variants, lm0: float):
+def study_rules(spec, values: dict, variants, scalars):
     """The study scales' power laws (module docstring): ({name: [per variant
     exponents of F]}, {name: [per variant exponents of the scalars]}) for the
-    scales that follow them, and {name: reason} for those that stay constant."""
+    scales that follow them, and {name: reason} for those that stay constant.
+    ``scalars``: each variant's :func:`_scalars`."""
     resolved = dict(variants[0][2].params)
     table = {p.name: p for p in spec.all_params}
     rules, srules, fixed = {}, {}, {}
@@ -194,7 +200,7 @@ def study_rules(spec, values: dict, variants, lm0: float):
         try:
             per_f, per_s = [], []
             lms = {r: lost_motion(spec, {**values, name: s0 * r}) for r in probes}
-            for dm, lm_, m in variants:
+            for (dm, lm_, m), s0_ in zip(variants, scalars):
                 F0, I0 = m.packed
                 Fr, Sr = {}, {}
                 for r in probes:
@@ -205,7 +211,7 @@ def study_rules(spec, values: dict, variants, lm0: float):
                 names, idx = _fields(I0, F0.size)
                 per_f.append(_exponents(F0, Fr, lambda i: f"{name}: {names[i]}[{idx[i]}]", names,
                                         WEIGHTS))
-                per_s.append(_exponents(_scalars(m, lm0), Sr, lambda i: f"{name}: scalar {i}"))
+                per_s.append(_exponents(s0_, Sr, lambda i: f"{name}: scalar {i}"))
             rules[name], srules[name] = per_f, per_s
         except NotPowerLaw as e:
             fixed[name] = str(e)
@@ -225,20 +231,14 @@ def study_rules(spec, values: dict, variants, lm0: float):
     return rules, srules, fixed
 
 
-def _close(x, ref, names, exempt=()) -> int:
+def _close(x, ref, names) -> int:
     """Index of the first entry of x not within DERIVED_RTOL of ref (of its
     field's largest entry), -1 if none."""
-    size = np.zeros(x.size)
-    for name in set(names):
-        sel = names == name
-        size[sel] = max(np.abs(x[sel]).max(initial=0.0), np.abs(ref[sel]).max(initial=0.0))
-    with np.errstate(invalid="ignore"):
-        ok = (x == ref) | (np.abs(x - ref) <= DERIVED_RTOL * size) | np.isin(names, list(exempt))
-    bad = np.flatnonzero(~ok)
+    bad = np.flatnonzero(~_within(x, ref, names, DERIVED_RTOL))
     return int(bad[0]) if bad.size else -1
 
 
-def j_load_rules(spec, values: dict, variants, lm0: float):
+def j_load_rules(spec, values: dict, variants, scalars):
     """How J_load enters each variant: (rules, None) with per variant (F
     entries and their slopes dF/dJ, the calculated parameters' slopes, the
     free block and the diagonal of the stiffness at every element's largest
@@ -246,7 +246,7 @@ def j_load_rules(spec, values: dict, variants, lm0: float):
     entry is affine in J_load (masses), checked at 0.5 and 2 x the built
     value; minv, vel_scale and the step limit follow from the mass matrix
     (csrc/reducer_mass.c), whose result is checked against the rebuilt
-    models too."""
+    models too. ``scalars``: each variant's :func:`_scalars`."""
     from ..engine import elements
     J0 = float(variants[0][2].params["J_load"])
     p = {q.name: q for q in spec.all_params}["J_load"]
@@ -255,7 +255,7 @@ def j_load_rules(spec, values: dict, variants, lm0: float):
         return None, f"built at J_load = {J0:g}: no room to probe it"
     lms = {r: lost_motion(spec, {**values, "J_load": J0 * r}) for r in probes}
     rules = []
-    for dm, lm_, m in variants:
+    for (dm, lm_, m), sc in zip(variants, scalars):
         F0, I0 = m.packed
         names, idx = _fields(I0, F0.size)
         built = {r: spec.build({**values, "drive_mode": dm, "load_mode": lm_, "J_load": J0 * r})
@@ -267,7 +267,7 @@ def j_load_rules(spec, values: dict, variants, lm0: float):
         with np.errstate(invalid="ignore"):
             slope = np.where(F2 == F0, 0.0, (F2 - F0) / ((r2 - 1.0) * J0))
         slope[np.isin(names, DERIVED)] = 0.0
-        s0 = _scalars(m, lm0)[1:]
+        s0 = sc[1:]
         cslope = (_scalars(built[r2], lms[r2])[1:] - s0) / ((r2 - 1.0) * J0)
         A = m.arrays
         K = elements.stiffness_matrix(A, use_max=True)
@@ -301,10 +301,11 @@ def _resolved(spec, values: dict) -> dict:
     return out
 
 
-def write_model_bin(path: Path, spec, values: dict, rows, variants, lm: float, rules=None,
+def write_model_bin(path: Path, spec, values: dict, rows, variants, scalars, rules=None,
                     srules=None, jrules=None) -> dict:
     """resources/model.bin (layout read by fmi2_reducer.c's load_resources);
-    returns the start value of every parameter."""
+    returns the start value of every parameter. ``scalars``: each variant's
+    :func:`_scalars`."""
     resolved = _resolved(spec, values)
     rules, srules = rules or {}, srules or {}
     chunks = [np.array([MAGIC, FORMAT, len(rows)], dtype="<i8").tobytes(),
@@ -319,13 +320,11 @@ def write_model_bin(path: Path, spec, values: dict, rows, variants, lm: float, r
                    np.array([start, v.lo, v.hi], dtype="<f8").tobytes(),
                    np.array([len(name)], dtype="<i8").tobytes(), name]
     chunks.append(np.array([len(variants)], dtype="<i8").tobytes())
-    for dm, lm_, m in variants:
+    for k, ((dm, lm_, m), sc) in enumerate(zip(variants, scalars)):
         F, I = m.packed
-        c = coupling(m)
         chunks.append(np.array([dm, lm_, m.n_dof, m.ports["input"], m.ports["flange"], F.size, I.size,
                                 len(m.orbits), int(m.method == "radau")], dtype="<i8").tobytes())
-        chunks.append(np.array([m.ratio, m.h_max, m.params.get("J_load", 0.0), c.stiffness,
-                                c.input_inertia, c.flange_inertia, lm], dtype="<f8").tobytes())
+        chunks.append(np.array([m.ratio, sc[0], m.params.get("J_load", 0.0), *sc[1:]], dtype="<f8").tobytes())
         extra = [(o.value.element(m), o.value.column) for o in native_outputs(spec)]
         chunks.append(np.array([len(extra), *np.ravel(extra)], dtype="<i8").tobytes())
         chunks.append(np.asarray(m.kinematics, dtype="<f8").tobytes())
@@ -333,7 +332,6 @@ def write_model_bin(path: Path, spec, values: dict, rows, variants, lm: float, r
             chunks += [np.array([o.x, o.y, o.crank], dtype="<i8").tobytes(),
                        np.array([o.radius, o.phase], dtype="<f8").tobytes()]
         chunks += [F.astype("<f8").tobytes(), I.astype("<i8").tobytes()]
-        k = [j for j, v in enumerate(variants) if v[0] == dm and v[1] == lm_][0]
         rows_ = [(i, STUDY.index(n), rules[n][k][i]) for n in rules for i in np.flatnonzero(rules[n][k])]
         chunks.append(np.array([len(rows_), *[x for i, n, _ in rows_ for x in (i, n)]], dtype="<i8").tobytes())
         chunks.append(np.array([p for _, _, p in rows_], dtype="<f8").tobytes())
@@ -435,8 +433,9 @@ def build_native(spec, dest_dir, values: dict | None = None, name: str | None = 
         lm = lost_motion(spec, model_values)
     except Exception as e:           # the FMU must not carry a made-up number
         raise RuntimeError(f"{spec.fmu_name}: lost_motion could not be computed: {e}") from e
-    rules, srules, fixed = study_rules(spec, model_values, variants, lm)
-    jrules, why = j_load_rules(spec, model_values, variants, lm)
+    scalars = [_scalars(m, lm) for _, _, m in variants]
+    rules, srules, fixed = study_rules(spec, model_values, variants, scalars)
+    jrules, why = j_load_rules(spec, model_values, variants, scalars)
     if why:
         fixed["J_load"] = why
     for n, why in fixed.items():
@@ -447,7 +446,7 @@ def build_native(spec, dest_dir, values: dict | None = None, name: str | None = 
         (work / "resources").mkdir()
         (work / "binaries" / "linux64").mkdir(parents=True)
         (work / "sources").mkdir()
-        resolved = write_model_bin(work / "resources" / "model.bin", spec, values, rows, variants, lm,
+        resolved = write_model_bin(work / "resources" / "model.bin", spec, values, rows, variants, scalars,
                                    rules, srules, jrules)
         compile_library(work / "binaries" / "linux64" / f"{name}.so", name)
         sources = []

@@ -29,10 +29,9 @@ status. Therefore nothing here raises into pythonfmu:
 - a step after which the reducer carries more than its ``peak_torque``
   (``tau_out``) is computed and sets the ``overload`` output; the first such
   step logs one line at fmi2Warning status naming the torque, its value and
-  the allowed range (a step that diverges names the input torque beyond the
-  rating in its error line)
-  (pythonfmu's doStep can only return OK or Discard, so the step returns OK;
-  the native FMU returns fmi2Warning).
+  the allowed range, and returns OK (pythonfmu's doStep can report only OK
+  or Discard; the native FMU returns fmi2Warning). A step that diverges names
+  the input torque beyond the rating in its error line.
 Outputs are never NaN.
 
 Everything reducer-specific comes from the model's contract fields (ports,
