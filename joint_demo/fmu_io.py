@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import math
-from ctypes import POINTER, c_double, c_int, c_size_t, c_void_p
+from ctypes import CFUNCTYPE, addressof, c_double, c_int, c_size_t, c_void_p, cast
 from pathlib import Path
 
 from fmpy import extract, read_model_description
@@ -88,19 +88,18 @@ class ReducerFMU:
         self._vr_i = (fmi2ValueReference * len(self.int_names))(
             *[self.var[n].valueReference for n in self.int_names])
         self._val_i = (fmi2Integer * len(self.int_names))()
-        # the library's own functions: fmpy's wrappers add a Python call, an
-        # argument check and a logging hook to each of the four calls per step
+        # the library's own functions, as private function pointers taking the
+        # buffers' addresses: fmpy's wrappers add a Python call, an argument
+        # check and a logging hook to each of the four calls per step
         dll = self.s.dll
-        self._set_real, self._do_step = dll.fmi2SetReal, dll.fmi2DoStep
-        self._get_real, self._get_integer = dll.fmi2GetReal, dll.fmi2GetInteger
-        for f in (self._set_real, self._get_real, self._get_integer):
-            f.restype = c_int
-        self._set_real.argtypes = [c_void_p, POINTER(fmi2ValueReference), c_size_t, POINTER(fmi2Real)]
-        self._get_real.argtypes = [c_void_p, POINTER(fmi2ValueReference), c_size_t, POINTER(fmi2Real)]
-        self._get_integer.argtypes = [c_void_p, POINTER(fmi2ValueReference), c_size_t,
-                                      POINTER(fmi2Integer)]
-        self._do_step.restype = c_int
-        self._do_step.argtypes = [c_void_p, c_double, c_double, c_int]
+        buf = [c_void_p, c_void_p, c_size_t, c_void_p]
+        self._set_real = _function(dll.fmi2SetReal, c_int, buf)
+        self._get_real = _function(dll.fmi2GetReal, c_int, buf)
+        self._get_integer = _function(dll.fmi2GetInteger, c_int, buf)
+        self._do_step = _function(dll.fmi2DoStep, c_int, [c_void_p, c_double, c_double, c_int])
+        self._args_in = (self.s.component, addressof(self._vr_in), len(self.vr_in), addressof(self._val_in))
+        self._args_r = (self.s.component, addressof(self._vr_r), len(self.real_names), addressof(self._val_r))
+        self._args_i = (self.s.component, addressof(self._vr_i), len(self.int_names), addressof(self._val_i))
 
     def _set(self, name, value):
         v = self.var[name]
@@ -132,26 +131,24 @@ class ReducerFMU:
     def step(self, t: float, H: float, tau_in: float, phi_out: float, w_out: float,
              tau_link: float = 0.0) -> dict:
         """One doStep; ``tau_link`` is used in load_mode 2 (interface coupling)."""
-        c = self.s.component
         v = self._val_in
         v[0], v[1], v[2] = tau_in, phi_out, w_out
         if self.link_mode:
             v[3] = tau_link
-        st = self._set_real(c, self._vr_in, len(self.vr_in), v)
+        st = self._set_real(*self._args_in)
         if st <= FMI2_WARNING:
-            st = self._do_step(c, t, H, 1)
+            st = self._do_step(self.s.component, t, H, 1)
         if st > FMI2_WARNING:
             raise FmuError(f"doStep at t = {t:.6g} s failed with status {st} "
                            f"({STATUS.get(st, '?')}); FMU log: " + "; ".join(m for _, m in self.log[-3:]))
         return self.outputs()
 
     def outputs(self) -> dict:
-        c = self.s.component
-        st = self._get_real(c, self._vr_r, len(self.real_names), self._val_r)
-        out = dict(zip(self.real_names, self._val_r))
+        st = self._get_real(*self._args_r)
+        out = dict(zip(self.real_names, self._val_r[:]))
         if self.int_names and st <= FMI2_WARNING:
-            st = self._get_integer(c, self._vr_i, len(self.int_names), self._val_i)
-            out.update(zip(self.int_names, self._val_i))
+            st = self._get_integer(*self._args_i)
+            out.update(zip(self.int_names, self._val_i[:]))
         if st > FMI2_WARNING:
             raise FmuError(f"reading the outputs failed with status {st} ({STATUS.get(st, '?')}); "
                            "FMU log: " + "; ".join(m for _, m in self.log[-3:]))
@@ -169,6 +166,12 @@ class ReducerFMU:
     def close(self):
         # keep the library loaded: pythonfmu's export library does not survive unloading
         self.s.fmi2FreeInstance(self.s.component)
+
+
+def _function(f, restype, argtypes):
+    """A private ctypes function object for the library function ``f`` (the
+    library's own objects keep the argument types fmpy gave them)."""
+    return CFUNCTYPE(restype, *argtypes)(cast(f, c_void_p).value)
 
 
 def _start(v):

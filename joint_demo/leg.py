@@ -86,16 +86,20 @@ def load(*, knee: str = "fmu", fmu_joints=None, ratio: float = DEFAULT_RATIO,
     return Leg(m, tuple(fmu_joints), ratio, qadr, dadr, act, gear)
 
 
-def squat_pose(knee: float):
+def squat_pose(knee):
     """Hip, knee, ankle angles and slide position with the foot flat on the
-    ground directly below the hip, for a knee flexion ``knee`` [rad]."""
-    if not 0.0 <= knee < math.pi:
+    ground directly below the hip, for a knee flexion ``knee`` [rad] (a
+    number, or an array of them: then four arrays)."""
+    k = np.asarray(knee, dtype=float)
+    if not np.all((0.0 <= k) & (k < math.pi)):
         raise ValueError(f"knee = {knee!r} must be in [0, pi)")
-    D = math.sqrt(L_THIGH ** 2 + L_SHANK ** 2 + 2 * L_THIGH * L_SHANK * math.cos(knee))
-    hip = math.asin(L_SHANK * math.sin(knee) / D)
-    ankle = knee - hip
+    D = np.sqrt(L_THIGH ** 2 + L_SHANK ** 2 + 2 * L_THIGH * L_SHANK * np.cos(k))
+    hip = np.arcsin(L_SHANK * np.sin(k) / D)
+    ankle = k - hip
     slide = D + ANKLE_HEIGHT - HIP_STANDING
-    return hip, knee, ankle, slide
+    if k.ndim == 0:
+        return float(hip), float(k), float(ankle), float(slide)
+    return hip, k, ankle, slide
 
 
 def squat_slide_rate(knee: float) -> float:

@@ -62,19 +62,20 @@ def load_scenario(name_or_path) -> dict:
 
 
 def reference_pose(sc: dict):
-    """The scenario's pose as a function of time: t -> (hip, knee, ankle, slide)."""
+    """The scenario's pose as a function of time: t -> (hip, knee, ankle,
+    slide); t a number or an array of times (then each entry an array)."""
     r = sc["reference"]
     kind = r["type"]
     if kind == "squat":
         w = 2 * math.pi / r["period"]
 
         def pose(tt):
-            return squat_pose(r["knee_mid"] - r["knee_amp"] * math.cos(w * tt))
+            return squat_pose(r["knee_mid"] - r["knee_amp"] * np.cos(w * tt))
     elif kind == "swing":
         w = 2 * math.pi / r["period"]
 
         def pose(tt):
-            return (r["hip"], r["knee_mid"] + r["knee_amp"] * math.sin(w * tt), r["ankle"], 0.0)
+            return (r["hip"], r["knee_mid"] + r["knee_amp"] * np.sin(w * tt), r["ankle"], 0.0)
     elif kind == "hold":
         def pose(tt):
             h, k, a, s = squat_pose(r["knee"])
@@ -84,15 +85,26 @@ def reference_pose(sc: dict):
     return pose
 
 
-def reference(sc: dict, t: float, pose=None):
-    """Joint references (q, q_dot) and the slide position for the pose at
-    ``t`` (``pose``: the scenario's :func:`reference_pose`, made once per run)."""
+def reference_table(sc: dict, t, pose=None):
+    """Joint references at the times ``t`` [s] (array): ({joint: q},
+    {joint: q_dot}, slide), arrays shaped like ``t``; q_dot by a central
+    difference over +-10 us (``pose``: the scenario's :func:`reference_pose`)."""
     pose = pose or reference_pose(sc)
+    t = np.asarray(t, dtype=float)
     dt = 1e-5
-    p0, p1, p2 = pose(t - dt), pose(t), pose(t + dt)
-    q = dict(zip(JOINTS, p1[:3]))
+    p0, p1, p2 = ([np.broadcast_to(np.asarray(x, dtype=float), t.shape) for x in pose(tt)]
+                  for tt in (t - dt, t, t + dt))
+    q = {j: p1[i] for i, j in enumerate(JOINTS)}
     qd = {j: (p2[i] - p0[i]) / (2 * dt) for i, j in enumerate(JOINTS)}
     return q, qd, p1[3]
+
+
+def reference(sc: dict, t: float, pose=None):
+    """Joint references (q, q_dot) and the slide position at one time ``t``
+    (as :func:`reference_table`)."""
+    q, qd, slide = reference_table(sc, np.array([float(t)]), pose)
+    return ({j: float(v[0]) for j, v in q.items()}, {j: float(v[0]) for j, v in qd.items()},
+            float(slide[0]))
 
 
 @dataclass
@@ -158,22 +170,28 @@ def advised_H(H: float, advice: dict) -> float:
     return H / math.ceil(H / advice["proposed_H"])
 
 
-def _pd(sc, leg, data, q_ref, qd_ref, joint, q_meas, qd_meas, support: bool):
-    kp, kd = sc["gains"][joint]
-    tau = kp * (q_ref[joint] - q_meas) + kd * (qd_ref[joint] - qd_meas)
-    if sc.get("gravity_compensation", True):
-        i = leg.dadr[joint]
-        tau += data.qfrc_bias[i]
-        if support and joint == "knee":
-            # foot on the ground: along the squat manifold the knee also carries
-            # the pelvis weight, d(slide)/d(knee) x the slide's bias force
-            k = min(max(q_meas, 1e-3), 2.3)
-            tau += data.qfrc_bias[leg.dadr["slide"]] * squat_slide_rate(k)
-    return tau
+class _Controller:
+    """The joints' PD laws with gravity compensation, constants resolved once:
+    tau = kp (q_ref - q) + kd (qd_ref - qd) + the joint's bias force (with the
+    foot on the ground the knee also carries the pelvis weight: d(slide)/d(knee)
+    x the slide's bias force)."""
 
+    def __init__(self, sc, leg):
+        self.gains = {j: tuple(map(float, sc["gains"][j])) for j in JOINTS}
+        self.dadr = {j: leg.dadr[j] for j in JOINTS}
+        self.slide = leg.dadr["slide"]
+        self.gravity = bool(sc.get("gravity_compensation", True))
 
-def _foot_contact(leg: Leg, data) -> bool:
-    return data.ncon > 0
+    def __call__(self, joint, q_ref, qd_ref, q_meas, qd_meas, bias, support: bool) -> float:
+        """``bias``: MuJoCo's qfrc_bias as a list, indexed by DOF."""
+        kp, kd = self.gains[joint]
+        tau = kp * (q_ref - q_meas) + kd * (qd_ref - qd_meas)
+        if self.gravity:
+            tau += bias[self.dadr[joint]]
+            if support and joint == "knee":
+                k = min(max(q_meas, 1e-3), 2.3)
+                tau += bias[self.slide] * squat_slide_rate(k)
+        return tau
 
 
 class _Drive:
@@ -287,10 +305,11 @@ def run(scenario, *, fmu=None, H: float | None = None, reducer: dict | None = No
             # the rest of the link's torque at the start: what accelerates it without a drive
             drv.tau_link = drv.J_link * float(d.qacc[leg.dadr[j]])
         n = int(round(T / H))
-        rec = _Recorder(n, leg, d)
+        rec = _Recorder(n, leg)
         t_wall = time.perf_counter()
         iters = _loop(sc, leg, d, drives, n, H, n_sub, ratio, iterative, iter_tol, max_iter, rec,
                       progress)
+        rec.finish()
         wall = time.perf_counter() - t_wall
         for j in fmu_joints:   # the FMUs' own warnings (e.g. an overload), once each
             for msg in dict.fromkeys(m for st, m in drives[j].inst.log if st == FMI2_WARNING):
@@ -304,36 +323,57 @@ def run(scenario, *, fmu=None, H: float | None = None, reducer: dict | None = No
     knee_adv = advice.get("knee") or (next(iter(advice.values())) if advice else {})
     params = drives[fmu_joints[0]].inst.params if fmu_joints else {}
     return CosimResult(sc["name"], "fmu" if "knee" in fmu_joints else "ideal", H, rec.t, rec.q,
-                       rec.q_ref, rec.tau["knee"], rec.tau_motor, rec.te, rec.contact.astype(int),
+                       rec.q_ref, rec.tau["knee"], rec.tau_motor, rec.te, rec.contact,
                        rec.phi_in, wall, knee_adv, iters, params, fmu_joints, rec.tau, advice,
                        contract or {})
 
 
 class _Recorder:
-    def __init__(self, n, leg, d):
-        self.leg, self.d = leg, d
-        self.t = np.zeros(n + 1)
-        self.q = {j: np.zeros(n + 1) for j in JOINTS}
-        self.q_ref = {j: np.zeros(n + 1) for j in JOINTS}
-        self.tau = {j: np.zeros(n + 1) for j in JOINTS}
-        self.tau_motor, self.te, self.phi_in = np.zeros(n + 1), np.zeros(n + 1), np.zeros(n + 1)
-        self.contact = np.ones(n + 1)
+    """Per communication step k: time, joint angles, the reference the step
+    used, drive torques and the knee reducer's outputs. Filled with Python
+    numbers (cheap per step), read as arrays after :meth:`finish`."""
 
-    def __call__(self, k, t, q_ref, drives, tau, tau_motor_knee):
-        leg, d = self.leg, self.d
+    def __init__(self, n, leg):
+        self.qadr = [(j, leg.qadr[j]) for j in JOINTS]
+        self.ratio, self.knee_qadr = leg.ratio, leg.qadr["knee"]
+        self.t = [0.0] * (n + 1)
+        self.q = {j: [0.0] * (n + 1) for j in JOINTS}
+        self.q_ref = {j: np.zeros(n + 1) for j in JOINTS}
+        self.tau = {j: [0.0] * (n + 1) for j in JOINTS}
+        self.tau_motor, self.te, self.phi_in = [0.0] * (n + 1), [0.0] * (n + 1), [0.0] * (n + 1)
+        self.contact = [1] * (n + 1)
+
+    def __call__(self, k, t, qpos, tau, tau_motor_knee, knee_out):
+        """``qpos``: MuJoCo's qpos as a list; ``knee_out``: the knee FMU's
+        outputs (None: the ideal transmission)."""
         self.t[k] = t
-        for j in JOINTS:
-            self.q[j][k] = d.qpos[leg.qadr[j]]
-            self.q_ref[j][k] = q_ref[j]
+        for j, a in self.qadr:
+            self.q[j][k] = qpos[a]
             self.tau[j][k] = tau[j]
-        knee = drives["knee"]
         self.tau_motor[k] = tau_motor_knee
-        if knee.inst is not None:
-            self.te[k] = knee.out["te"]
-            self.contact[k] = knee.out.get("contact", 1)
-            self.phi_in[k] = knee.out["phi_in"]
+        if knee_out is not None:
+            self.te[k] = knee_out["te"]
+            self.contact[k] = knee_out.get("contact", 1)
+            self.phi_in[k] = knee_out["phi_in"]
         else:
-            self.phi_in[k] = leg.ratio * d.qpos[leg.qadr["knee"]]
+            self.phi_in[k] = self.ratio * qpos[self.knee_qadr]
+
+    def finish(self):
+        for name in ("t", "tau_motor", "te", "phi_in"):
+            setattr(self, name, np.array(getattr(self, name), dtype=float))
+        self.contact = np.array(self.contact, dtype=int)
+        self.q = {j: np.array(v, dtype=float) for j, v in self.q.items()}
+        self.tau = {j: np.array(v, dtype=float) for j, v in self.tau.items()}
+
+
+# MuJoCo does not return a diverged state: it replaces bad values (and resets
+# the data on a bad qpos/qvel/qacc) and counts a warning; the loop checks these
+_INSTABILITY = ("mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADQACC", "mjWARN_BADCTRL")
+_CHECK_EVERY = 200
+
+
+def _instability(d) -> dict:
+    return {w: d.warning[getattr(mujoco.mjtWarning, w)].number for w in _INSTABILITY}
 
 
 def _loop(sc, leg, d, drives, n, H, n_sub, ratio, iterative, iter_tol, max_iter, rec, progress):
@@ -341,32 +381,41 @@ def _loop(sc, leg, d, drives, n, H, n_sub, ratio, iterative, iter_tol, max_iter,
     iters = np.zeros(n + 1, dtype=int) if iterative else None
     fmu_drives = [drv for drv in drives.values() if drv.inst is not None]
     mj_state = np.zeros(mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_FULLPHYSICS)) if iterative else None
-    pose = reference_pose(sc)
-    q_ref, qd_ref, _ = reference(sc, 0.0, pose)
+    ref_q, ref_qd, _ = reference_table(sc, H * np.arange(n + 1))
+    for j in JOINTS:   # the record's step k + 1 holds the reference its step used
+        rec.q_ref[j][0] = ref_q[j][0]
+        rec.q_ref[j][1:] = ref_q[j][:-1]
+    ref_q = {j: v.tolist() for j, v in ref_q.items()}
+    ref_qd = {j: v.tolist() for j, v in ref_qd.items()}
+    control = _Controller(sc, leg)
+    qpos, qvel, ctrl, qfrc_bias = d.qpos, d.qvel, d.ctrl, d.qfrc_bias
+    joints = [(j, drv, leg.qadr[j], leg.dadr[j], leg.act[j]) for j, drv in drives.items()]
+    ideal = [(j, act) for j, drv, _, _, act in joints if drv.inst is None]
+    knee = drives["knee"]
+    open_from, knee_torque = sc.get("knee_open_loop_from", 0.0), sc.get("knee_motor_torque")
     tau = {j: (drv.out["tau_out"] if drv.inst is not None else 0.0) for j, drv in drives.items()}
-    rec(0, 0.0, q_ref, drives, tau, 0.0)
+    q_link, qd_link, tau_m = {}, {}, {}
+
+    rec(0, 0.0, qpos.tolist(), tau, 0.0, knee.out)
+    warned = _instability(d)
     last_print = time.perf_counter()
     for k in range(n):
         t = k * H
-        q_ref, qd_ref, _ = reference(sc, t, pose)
-        support = _foot_contact(leg, d)
-        # open loop from t_open on: a constant knee motor torque instead of the knee PD
-        fixed_knee = sc.get("knee_motor_torque") if t >= sc.get("knee_open_loop_from", 0.0) else None
-        q_link = {j: d.qpos[leg.qadr[j]] for j in JOINTS}
-        qd_link = {j: d.qvel[leg.dadr[j]] for j in JOINTS}
-        tau_m = {}
-        for j, drv in drives.items():
+        support = d.ncon > 0
+        qp, qv, bias = qpos.tolist(), qvel.tolist(), qfrc_bias.tolist()
+        for j, drv, qa, da, act in joints:
+            q_link[j], qd_link[j] = qp[qa], qv[da]
             if drv.inst is not None:   # PD on the motor-side encoder, through the ratio
                 enc, enc_d = drv.out["phi_in"] / ratio, drv.out["w_in"] / ratio
             else:
                 enc, enc_d = q_link[j], qd_link[j]
-            tau_m[j] = _pd(sc, leg, d, q_ref, qd_ref, j, enc, enc_d, support) / ratio
-        if fixed_knee is not None:
-            tau_m["knee"] = fixed_knee
-        for j, drv in drives.items():
-            if drv.inst is None:
-                d.ctrl[leg.act[j]] = tau_m[j]
-                tau[j] = tau_m[j] * ratio
+            tau_m[j] = control(j, ref_q[j][k], ref_qd[j][k], enc, enc_d, bias, support) / ratio
+        # open loop from t_open on: a constant knee motor torque instead of the knee PD
+        if knee_torque is not None and t >= open_from:
+            tau_m["knee"] = knee_torque
+        for j, act in ideal:
+            ctrl[act] = tau_m[j]
+            tau[j] = tau_m[j] * ratio
         if not iterative:
             _advance(leg, d, fmu_drives, t, H, n_sub, tau_m, q_link, qd_link, tau)
         else:
@@ -375,9 +424,14 @@ def _loop(sc, leg, d, drives, n, H, n_sub, ratio, iterative, iter_tol, max_iter,
         for drv in fmu_drives:
             if drv.inst.link_mode:
                 drv.measure_tau_link(leg, d, qd_link[drv.joint], H, tau[drv.joint])
-        rec(k + 1, t + H, q_ref, drives, tau, tau_m["knee"])
-        if not np.isfinite(d.qpos).all():
-            raise RuntimeError(f"MuJoCo state diverged at t = {t:.4g} s (H = {H:g} s)")
+        rec(k + 1, t + H, qpos.tolist(), tau, tau_m["knee"], knee.out)
+        if (k + 1) % _CHECK_EVERY == 0 or k + 1 == n:
+            now = _instability(d)
+            bad = [w for w in _INSTABILITY if now[w] > warned[w]]
+            if bad:
+                t0 = max(0.0, (k + 1 - _CHECK_EVERY) * H)
+                raise RuntimeError(f"MuJoCo state diverged between t = {t0:.4g} and {t + H:.4g} s "
+                                   f"(H = {H:g} s): MuJoCo reported {', '.join(bad)}")
         if progress and time.perf_counter() - last_print > 1.0:
             last_print = time.perf_counter()
             sys.stderr.write(f"\r{sc['name']} {100 * (k + 1) / n:5.1f}%")

@@ -246,3 +246,22 @@ def test_squat_slide_rate_is_the_derivative_of_the_squat_slide():
         h = 1e-6
         fd = (squat_pose(k + h)[3] - squat_pose(k - h)[3]) / (2 * h)
         assert squat_slide_rate(k) == pytest.approx(fd, rel=1e-7)
+
+
+def test_an_unstable_mujoco_run_is_reported_not_returned():
+    """MuJoCo replaces a huge control and resets a diverged state (its qpos
+    stays finite), so the master checks MuJoCo's own instability warnings: a
+    knee gain of 1e16 N m/rad drives the control past MuJoCo's limit."""
+    sc = load_scenario("swing")
+    sc["gains"] = dict(sc["gains"], knee=[1e16, 0.0])
+    with pytest.raises(RuntimeError, match="MuJoCo state diverged .*mjWARN_BADCTRL"):
+        run(sc, duration=0.3)
+
+
+def test_squat_pose_takes_arrays_as_the_master_tabulates_the_reference():
+    k = np.linspace(0.1, 1.5, 7)
+    table = squat_pose(k)
+    for i, kk in enumerate(k):
+        assert np.allclose([x[i] for x in table], squat_pose(float(kk)), rtol=1e-15, atol=0.0)
+    with pytest.raises(ValueError, match="must be in"):
+        squat_pose(np.array([0.5, 3.5]))

@@ -203,6 +203,18 @@ static inline void combination(const rc_model *A, int64_t c, const double *y, in
     *rate = r;
 }
 
+/* The TE gradients of an element are kept from its deflection pass for its
+ * force pass; terms beyond the first TE_KEEP are recomputed (te_gradient). */
+#define TE_KEEP 16
+
+/* d(te_amp sin(order (psi + shift) + ph)) / d psi of TE term r. */
+static double te_gradient(const rc_model *A, int64_t r, const double *y, int64_t n, double shift)
+{
+    double psi, psid;
+    combination(A, A->te_cmb[r], y, n, &psi, &psid);
+    return A->te_amp[r] * A->te_order[r] * cos(A->te_order[r] * (psi + shift) + A->te_ph[r]);
+}
+
 static void radial_bearing(const rc_model *A, int64_t e, const double *y, int64_t n, double *Q,
                            double *el_out, double *pd, double *pp)
 {
@@ -355,6 +367,8 @@ static void orbit_mesh(const rc_model *A, int64_t e, const double *y, int64_t n,
         combination(A, A->el_phase[e], y, n, &psi, &psid);
         psi += zb * g.rel;
         for (int64_t r = A->el_rp_ptr[e]; r < A->el_rp_ptr[e + 1]; r++) {
+            if (A->rp_amp[r] == 0.0)
+                continue;
             double arg = A->rp_order[r] * psi + A->rp_ph[r];
             kscale += A->rp_amp[r] * cos(arg);
             kdot -= A->rp_amp[r] * A->rp_order[r] * sin(arg) * psid;
@@ -363,11 +377,17 @@ static void orbit_mesh(const rc_model *A, int64_t e, const double *y, int64_t n,
     double d = A->el_e0[e] + c_rb * g.beta;
     double dd = c_rb * g.bd;
     double te_b = 0.0;
-    for (int64_t r = A->el_te_ptr[e]; r < A->el_te_ptr[e + 1]; r++) {
+    double grad[TE_KEEP];
+    int64_t te0 = A->el_te_ptr[e];
+    for (int64_t r = te0; r < A->el_te_ptr[e + 1]; r++) {
+        if (A->te_amp[r] == 0.0)
+            continue;
         double psi, psid;
         combination(A, A->te_cmb[r], y, n, &psi, &psid);
         double arg = A->te_order[r] * (psi + zb * g.rel) + A->te_ph[r];
         double gr = A->te_amp[r] * A->te_order[r] * cos(arg);
+        if (r - te0 < TE_KEEP)
+            grad[r - te0] = gr;
         d += A->te_amp[r] * sin(arg);
         dd += gr * (psid + zb * g.bd);
         te_b += gr * zb;
@@ -402,11 +422,11 @@ static void orbit_mesh(const rc_model *A, int64_t e, const double *y, int64_t n,
         Q[A->cmb_dof[j]] -= fry * A->cmb_coef[j];
     for (int64_t j = A->el_ptr[e]; j < A->el_ptr[e + 1]; j++)
         Q[A->el_dof[j]] -= f * A->el_coef[j];
-    for (int64_t r = A->el_te_ptr[e]; r < A->el_te_ptr[e + 1]; r++) {
+    for (int64_t r = te0; r < A->el_te_ptr[e + 1]; r++) {
+        if (A->te_amp[r] == 0.0)
+            continue;
         int64_t c = A->te_cmb[r];
-        double psi, psid;
-        combination(A, c, y, n, &psi, &psid);
-        double gr = A->te_amp[r] * A->te_order[r] * cos(A->te_order[r] * (psi + zb * g.rel) + A->te_ph[r]);
+        double gr = r - te0 < TE_KEEP ? grad[r - te0] : te_gradient(A, r, y, n, zb * g.rel);
         for (int64_t j = A->cmb_ptr[c]; j < A->cmb_ptr[c + 1]; j++)
             Q[A->cmb_dof[j]] -= f * gr * A->cmb_coef[j];
         for (int64_t j = A->cmb_ptr[cr]; j < A->cmb_ptr[cr + 1]; j++)
@@ -434,22 +454,33 @@ static void linear_element(const rc_model *A, int64_t e, const double *y, int64_
                            double *el_out, double *pd, double *pp)
 {
     double kscale = 1.0, kdot = 0.0;
-    if (A->el_rp_ptr[e + 1] > A->el_rp_ptr[e]) {
-        double psi, psid;
-        combination(A, A->el_phase[e], y, n, &psi, &psid);
-        for (int64_t r = A->el_rp_ptr[e]; r < A->el_rp_ptr[e + 1]; r++) {
-            double arg = A->rp_order[r] * psi + A->rp_ph[r];
-            kscale += A->rp_amp[r] * cos(arg);
-            kdot -= A->rp_amp[r] * A->rp_order[r] * sin(arg) * psid;
+    double psi = 0.0, psid = 0.0;
+    int have_phase = 0;
+    for (int64_t r = A->el_rp_ptr[e]; r < A->el_rp_ptr[e + 1]; r++) {
+        if (A->rp_amp[r] == 0.0)
+            continue;
+        if (!have_phase) {
+            combination(A, A->el_phase[e], y, n, &psi, &psid);
+            have_phase = 1;
         }
+        double arg = A->rp_order[r] * psi + A->rp_ph[r];
+        kscale += A->rp_amp[r] * cos(arg);
+        kdot -= A->rp_amp[r] * A->rp_order[r] * sin(arg) * psid;
     }
     double d = A->el_e0[e], dd = 0.0;
-    for (int64_t r = A->el_te_ptr[e]; r < A->el_te_ptr[e + 1]; r++) {
-        double psi, psid;
-        combination(A, A->te_cmb[r], y, n, &psi, &psid);
-        double arg = A->te_order[r] * psi + A->te_ph[r];
+    double grad[TE_KEEP];
+    int64_t te0 = A->el_te_ptr[e];
+    for (int64_t r = te0; r < A->el_te_ptr[e + 1]; r++) {
+        if (A->te_amp[r] == 0.0)
+            continue;
+        double tpsi, tpsid;
+        combination(A, A->te_cmb[r], y, n, &tpsi, &tpsid);
+        double arg = A->te_order[r] * tpsi + A->te_ph[r];
+        double gr = A->te_amp[r] * A->te_order[r] * cos(arg);
+        if (r - te0 < TE_KEEP)
+            grad[r - te0] = gr;
         d += A->te_amp[r] * sin(arg);
-        dd += A->te_amp[r] * A->te_order[r] * cos(arg) * psid;
+        dd += gr * tpsid;
     }
     double wdrive = 0.0;
     for (int64_t j = A->el_ptr[e]; j < A->el_ptr[e + 1]; j++) {
@@ -477,13 +508,13 @@ static void linear_element(const rc_model *A, int64_t e, const double *y, int64_
         else
             Q[k] -= f * A->el_coef[j];
     }
-    for (int64_t r = A->el_te_ptr[e]; r < A->el_te_ptr[e + 1]; r++) {
+    for (int64_t r = te0; r < A->el_te_ptr[e + 1]; r++) {
+        if (A->te_amp[r] == 0.0)
+            continue;
         int64_t c = A->te_cmb[r];
-        double psi, psid;
-        combination(A, c, y, n, &psi, &psid);
-        double grad = A->te_amp[r] * A->te_order[r] * cos(A->te_order[r] * psi + A->te_ph[r]);
+        double gr = r - te0 < TE_KEEP ? grad[r - te0] : te_gradient(A, r, y, n, 0.0);
         for (int64_t j = A->cmb_ptr[c]; j < A->cmb_ptr[c + 1]; j++)
-            Q[A->cmb_dof[j]] -= f * grad * A->cmb_coef[j];
+            Q[A->cmb_dof[j]] -= f * gr * A->cmb_coef[j];
     }
     *pd = (f - fc) * dd + (g - 1.0) * f * wdrive;
     *pp = kdot != 0.0 ? kdot / kscale * curve_energy(s, k1, k2, k3, s1, s2) : 0.0;
