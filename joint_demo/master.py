@@ -230,8 +230,7 @@ def _posed(leg: Leg, sc: dict, q0, qd0, slide0):
 def link_inertias(scenario, fmu_joints=("knee",)) -> dict:
     """{joint: J_link [kg m^2]}: the link inertia each joint sees at the
     scenario's start pose, what an interface-coupled reducer FMU carries as
-    J_load (a native FMU that has it built in is baked with ``reducer-fmu
-    build --native MODEL --set J_load=...``)."""
+    J_load."""
     sc = load_scenario(scenario) if not isinstance(scenario, dict) else scenario
     q0, qd0, slide0 = reference(sc, 0.0)
     probe = load(fmu_joints=tuple(fmu_joints), timestep=float(sc["H"]))

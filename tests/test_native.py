@@ -164,22 +164,20 @@ def test_study_scales_are_tunable_and_match_the_python_fmu(both):
             i.close()
 
 
-def test_j_load_is_tunable_where_it_follows_the_mass_matrix(both):
-    """Where J_load enters only the masses (the compact, the DDR) it stays a
-    parameter of the native FMU: a bench run at 3 x the built value gives
-    the Python FMU's to integration accuracy, and the flange inertia grows by
-    the difference. Where it also sets damping coefficients (the planetary,
-    the ring-plate) it is a constant."""
+def test_j_load_is_tunable_and_follows_the_python_fmu(both):
+    """J_load is a parameter of every native FMU: it enters the masses (the
+    mass matrix and what follows from it are recomputed) and, on the
+    planetary and the ring-plate, the damping coefficients set from reduced
+    inertias (c^2 a Moebius function of J_load, with their share of Radau's
+    damping matrix). A bench run at 3 x the built value gives the Python
+    FMU's to integration accuracy (3 x is outside the build's fitting probes,
+    0.5 and 2 x), and the flange inertia grows by the difference."""
     spec, nat, nat_dir = both[:3]
-    tunable = {"compact": True, "ddr": True, "planetary": False, "ringplate": False}[spec.name]
     i = Instance(nat, nat_dir)
     try:
-        is_param = i.md.modelVariables[i.vr["J_load"]].causality == "parameter"
+        assert i.md.modelVariables[i.vr["J_load"]].causality == "parameter"
     finally:
         i.close()
-    assert is_param == tunable
-    if not tunable:
-        return
     J0 = spec.build({}).params["J_load"]
     a, b = _pair(both, drive_mode=1, load_mode=1, J_load=3 * J0)
     ref = Instance(nat, nat_dir)

@@ -10,9 +10,9 @@ model for every (drive_mode, load_mode) the reducer builds, with its ports,
 ratio, kinematics, orbits and calculated parameters.
 
 Physical parameters are fixed when the FMU is built (``values``: e.g.
-``reducer-fmu build --native compact --set J_load=0.1``) and declared as
+``reducer-fmu build --native compact --set K1=8e4``) and declared as
 constants (causality local, variability constant); drive_mode, load_mode,
-tolerance, max_step, start_loaded and the contract's study scales
+tolerance, max_step, start_loaded, J_load and the contract's study scales
 (stiffness_scale, backlash_scale, te_scale) stay tunable parameters. Setting a constant to
 another value is refused with a log line that says how to bake a variant.
 
@@ -27,11 +27,13 @@ initialisation; at the built values it uses the built buffer unchanged. A
 scale whose model does not follow power laws stays a constant (the build says
 which entry broke them).
 
-J_load stays a parameter where it enters the packed model only through the
-masses (:func:`j_load_rules`): affine entries, plus the inverse mass matrix,
-the velocity error scales and the step limit, which the wrapper recomputes
-from the mass matrix (csrc/reducer_mass.c), all checked against rebuilt
-models.
+J_load stays a parameter where it enters the packed model through the
+masses and the damping coefficients set from them (:func:`j_load_rules`):
+affine entries, damping coefficients by c^2 = c0^2 (1 + beta dJ) / (1 + delta
+dJ) with their share of the implicit integrators' damping matrix, plus the
+inverse mass matrix, the velocity error scales and the step limit, which the
+wrapper recomputes from the mass matrix (csrc/reducer_mass.c), all checked
+against rebuilt models.
 Of the reducer's extra outputs (``ReducerSpec.outputs``) a native FMU carries
 the element quantities (``ElementOutput``); the others are Python functions of
 the state and only in the Python FMU.
@@ -59,7 +61,7 @@ WRAPPER = NATIVE_DIR / "fmi2_reducer.c"
 MAGIC = 0x52434D4F44454C31        # "RCMODEL1"
 (ROLE_INPUT, ROLE_OUTPUT, ROLE_SOLVER, ROLE_MODE, ROLE_FIXED_REAL, ROLE_FIXED_INT, ROLE_CALC,
  ROLE_EXTRA_REAL, ROLE_EXTRA_INT, ROLE_STUDY, ROLE_JLOAD) = range(11)
-FORMAT = 4
+FORMAT = 5
 MODES = ("drive_mode", "load_mode", "start_loaded")
 SOLVER = ("tolerance", "max_step")
 STUDY = ("stiffness_scale", "backlash_scale", "te_scale")
@@ -67,7 +69,7 @@ EXPONENTS = (-1.0, -0.5, 0.0, 0.5, 1.0)
 PROBES = (0.1, 0.5, 2.0, 10.0)          # scale / built scale, where inside the range
 COMBINED = (1.7, 0.6, 1.3)              # all three changed together
 RULE_RTOL = 1e-11
-J_PROBES = (0.5, 2.0)                   # J_load / built J_load
+J_PROBES = (0.5, 2.0, 4.0)              # J_load / built J_load: fitted at the first two
 DERIVED = ("minv", "vel_scale")         # rebuilt from the mass matrix (csrc/reducer_mass.c)
 DERIVED_RTOL = 1e-9
 
@@ -238,21 +240,70 @@ def _close(x, ref, names) -> int:
     return int(bad[0]) if bad.size else -1
 
 
+def _damping_rules(A, F0, built, J0, names, idx, fit):
+    """J_load's rule for each damping coefficient it changes (c = 2 zeta
+    sqrt(k m) with m a reduced or equivalent inertia that holds J_load):
+    c(J)^2 = c0^2 (1 + beta x) / (1 + delta x), x = J - J0, fitted at the
+    probes ``fit``, and where the implicit integrators' damping matrix lin_C
+    holds it, that element's pattern (the sum of its gradients' outer
+    products, as elements.damping_matrix assembles it). Returns [(F index,
+    beta, delta, lin_C F indices, pattern values)] or a reason string."""
+    from ..engine import elements
+    damp = np.flatnonzero(names == "el_damp")
+    lin_c = np.flatnonzero(names == "lin_C")
+    n = A.mass.shape[0]
+    out = []
+    for i in damp:
+        Fr = {r: built[r].packed[0][i] for r in fit}
+        if all(v == F0[i] for v in Fr.values()):
+            continue
+        if not F0[i] > 0.0:
+            return f"el_damp[{idx[i]}] changes with J_load from {F0[i]!r}"
+        c0, (r1, r2) = F0[i] ** 2, fit
+        x1, x2 = (r1 - 1.0) * J0, (r2 - 1.0) * J0
+        c1, c2 = Fr[r1] ** 2, Fr[r2] ** 2
+        M = np.array([[c1 * x1, -c0 * x1], [c2 * x2, -c0 * x2]])
+        delta, beta = np.linalg.solve(M, [c0 - c1, c0 - c2])
+        gi, gv = np.zeros(0, dtype=int), np.zeros(0)
+        if lin_c.size:
+            e = int(idx[i])
+            G = sum((np.outer(g, g) for g in elements.gradients(A, e, np.zeros(n))), np.zeros((n, n))).ravel()
+            nz = np.flatnonzero(G)
+            gi, gv = lin_c[nz], G[nz]
+        out.append((int(i), float(beta), float(delta), gi, gv))
+    return out
+
+
+def _predict_j(F0, slope, drules, dJ):
+    """The float buffer at J_load = J0 + dJ by the rules (as apply_study in
+    fmi2_reducer.c): affine entries, then each damping rule with its lin_C
+    pattern."""
+    F = F0 + dJ * slope
+    for i, beta, delta, gi, gv in drules:
+        c = F[i] * np.sqrt((1.0 + beta * dJ) / (1.0 + delta * dJ))
+        F[gi] += (c - F[i]) * gv
+        F[i] = c
+    return F
+
+
 def j_load_rules(spec, values: dict, variants, scalars):
     """How J_load enters each variant: (rules, None) with per variant (F
-    entries and their slopes dF/dJ, the calculated parameters' slopes, the
-    free block and the diagonal of the stiffness at every element's largest
-    slope), or (None, reason) when J_load must stay a constant. Every other
-    entry is affine in J_load (masses), checked at 0.5 and 2 x the built
-    value; minv, vel_scale and the step limit follow from the mass matrix
-    (csrc/reducer_mass.c), whose result is checked against the rebuilt
-    models too. ``scalars``: each variant's :func:`_scalars`."""
+    entries and their slopes dF/dJ, the damping rules (:func:`_damping_rules`),
+    the calculated parameters' slopes, the free block and the diagonal of the
+    stiffness at every element's largest slope), or (None, reason) when
+    J_load must stay a constant. The masses are affine in J_load, the damping
+    coefficients follow their rule; both are fitted at 0.5 and 2 x the built
+    value and checked there and at 4 x; minv, vel_scale and the step limit
+    follow from the mass matrix (csrc/reducer_mass.c), whose result is
+    checked against the rebuilt models too. ``scalars``: each variant's
+    :func:`_scalars`."""
     from ..engine import elements
     J0 = float(variants[0][2].params["J_load"])
     p = {q.name: q for q in spec.all_params}["J_load"]
     probes = [r for r in J_PROBES if (J0 * r > p.lo or (not p.lo_open and J0 * r == p.lo)) and J0 * r <= p.hi]
-    if not (J0 > 0.0 and len(probes) == 2):
+    if not (J0 > 0.0 and len(probes) == len(J_PROBES)):
         return None, f"built at J_load = {J0:g}: no room to probe it"
+    fit = J_PROBES[:2]
     lms = {r: lost_motion(spec, {**values, "J_load": J0 * r}) for r in probes}
     rules = []
     for (dm, lm_, m), sc in zip(variants, scalars):
@@ -262,11 +313,14 @@ def j_load_rules(spec, values: dict, variants, scalars):
                  for r in probes}
         if any(not np.array_equal(b.packed[1], I0) for b in built.values()):
             return None, "the model's layout changes with J_load"
-        r2 = probes[-1]
+        r2 = fit[1]
         F2 = built[r2].packed[0]
         with np.errstate(invalid="ignore"):
             slope = np.where(F2 == F0, 0.0, (F2 - F0) / ((r2 - 1.0) * J0))
-        slope[np.isin(names, DERIVED)] = 0.0
+        slope[np.isin(names, DERIVED + ("el_damp", "lin_C"))] = 0.0
+        drules = _damping_rules(m.arrays, F0, built, J0, names, idx, fit)
+        if isinstance(drules, str):
+            return None, drules
         s0 = sc[1:]
         cslope = (_scalars(built[r2], lms[r2])[1:] - s0) / ((r2 - 1.0) * J0)
         A = m.arrays
@@ -274,20 +328,21 @@ def j_load_rules(spec, values: dict, variants, scalars):
         free = A.prescribed == 0
         K_ff, K_diag = K[np.ix_(free, free)].copy(), np.diag(K).copy()
         for r, b in built.items():
-            F = F0 + (r - 1.0) * J0 * slope
+            F = _predict_j(F0, slope, drules, (r - 1.0) * J0)
             core = ccore.CoreModel(F, I0, name=m.name, method=m.method)
             st, _, h = core.mass_derived(K_ff, K_diag)
             bad = _close(F, b.packed[0], names)
             if st != 0 or bad >= 0:
                 where = f"{names[bad]}[{idx[bad]}]" if bad >= 0 else "the mass matrix"
-                return None, f"{where} does not follow J_load affinely (masses) or through the mass matrix"
+                return None, (f"{where} does not follow J_load affinely (masses), by its damping rule "
+                              "or through the mass matrix")
             if abs(h - b.h_max) > DERIVED_RTOL * b.h_max:
                 return None, "the step limit does not follow J_load through the mass matrix"
             calc = s0 + (r - 1.0) * J0 * cslope
             if _close(calc, _scalars(b, lms[r])[1:], np.array(["calc"] * 4, dtype=object)) >= 0:
                 return None, "a calculated parameter is not affine in J_load"
         nz = np.flatnonzero(slope)
-        rules.append((nz, slope[nz], cslope, K_ff, K_diag))
+        rules.append((nz, slope[nz], drules, cslope, K_ff, K_diag))
     return rules, None
 
 
@@ -342,10 +397,15 @@ def write_model_bin(path: Path, spec, values: dict, rows, variants, scalars, rul
         if jrules is None:
             chunks.append(np.array([-1], dtype="<i8").tobytes())
         else:
-            nz, sl, cs, K_ff, K_diag = jrules[k]
+            nz, sl, dr, cs, K_ff, K_diag = jrules[k]
             chunks += [np.array([nz.size, *nz], dtype="<i8").tobytes(), sl.astype("<f8").tobytes(),
                        np.asarray(cs, dtype="<f8").tobytes(), np.array([K_ff.shape[0]], dtype="<i8").tobytes(),
                        K_ff.astype("<f8").tobytes(), K_diag.astype("<f8").tobytes()]
+            # damping rules: (F index, pattern size) pairs, (beta, delta) pairs, then the patterns
+            chunks += [np.array([len(dr), *[x for i, _, _, gi, _ in dr for x in (i, gi.size)]], dtype="<i8").tobytes(),
+                       np.array([x for _, b, d, _, _ in dr for x in (b, d)], dtype="<f8").tobytes(),
+                       np.array([x for *_, gi, _ in dr for x in gi], dtype="<i8").tobytes(),
+                       np.array([x for *_, gv in dr for x in gv], dtype="<f8").tobytes()]
     path.write_bytes(b"".join(chunks))
     return resolved
 

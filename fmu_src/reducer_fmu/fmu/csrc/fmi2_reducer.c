@@ -22,7 +22,7 @@
 
 enum { ROLE_INPUT, ROLE_OUTPUT, ROLE_SOLVER, ROLE_MODE, ROLE_FIXED_REAL, ROLE_FIXED_INT, ROLE_CALC,
        ROLE_EXTRA_REAL, ROLE_EXTRA_INT, ROLE_STUDY, ROLE_JLOAD };
-#define FORMAT 4
+#define FORMAT 5
 #define N_STUDY 3           /* stiffness_scale, backlash_scale, te_scale */
 #define N_SCALAR 5          /* h_max, then the N_CALC calculated parameters */
 enum { IN_TAU_IN, IN_PHI_OUT, IN_W_OUT, IN_W_IN_REF, IN_TAU_LOAD, IN_TAU_LINK, N_IN };
@@ -53,6 +53,8 @@ typedef struct {
     int64_t *jrule;         /*   calc += dJ cjslope, then minv, vel_scale, h_max from the */
     double *jslope, cjslope[N_CALC];    /*   mass matrix (rc_mass_derived) with */
     double *K_ff, *K_diag, *K_work;     /*   K_ff, K_diag x the stiffness scale */
+    int64_t n_drule, *drule, *dg_idx;   /* damping: F[i]^2 x (1 + beta dJ) / (1 + delta dJ), */
+    double *drule_bd, *dg_val;          /*   lin_C[g] += dc x pattern (native.py _damping_rules) */
     rc_orbit *orb;
     rc_model A;
 } variant_t;
@@ -201,6 +203,26 @@ static int load_resources(inst_t *c, const char *dir)
             }
             for (int64_t j = 0; ok && j < m->n_jrule; j++)
                 ok = m->jrule[j] >= 0 && m->jrule[j] < m->nF;
+            ok = ok && read_i(f, &m->n_drule, 1) && m->n_drule >= 0 && m->n_drule <= m->nF;
+            int64_t ng = 0;
+            if (ok) {
+                m->drule = malloc((size_t)(2 * m->n_drule + 1) * sizeof(int64_t));
+                m->drule_bd = malloc((size_t)(2 * m->n_drule + 1) * sizeof(double));
+                ok = m->drule && m->drule_bd && read_i(f, m->drule, (size_t)(2 * m->n_drule))
+                    && read_d(f, m->drule_bd, (size_t)(2 * m->n_drule));
+            }
+            for (int64_t j = 0; ok && j < m->n_drule; j++) {
+                ok = m->drule[2 * j] >= 0 && m->drule[2 * j] < m->nF && m->drule[2 * j + 1] >= 0
+                    && m->drule[2 * j + 1] <= m->nF;
+                ng += ok ? m->drule[2 * j + 1] : 0;
+            }
+            if (ok) {
+                m->dg_idx = malloc((size_t)(ng + 1) * sizeof(int64_t));
+                m->dg_val = malloc((size_t)(ng + 1) * sizeof(double));
+                ok = m->dg_idx && m->dg_val && read_i(f, m->dg_idx, (size_t)ng) && read_d(f, m->dg_val, (size_t)ng);
+            }
+            for (int64_t g = 0; ok && g < ng; g++)
+                ok = m->dg_idx[g] >= 0 && m->dg_idx[g] < m->nF;
         }
         if (ok) {
             memcpy(m->F0, m->F, (size_t)m->nF * sizeof(double));
@@ -229,6 +251,8 @@ static void free_inst(inst_t *c)
         free(c->variants[k].F0); free(c->variants[k].rule); free(c->variants[k].rule_exp);
         free(c->variants[k].jrule); free(c->variants[k].jslope); free(c->variants[k].K_ff);
         free(c->variants[k].K_diag); free(c->variants[k].K_work);
+        free(c->variants[k].drule); free(c->variants[k].drule_bd);
+        free(c->variants[k].dg_idx); free(c->variants[k].dg_val);
     }
     free(c->variants);
     free(c->vars);
@@ -434,6 +458,20 @@ static int apply_study(inst_t *c)
         return 0;
     for (int64_t j = 0; j < m->n_jrule; j++)
         m->F[m->jrule[j]] += dJ * m->jslope[j];
+    const int64_t *g = m->dg_idx;
+    const double *gv = m->dg_val;
+    for (int64_t j = 0; j < m->n_drule; j++) {
+        int64_t i = m->drule[2 * j], ng = m->drule[2 * j + 1];
+        double q = (1.0 + m->drule_bd[2 * j] * dJ) / (1.0 + m->drule_bd[2 * j + 1] * dJ);
+        if (!(q > 0.0))
+            return 1;
+        double cj = m->F[i] * sqrt(q);
+        for (int64_t k = 0; k < ng; k++)
+            m->F[g[k]] += (cj - m->F[i]) * gv[k];
+        m->F[i] = cj;
+        g += ng;
+        gv += ng;
+    }
     for (int i = 0; i < N_CALC; i++)
         m->calc[i] += dJ * m->cjslope[i];
     double *Kf = m->K_work, *Kd = m->K_work + m->nf * m->nf, w;
@@ -465,7 +503,7 @@ static int select_variant(inst_t *c)
                     return -1;
             }
             if (apply_study(c) != 0)
-                return -1;
+                return -2;
             if (c->radau)       /* a fresh start or a restored state: no carried Jacobian */
                 rc_radau_reset(c->radau);
             return 1;
@@ -478,6 +516,16 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp)
 {
     inst_t *c = comp;
     int sel = select_variant(c);
+    if (sel == -2) {
+        int vr = 0;
+        for (int k = 0; k < c->n_var; k++)
+            if (c->vars[k].role == ROLE_JLOAD)
+                vr = k;
+        snprintf(c->errors + (size_t)vr * MSG, MSG, "J_load = %g kg.m2 gives no positive definite mass "
+                 "matrix or no positive damping (allowed: J_load > 0 within its range)", c->s.J_load);
+        logf_(c, fmi2Error, "cannot build the model: %s", c->errors + (size_t)vr * MSG);
+        return fmi2Error;
+    }
     if (sel <= 0) {
         int vr = 0;
         for (int k = 0; k < c->n_var; k++)
