@@ -220,14 +220,13 @@ def test_hip_and_ankle_can_go_through_their_own_fmu_instances(fmu):
 
 
 def test_the_leg_takes_a_native_fmu_built_for_the_knee(native_fmus, compact_fmu, tmp_path):
-    """A native FMU whose J_load is built in (the planetary's: its damping
-    follows the load inertia) is refused for another link inertia, naming the
-    variant to bake; the compact variant built with the knee's link inertia
-    gives the Python FMU's run bit for bit, and the compact FMU built with the
-    default J_load, whose J_load is tunable, gives that run to integration
-    accuracy."""
-    with pytest.raises(ValueError, match=r"J_load.*--native.*--set J_load="):
-        run("squat", fmu=native_fmus["planetary"], duration=0.01)
+    """A native FMU refuses a physical parameter other than the one built in,
+    naming the variant to bake; the compact variant built with the knee's
+    link inertia gives the Python FMU's run bit for bit, and the compact FMU
+    built with the default J_load, which stays tunable, gives that run to
+    integration accuracy."""
+    with pytest.raises(ValueError, match=r"zeta_mesh.*--native.*--set zeta_mesh="):
+        run("squat", fmu=native_fmus["planetary"], duration=0.01, reducer={"zeta_mesh": 0.1})
     J = link_inertias("squat")["knee"]
     knee = build_native(reducers.get("compact"), tmp_path, values={"J_load": J}, name="CompactKnee")
     nat, py = run("squat", fmu=knee, duration=0.05), run("squat", fmu=compact_fmu, duration=0.05)

@@ -591,20 +591,34 @@ void rc_internal_forces(const rc_model *A, const double *y, double *Q, double *e
     p[2] = p_frame;
 }
 
+/* Models up to this size take the generalised forces into a stack buffer
+ * (prescribed DOFs zeroed) so that the product with minv is a plain loop. */
+#define ACC_STACK 256
+
 static void coupled_accelerations(const rc_model *A, const double *y, const double *u,
                                   const double *Q, double *dy)
 {
     int64_t n = A->n;
+    double fbuf[ACC_STACK];
+    if (n <= ACC_STACK)
+        for (int64_t j = 0; j < n; j++)
+            fbuf[j] = A->prescribed[j] ? 0.0 : Q[j] + u[j];
     for (int64_t i = 0; i < n; i++) {
         dy[i] = y[n + i];
         if (A->prescribed[i]) {
             dy[n + i] = 0.0;
             continue;
         }
+        const double *row = A->minv + i * n;
         double acc = 0.0;
-        for (int64_t j = 0; j < n; j++)
-            if (!A->prescribed[j])
-                acc += A->minv[i * n + j] * (Q[j] + u[j]);
+        if (n <= ACC_STACK) {
+            for (int64_t j = 0; j < n; j++)
+                acc += row[j] * fbuf[j];
+        } else {
+            for (int64_t j = 0; j < n; j++)
+                if (!A->prescribed[j])
+                    acc += row[j] * (Q[j] + u[j]);
+        }
         dy[n + i] = acc;
     }
     for (int64_t i = 0; i < n; i++) {
