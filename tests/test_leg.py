@@ -247,10 +247,11 @@ def test_squat_slide_rate_is_the_derivative_of_the_squat_slide():
         assert squat_slide_rate(k) == pytest.approx(fd, rel=1e-7)
 
 
-def test_an_unstable_mujoco_run_is_reported_not_returned():
+def test_an_unstable_mujoco_run_is_reported_not_returned(monkeypatch, tmp_path):
     """MuJoCo replaces a huge control and resets a diverged state (its qpos
     stays finite), so the master checks MuJoCo's own instability warnings: a
     knee gain of 1e16 N m/rad drives the control past MuJoCo's limit."""
+    monkeypatch.chdir(tmp_path)          # MuJoCo writes its warnings to ./MUJOCO_LOG.TXT
     sc = load_scenario("swing")
     sc["gains"] = dict(sc["gains"], knee=[1e16, 0.0])
     with pytest.raises(RuntimeError, match="MuJoCo state diverged .*mjWARN_BADCTRL"):
