@@ -352,7 +352,8 @@ def test_communication_point_going_backwards_is_discarded(inst):
 @pytest.mark.parametrize("name,value", [("tolerance", 0.0), ("tolerance", 0.5), ("max_step", -1.0),
                                         ("max_step", 2.0), ("drive_mode", 2), ("drive_mode", -1),
                                         ("load_mode", 3), ("stiffness_scale", 0.0),
-                                        ("backlash_scale", -1.0), ("te_scale", 2e3)])
+                                        ("backlash_scale", -1.0), ("te_scale", 2e3), ("J_load", 0.0),
+                                        ("J_load", -1.0), ("start_loaded", 2)])
 def test_tunable_parameter_out_of_range_is_rejected_and_named(inst, name, value):
     inst.s.setupExperiment(startTime=0.0)
     default = inst.get(name)[0]
