@@ -97,3 +97,12 @@ def test_fit_bounds_must_lie_inside_the_parameters_range():
     with pytest.raises(ValueError, match="not among the fitted"):
         calibrate(BENCH, ["te1_amp"], conds, bounds={"J_load": (0.01, 1.0)}, scheduler="serial",
                   progress=False)
+
+
+def test_start_values_must_lie_inside_the_fit_range():
+    """A starting value outside its fit range is refused by name, not clamped."""
+    conds = [Condition(1000.0, 30.0, 1e-5 * (k + 1)) for k in range(3)]
+    with pytest.raises(ValueError, match=r"--start te1_amp=-1: outside the fit range \[0, "):
+        calibrate(BENCH, ["te1_amp"], conds, start=[-1.0], scheduler="serial", progress=False)
+    with pytest.raises(ValueError, match="1 values for 2 fitted"):
+        calibrate(BENCH, ["te1_amp", "te2_amp"], conds, start=[1e-6], scheduler="serial", progress=False)

@@ -229,8 +229,16 @@ def cmd_calibrate(args) -> int:
             raise ValueError(f"--bounds {item!r}: expected NAME=LO,HI") from None
         if not (sep and comma):
             raise ValueError(f"--bounds {item!r}: expected NAME=LO,HI")
-    r = calibrate(bench, args.fit, fit_set, held_out=held, bounds=bounds, scheduler=args.scheduler,
-                  workers=args.workers)
+    given = parse_assignments(args.start, "--start")
+    for name in given:
+        if name not in args.fit:
+            raise ValueError(f"--start {name}: not among the fitted parameters ({', '.join(args.fit)})")
+    start = None
+    if given:
+        preset = {p.name: p.default for p in spec.all_params}
+        start = [given.get(n, preset.get(n, 0.0)) for n in args.fit]
+    r = calibrate(bench, args.fit, fit_set, held_out=held, start=start, bounds=bounds,
+                  scheduler=args.scheduler, workers=args.workers)
     predicted = []
     if args.predict_stat:      # every condition of the file, dropped ones too, with the fitted values
         other = dataclasses.replace(bench, stat=args.predict_stat)
@@ -504,6 +512,8 @@ def main(argv=None) -> int:
     ca.add_argument("--sample-rate", type=float, default=None, metavar="HZ",
                     help="sampling rate of the bench channel [Hz], a whole divisor of the 10 kHz step rate "
                          "(default: every step)")
+    ca.add_argument("--start", action="append", metavar="NAME=VALUE",
+                    help="starting value of a fitted parameter (SI; default: its preset)")
     ca.add_argument("--bounds", action="append", metavar="NAME=LO,HI",
                     help="fit bounds narrower than a parameter's range (needed where it is open-ended)")
     ca.add_argument("--at-load", action="append", metavar="NAME",

@@ -85,15 +85,15 @@ def from_display(value: float, display: str) -> float:
     return value / DISPLAY_UNITS[display][1]
 
 
-def parse_assignments(pairs) -> dict:
-    """``NAME=VALUE`` strings (a command line's ``--set``) as {name: float}."""
+def parse_assignments(pairs, option: str = "--set") -> dict:
+    """``NAME=VALUE`` strings (a command line's ``option``) as {name: float}."""
     out = {}
     for item in pairs or ():
         name, sep, value = item.partition("=")
         if not sep or not name:
-            raise ValueError(f"--set {item!r}: expected NAME=VALUE")
+            raise ValueError(f"{option} {item!r}: expected NAME=VALUE")
         try:
             out[name] = float(value)
         except ValueError:
-            raise ValueError(f"--set {item!r}: {value!r} is not a number") from None
+            raise ValueError(f"{option} {item!r}: {value!r} is not a number") from None
     return out

@@ -221,8 +221,10 @@ def _rows(conditions, predicted):
 def calibrate(bench: Bench, fit, conditions, *, held_out=(), start=None, bounds=None, scheduler=None,
               workers=None, progress: bool = True) -> Fit:
     """Fit parameters ``fit`` (names) to ``conditions``; predict ``held_out``.
-    ``start``: starting values (default: the presets), moved inside the
-    bounds; ``bounds``: {name: (lo, hi)} narrower than a parameter's range;
+    ``start``: starting values (default: the presets), each within its
+    bounds (one on a bound is moved 1e-6 of the range inside, as
+    least_squares needs); ``bounds``: {name: (lo, hi)} narrower than a
+    parameter's range;
     ``scheduler``: None (embedded LocalCluster), "serial" or a Dask
     scheduler address."""
     import sys
@@ -242,6 +244,11 @@ def calibrate(bench: Bench, fit, conditions, *, held_out=(), start=None, bounds=
     spec = reducers.get(bench.model)
     lo, hi, preset = _bounds(spec, names, bounds)
     x0 = np.array(start if start is not None else preset, dtype=float)
+    if x0.shape != lo.shape:
+        raise ValueError(f"start: {x0.size} values for {len(names)} fitted parameters")
+    for n, v, a, b in zip(names, x0, lo, hi):
+        if not a <= v <= b:
+            raise ValueError(f"--start {n}={v:g}: outside the fit range [{a:g}, {b:g}]")
     span = hi - lo
     x0 = np.clip(x0, lo + 1e-6 * span, hi - 1e-6 * span)
     scale = np.maximum(np.abs(x0), 1e-3 * span)

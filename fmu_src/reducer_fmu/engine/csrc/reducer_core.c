@@ -215,6 +215,29 @@ static double te_gradient(const rc_model *A, int64_t r, const double *y, int64_t
     return A->te_amp[r] * A->te_order[r] * cos(A->te_order[r] * (psi + shift) + A->te_ph[r]);
 }
 
+/* The TE terms of element e at shifted phase psi + shift (rate psid +
+ * shift_rate): adds te_amp sin(order (psi + shift) + ph) to *d, its rate to
+ * *dd and w x each term's gradient to *wsum; keeps the first TE_KEEP
+ * gradients in grad for the force pass. Zero-amplitude terms are skipped. */
+static void te_deflection(const rc_model *A, int64_t e, const double *y, int64_t n, double shift,
+                          double shift_rate, double w, double *d, double *dd, double *wsum, double *grad)
+{
+    int64_t te0 = A->el_te_ptr[e];
+    for (int64_t r = te0; r < A->el_te_ptr[e + 1]; r++) {
+        if (A->te_amp[r] == 0.0)
+            continue;
+        double psi, psid;
+        combination(A, A->te_cmb[r], y, n, &psi, &psid);
+        double arg = A->te_order[r] * (psi + shift) + A->te_ph[r];
+        double gr = A->te_amp[r] * A->te_order[r] * cos(arg);
+        if (r - te0 < TE_KEEP)
+            grad[r - te0] = gr;
+        *d += A->te_amp[r] * sin(arg);
+        *dd += gr * (psid + shift_rate);
+        *wsum += gr * w;
+    }
+}
+
 static void radial_bearing(const rc_model *A, int64_t e, const double *y, int64_t n, double *Q,
                            double *el_out, double *pd, double *pp)
 {
@@ -379,19 +402,7 @@ static void orbit_mesh(const rc_model *A, int64_t e, const double *y, int64_t n,
     double te_b = 0.0;
     double grad[TE_KEEP];
     int64_t te0 = A->el_te_ptr[e];
-    for (int64_t r = te0; r < A->el_te_ptr[e + 1]; r++) {
-        if (A->te_amp[r] == 0.0)
-            continue;
-        double psi, psid;
-        combination(A, A->te_cmb[r], y, n, &psi, &psid);
-        double arg = A->te_order[r] * (psi + zb * g.rel) + A->te_ph[r];
-        double gr = A->te_amp[r] * A->te_order[r] * cos(arg);
-        if (r - te0 < TE_KEEP)
-            grad[r - te0] = gr;
-        d += A->te_amp[r] * sin(arg);
-        dd += gr * (psid + zb * g.bd);
-        te_b += gr * zb;
-    }
+    te_deflection(A, e, y, n, zb * g.rel, zb * g.bd, zb, &d, &dd, &te_b, grad);
     for (int64_t j = A->el_ptr[e]; j < A->el_ptr[e + 1]; j++) {
         d += A->el_coef[j] * y[A->el_dof[j]];
         dd += A->el_coef[j] * y[n + A->el_dof[j]];
@@ -467,21 +478,10 @@ static void linear_element(const rc_model *A, int64_t e, const double *y, int64_
         kscale += A->rp_amp[r] * cos(arg);
         kdot -= A->rp_amp[r] * A->rp_order[r] * sin(arg) * psid;
     }
-    double d = A->el_e0[e], dd = 0.0;
+    double d = A->el_e0[e], dd = 0.0, unused = 0.0;
     double grad[TE_KEEP];
     int64_t te0 = A->el_te_ptr[e];
-    for (int64_t r = te0; r < A->el_te_ptr[e + 1]; r++) {
-        if (A->te_amp[r] == 0.0)
-            continue;
-        double tpsi, tpsid;
-        combination(A, A->te_cmb[r], y, n, &tpsi, &tpsid);
-        double arg = A->te_order[r] * tpsi + A->te_ph[r];
-        double gr = A->te_amp[r] * A->te_order[r] * cos(arg);
-        if (r - te0 < TE_KEEP)
-            grad[r - te0] = gr;
-        d += A->te_amp[r] * sin(arg);
-        dd += gr * tpsid;
-    }
+    te_deflection(A, e, y, n, 0.0, 0.0, 0.0, &d, &dd, &unused, grad);
     double wdrive = 0.0;
     for (int64_t j = A->el_ptr[e]; j < A->el_ptr[e + 1]; j++) {
         int64_t k = A->el_dof[j];
