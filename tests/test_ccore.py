@@ -162,3 +162,26 @@ def test_core_and_workspace_pickle_as_fresh_objects():
     st = assembled_state(m, 0.0, 1.0)
     Q, e = arrays(m)
     assert ws.core.advance(ws, st.y, st.u, 0.0, 1e-3, 1e-6, 0.0, m.h_max, 10**6, Q, e)[0] == OK
+
+
+def test_the_codes_module_holds_the_headers_values():
+    """engine/codes.py restates reducer_core.h's numbers for Python callers:
+    the el_out columns, the step loops' and the static equilibrium's status
+    codes and the equilibrium's default iteration limit and tolerance."""
+    import re
+
+    from reducer_fmu.engine import codes
+    header = ccore.HEADER.read_text()
+
+    def enum_starting(first):
+        body = re.search(r"enum \{\s*(" + first + r"\b[^}]*)\}", header).group(1)
+        return [name.strip() for name in body.split(",")]
+
+    columns = enum_starting("RC_EL_DEFLECTION")
+    assert [getattr(codes, c[3:]) for c in columns] == list(range(len(columns)))
+    assert codes.N_EL_OUT == int(re.search(r"#define RC_N_EL_OUT (\d+)", header).group(1)) == len(columns)
+    for first in ("RC_OK", "RC_EQ_OK"):
+        names = enum_starting(first)
+        assert [getattr(codes, n[3:]) for n in names] == list(range(len(names)))
+    assert codes.EQ_MAX_ITER == int(re.search(r"#define RC_EQ_MAX_ITER (\d+)", header).group(1))
+    assert codes.EQ_RTOL == float(re.search(r"#define RC_EQ_RTOL (\S+)", header).group(1))

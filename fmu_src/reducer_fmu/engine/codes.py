@@ -1,5 +1,5 @@
 """Numbers the engine's callers read: the columns of the per-element output
-array and the step loops' status codes, the values of the C core's
+array, the step loops' and the static equilibrium's status codes, the values of the C core's
 (csrc/reducer_core.h).
 
 Columns of ``el_out`` (one row per element): deflection, force, contact side
@@ -14,6 +14,9 @@ orbit mesh's tooth-depth change w(a) and its - flank's current stiffness.
 N_EL_OUT = 11
 
 OK, NONFINITE, STEP_UNDERFLOW, TOO_MANY_STEPS = 0, 1, 2, 3
+# rc_static_equilibrium's results (RC_EQ_*) and its defaults (RC_EQ_MAX_ITER, RC_EQ_RTOL)
+EQ_OK, EQ_SINGULAR, EQ_NO_CONVERGENCE, EQ_NO_MEMORY = 0, 1, 2, 3
+EQ_MAX_ITER, EQ_RTOL = 200, 1e-10
 STATUS_TEXT = {
     OK: "ok",
     NONFINITE: "state became non-finite (simulation diverged)",

@@ -31,9 +31,8 @@ engine, the Python FMU and a native FMU start from the same state bit for bit.
 from __future__ import annotations
 
 from .ccore import core_of
+from .codes import EQ_MAX_ITER, EQ_NO_CONVERGENCE, EQ_OK, EQ_SINGULAR, EQ_RTOL
 from .model import Model, State
-
-MAX_ITER, RTOL = 200, 1e-10
 
 
 class NoEquilibrium(RuntimeError):
@@ -45,7 +44,8 @@ class _Singular(NoEquilibrium):
     """The free stiffness is singular: no load scaling helps."""
 
 
-def static_equilibrium(model: Model, state: State, *, max_iter: int = MAX_ITER, rtol: float = RTOL) -> int:
+def static_equilibrium(model: Model, state: State, *, max_iter: int = EQ_MAX_ITER,
+                       rtol: float = EQ_RTOL) -> int:
     """Move ``state``'s free coordinates to the static equilibrium under
     ``state.u`` at its current speeds (in place; the C core's
     ``rc_static_equilibrium``). Returns the Newton iterations used. Converged
@@ -61,13 +61,13 @@ def static_equilibrium(model: Model, state: State, *, max_iter: int = MAX_ITER, 
     rigid-body mode: e.g. torque-driven input with a free load) or both fail.
     """
     status, it, worst = core_of(model).static_equilibrium(state.y, state.u, max_iter, rtol, model.orbits)
-    if status == 1:
+    if status == EQ_SINGULAR:
         raise _Singular(f"{model.name}: the free stiffness matrix is singular (a free rigid-body mode): "
                         "no static equilibrium under load")
-    if status == 2:
+    if status == EQ_NO_CONVERGENCE:
         raise NoEquilibrium(f"{model.name}: Newton's method for the static equilibrium did not converge "
                             f"in {max_iter} iterations (largest correction {worst:.3g} deflection scales) "
                             "(and by load continuation from 100x the load)")
-    if status != 0:
+    if status != EQ_OK:
         raise MemoryError("static equilibrium: out of memory")
     return it

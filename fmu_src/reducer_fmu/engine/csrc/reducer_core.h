@@ -90,6 +90,10 @@ void rc_lu_solve(const double *S, int64_t n, const int64_t *piv, double *b);
 typedef struct { int64_t x, y, crank; double radius, phase; } rc_orbit;
 
 /* ---- derived from the mass matrix (reducer_mass.c) ---- */
+/* Lower Cholesky factor of the n x n SPD matrix S (row major), in place, the
+ * upper triangle zeroed; 0 if S is not positive definite (S then partly
+ * factored). Also ROS2's factor of M + g h C + (g h)^2 K (reducer_step.c). */
+int rc_cholesky(double *S, int64_t n);
 /* With A's mass (or mfull) and pos_scale set: the free block of A->minv
  * (coupled models) and A->vel_scale rewritten in place (the caller's
  * buffer), the highest natural frequency omega_max [rad/s] of
@@ -102,6 +106,9 @@ int rc_mass_derived(const rc_model *A, const double *K_ff, const double *K_diag,
 
 /* ---- static equilibrium (reducer_equilibrium.c) ---- */
 enum { RC_EQ_OK, RC_EQ_SINGULAR, RC_EQ_NO_CONVERGENCE, RC_EQ_NO_MEMORY };
+/* the defaults the engine uses (engine/codes.py EQ_MAX_ITER, EQ_RTOL) */
+#define RC_EQ_MAX_ITER 200
+#define RC_EQ_RTOL 1e-10
 /* Move y's free coordinates to the equilibrium under u at y's speeds, the
  * n_orbits orbiting pairs at their rigid centripetal accelerations
  * (engine/equilibrium.py states the method): converged when every correction

@@ -12,8 +12,7 @@
 
 #define RC_PI_M 3.141592653589793   /* math.pi */
 
-/* Lower Cholesky factor of the nf x nf SPD matrix S, in place; 0 if not SPD. */
-static int cholesky(double *S, int64_t nf)
+int rc_cholesky(double *S, int64_t nf)
 {
     for (int64_t j = 0; j < nf; j++) {
         double d = S[j * nf + j];
@@ -102,7 +101,7 @@ int rc_mass_derived(const rc_model *A, const double *K_ff, const double *K_diag,
     for (int64_t a = 0; a < nf; a++)
         for (int64_t b = 0; b < nf; b++)
             L[a * nf + b] = A->coupled ? A->mfull[fr[a] * n + fr[b]] : (a == b ? A->mass[fr[a]] : 0.0);
-    if (nf > 0 && !cholesky(L, nf)) {
+    if (nf > 0 && !rc_cholesky(L, nf)) {
         status = 1;
         goto done;
     }

@@ -112,26 +112,16 @@ static void dopri5_trial(const rc_model *A, const double *y, const double *u, do
 static void ros2_factor(const rc_model *A, double gh, double *L, const double *K)
 {
     int64_t n = A->n;
-    for (int64_t i = 0; i < n * n; i++)
-        L[i] = 0.0;
-    for (int64_t i = 0; i < n; i++) {
-        if (A->prescribed[i]) {
-            L[i * n + i] = 1.0;
-            continue;
-        }
-        for (int64_t j = 0; j <= i; j++) {
-            if (A->prescribed[j])
-                continue;
+    for (int64_t i = 0; i < n; i++)        /* a prescribed DOF: an identity row and column */
+        for (int64_t j = 0; j < n; j++) {
             double mij = A->coupled ? A->mfull[i * n + j] : (i == j ? A->mass[i] : 0.0);
-            double sij = mij + gh * A->lin_C[i * n + j] + gh * gh * K[i * n + j];
-            for (int64_t k = 0; k < j; k++)
-                sij -= L[i * n + k] * L[j * n + k];
-            if (i == j)
-                L[i * n + i] = sqrt(sij);
-            else
-                L[i * n + j] = sij / L[j * n + j];
+            L[i * n + j] = A->prescribed[i] || A->prescribed[j] ? (i == j ? 1.0 : 0.0)
+                : mij + gh * A->lin_C[i * n + j] + gh * gh * K[i * n + j];
         }
-    }
+    if (!rc_cholesky(L, n))                /* not positive definite: the trial step goes non-finite */
+        for (int64_t i = 0; i < n; i++)
+            if (!A->prescribed[i])
+                L[i * n + i] = NAN;
 }
 
 static void ros2_w_solve(const rc_model *A, const double *L, const double *K, double gh,

@@ -482,6 +482,16 @@ static int apply_study(inst_t *c)
     return rc_mass_derived(&m->A, Kf, Kd, &w, &m->h_max);
 }
 
+/* Value reference of the variable with this role and index (0 if none):
+ * where an error about it is recorded. */
+static int var_of(const inst_t *c, int64_t role, int64_t index)
+{
+    for (int k = 0; k < c->n_var; k++)
+        if (c->vars[k].role == role && c->vars[k].index == index)
+            return k;
+    return 0;
+}
+
 static int select_variant(inst_t *c)
 {
     for (int k = 0; k < c->n_variants; k++) {
@@ -517,20 +527,14 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp)
     inst_t *c = comp;
     int sel = select_variant(c);
     if (sel == -2) {
-        int vr = 0;
-        for (int k = 0; k < c->n_var; k++)
-            if (c->vars[k].role == ROLE_JLOAD)
-                vr = k;
+        int vr = var_of(c, ROLE_JLOAD, 0);
         snprintf(c->errors + (size_t)vr * MSG, MSG, "J_load = %g kg.m2 gives no positive definite mass "
                  "matrix or no positive damping (allowed: J_load > 0 within its range)", c->s.J_load);
         logf_(c, fmi2Error, "cannot build the model: %s", c->errors + (size_t)vr * MSG);
         return fmi2Error;
     }
     if (sel <= 0) {
-        int vr = 0;
-        for (int k = 0; k < c->n_var; k++)
-            if (c->vars[k].role == ROLE_MODE && c->vars[k].index == MODE_LOAD)
-                vr = k;
+        int vr = var_of(c, ROLE_MODE, MODE_LOAD);
         snprintf(c->errors + (size_t)vr * MSG, MSG, "drive_mode = %lld with load_mode = %lld: this "
                  "native FMU was built without that combination (rebuild it with reducer-fmu build --native)",
                  (long long)c->s.mode[MODE_DRIVE], (long long)c->s.mode[MODE_LOAD]);
@@ -565,19 +569,18 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp)
     if (c->s.mode[MODE_START]) {    /* start from the static equilibrium under the inputs */
         int64_t it;
         double worst;
-        int st = rc_static_equilibrium(&m->A, c->y, c->u, m->n_orb, m->orb, 200, 1e-10, &it, &worst);
+        int st = rc_static_equilibrium(&m->A, c->y, c->u, m->n_orb, m->orb, RC_EQ_MAX_ITER, RC_EQ_RTOL,
+                                       &it, &worst);
         if (st != RC_EQ_OK) {
-            int vr = 0;
-            for (int k = 0; k < c->n_var; k++)
-                if (c->vars[k].role == ROLE_MODE && c->vars[k].index == MODE_START)
-                    vr = k;
+            int vr = var_of(c, ROLE_MODE, MODE_START);
             if (st == RC_EQ_SINGULAR)
                 snprintf(c->errors + (size_t)vr * MSG, MSG, "start_loaded = 1: the free stiffness matrix "
                          "is singular (a free rigid-body mode): no static equilibrium under load");
             else
                 snprintf(c->errors + (size_t)vr * MSG, MSG, "start_loaded = 1: Newton's method for the "
-                         "static equilibrium did not converge in 200 iterations (largest correction %.3g "
-                         "deflection scales) (and by load continuation from 100x the load)", worst);
+                         "static equilibrium did not converge in %d iterations (largest correction %.3g "
+                         "deflection scales) (and by load continuation from 100x the load)", RC_EQ_MAX_ITER,
+                         worst);
             logf_(c, fmi2Error, "%s", c->errors + (size_t)vr * MSG);
             return st == RC_EQ_NO_MEMORY ? fmi2Fatal : fmi2Error;
         }
