@@ -1,6 +1,8 @@
 """Builds the engine's C core (fmu_src/reducer_fmu/engine/csrc) into the package
 as a plain shared library that engine/ccore.py loads with ctypes; everything
 else is declared in pyproject.toml."""
+import glob
+
 from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
 
@@ -14,11 +16,8 @@ class BuildCore(build_ext):
 
 CORE = Extension(
     "reducer_fmu.engine._reducer_core",
-    sources=["fmu_src/reducer_fmu/engine/csrc/reducer_core.c",
-             "fmu_src/reducer_fmu/engine/csrc/reducer_step.c",
-             "fmu_src/reducer_fmu/engine/csrc/reducer_radau.c",
-             "fmu_src/reducer_fmu/engine/csrc/reducer_equilibrium.c",
-             "fmu_src/reducer_fmu/engine/csrc/reducer_mass.c"],
+    # every C file of csrc/, as engine/ccore.py's SOURCES for the native FMUs
+    sources=sorted(glob.glob("fmu_src/reducer_fmu/engine/csrc/*.c")),
     depends=["fmu_src/reducer_fmu/engine/csrc/reducer_core.h"],
     # no FMA contraction: the package's core and a native FMU's (compiled by
     # fmu/native.py with the same flag) give the same results bit for bit

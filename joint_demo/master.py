@@ -395,13 +395,14 @@ def _loop(sc, leg, d, drives, n, H, n_sub, ratio, iterative, iter_tol, max_iter,
     tau = {j: (drv.out["tau_out"] if drv.inst is not None else 0.0) for j, drv in drives.items()}
     q_link, qd_link, tau_m = {}, {}, {}
 
-    rec(0, 0.0, qpos.tolist(), tau, 0.0, knee.out)
+    qp = qpos.tolist()      # MuJoCo's positions as floats: read once per step, after it
+    rec(0, 0.0, qp, tau, 0.0, knee.out)
     warned = _instability(d)
     last_print = time.perf_counter()
     for k in range(n):
         t = k * H
         support = d.ncon > 0
-        qp, qv, bias = qpos.tolist(), qvel.tolist(), qfrc_bias.tolist()
+        qv, bias = qvel.tolist(), qfrc_bias.tolist()
         for j, drv, qa, da, act in joints:
             q_link[j], qd_link[j] = qp[qa], qv[da]
             if drv.inst is not None:   # PD on the motor-side encoder, through the ratio
@@ -423,7 +424,8 @@ def _loop(sc, leg, d, drives, n, H, n_sub, ratio, iterative, iter_tol, max_iter,
         for drv in fmu_drives:
             if drv.inst.link_mode:
                 drv.measure_tau_link(leg, d, qd_link[drv.joint], H, tau[drv.joint])
-        rec(k + 1, t + H, qpos.tolist(), tau, tau_m["knee"], knee.out)
+        qp = qpos.tolist()
+        rec(k + 1, t + H, qp, tau, tau_m["knee"], knee.out)
         if (k + 1) % _CHECK_EVERY == 0 or k + 1 == n:
             now = _instability(d)
             bad = [w for w in _INSTABILITY if now[w] > warned[w]]

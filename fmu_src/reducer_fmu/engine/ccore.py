@@ -20,8 +20,7 @@ from pathlib import Path
 import numpy as np
 
 _HERE = Path(__file__).resolve().parent
-SOURCES = tuple(_HERE / "csrc" / f for f in ("reducer_core.c", "reducer_step.c", "reducer_radau.c",
-                                             "reducer_equilibrium.c", "reducer_mass.c"))
+SOURCES = tuple(sorted((_HERE / "csrc").glob("*.c")))      # every C file of csrc/, as setup.py builds
 HEADER = _HERE / "csrc" / "reducer_core.h"
 
 _dp = ctypes.POINTER(ctypes.c_double)

@@ -318,12 +318,12 @@ def j_load_rules(spec, values: dict, variants, scalars):
         with np.errstate(invalid="ignore"):
             slope = np.where(F2 == F0, 0.0, (F2 - F0) / ((r2 - 1.0) * J0))
         slope[np.isin(names, DERIVED + ("el_damp", "lin_C"))] = 0.0
-        drules = _damping_rules(m.arrays, F0, built, J0, names, idx, fit)
+        A = m.arrays
+        drules = _damping_rules(A, F0, built, J0, names, idx, fit)
         if isinstance(drules, str):
             return None, drules
         s0 = sc[1:]
         cslope = (_scalars(built[r2], lms[r2])[1:] - s0) / ((r2 - 1.0) * J0)
-        A = m.arrays
         K = elements.stiffness_matrix(A, use_max=True)
         free = A.prescribed == 0
         K_ff, K_diag = K[np.ix_(free, free)].copy(), np.diag(K).copy()
