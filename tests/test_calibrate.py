@@ -31,6 +31,7 @@ def test_parameters_that_made_the_data_are_recovered_within_their_confidence_int
         assert (hi - lo) / 2 < 0.15 * v
     rms = np.sqrt(np.mean([r["rel_error"] ** 2 for r in fit.fitted_on]))
     assert rms < 0.03
+    assert fit.rough == []       # the compact's TE RMS is smooth in its TE amplitudes
 
 
 def test_holdout_split_and_bad_input(tmp_path):
@@ -106,3 +107,32 @@ def test_start_values_must_lie_inside_the_fit_range():
         calibrate(BENCH, ["te1_amp"], conds, start=[-1.0], scheduler="serial", progress=False)
     with pytest.raises(ValueError, match="1 values for 2 fitted"):
         calibrate(BENCH, ["te1_amp", "te2_amp"], conds, start=[1e-6], scheduler="serial", progress=False)
+
+
+def test_a_condition_whose_prediction_jumps_is_flagged_rough(monkeypatch):
+    """A condition whose prediction jumps under a tiny parameter change (here
+    a toy with a fast sine in the parameter, as a rattling mesh's peak-to-peak
+    behaves) is flagged rough at the solution; smooth ones, linear and
+    quadratic in the parameter, are not, though the quadratic is far from
+    linear over the step: its second difference is exactly 2 d^2 with d the
+    step, ROUGH_STEP times the start value (the parameter's scale)."""
+    import reducer_fmu.analysis.calibrate as cal
+
+    def toy(bench, fitted, c):
+        a = fitted["te1_amp"] / 1e-6
+        if c.speed_rpm == 3000.0:
+            return a * (1.0 + 0.3 * np.sin(1e5 * a))
+        return a * c.speed_rpm / 1000.0 + (a * a if c.speed_rpm == 2000.0 else 0.0)
+
+    monkeypatch.setattr(cal, "predict", toy)
+    truth = {"te1_amp": 1.3e-6}
+    conds = [Condition(s, 20.0, toy(None, truth, Condition(s, 20.0, 1.0))) for s in (300.0, 1000.0, 2000.0)]
+    held = [Condition(3000.0, 20.0, 3.9)]
+    fit = cal.calibrate(BENCH, ["te1_amp"], conds, held_out=held, start=[1e-6], bounds={"te1_amp": (0, 1e-5)},
+                        scheduler="serial", progress=False)
+    assert fit.values[0] == pytest.approx(1.3e-6, rel=1e-6)
+    assert [(r["speed_rpm"], r["load_Nm"]) for r in fit.rough] == [(3000.0, 20.0)]
+    lin1, lin2, quad = [r["roughness"] for r in fit.fitted_on]
+    assert lin1 < 1e-12 and lin2 < 1e-12
+    assert quad == pytest.approx(2 * cal.ROUGH_STEP ** 2 / conds[2].measured, rel=1e-3)
+    assert fit.to_dict()["rough"] == [{"speed_rpm": 3000.0, "load_Nm": 20.0}]

@@ -209,7 +209,7 @@ def cmd_testbench(args) -> int:
 def cmd_calibrate(args) -> int:
     import dataclasses
 
-    from .analysis.calibrate import Bench, calibrate, predict, read_conditions, split
+    from .analysis.calibrate import ROUGH_STEP, ROUGH_TOL, Bench, calibrate, predict, read_conditions, split
     spec = reducers.get(args.model)
     bench = Bench(spec.name, args.quantity, stat=args.stat, duration=args.duration, transient=args.transient,
                   tol=args.tol, values=tuple(sorted(parse_assignments(args.set).items())),
@@ -267,9 +267,18 @@ def cmd_calibrate(args) -> int:
             print(f"  {title}:  {'rpm':>6} {'N·m':>6} {'measured':>10} {'predicted':>10} {'error':>8}")
             for q in rows:
                 print(f"  {'':10} {q['speed_rpm']:6.0f} {q['load_Nm']:6.0f} {q['measured']:10.4g} "
-                      f"{q['predicted']:10.4g} {100 * q['rel_error']:7.1f} %")
+                      f"{q['predicted']:10.4g} {100 * q['rel_error']:7.1f} %"
+                      + ("  ROUGH" if q in r.rough else ""))
     if r.held_out:
         print(f"  held-out mean |error| {100 * r.held_out_mean_abs_rel_error:.1f} %")
+    if r.rough:
+        worst = max(q["roughness"] for q in r.rough)
+        print(f"  ROUGH: {len(r.rough)} condition(s) whose prediction jumps by up to {100 * worst:.0f} % of "
+              f"the measured value under a {100 * ROUGH_STEP:g} % change of the parameters (more than "
+              f"{100 * ROUGH_TOL:g} %: e.g. a mesh rattling in its backlash). Their Jacobian rows are noise: "
+              "the intervals mean nothing while they are fitted, and their errors would change with any "
+              "small change of the model; --drop them or choose a condition that holds the flanks in "
+              "contact.")
     if predicted:
         print(f"  predicted {args.predict_stat} of {args.quantity} with the fitted values, every condition:")
         print(f"  {'':10} {'rpm':>6} {'N·m':>6} {args.predict_stat:>10}")

@@ -13,7 +13,10 @@ each communication step). The fit minimises the relative residuals
 inside each parameter's allowed range, the conditions of each evaluation
 running as Dask tasks; confidence intervals come from the Jacobian at the
 solution (Gauss-Newton covariance, Student t). Only physical parameters of the
-model are fitted, never a factor on the output.
+model are fitted, never a factor on the output. Each condition's prediction is
+checked for smoothness at the solution (``roughness``): one that jumps under a
+0.1 % change of the parameters (a rattling mesh, a chaotic response) is
+flagged, because its Jacobian row, and with it every interval, is noise.
 """
 from __future__ import annotations
 
@@ -25,6 +28,8 @@ import numpy as np
 
 
 STATS = ("pp", "rms")
+ROUGH_STEP = 1e-3   # relative parameter step of the smoothness check, least_squares' diff_step
+ROUGH_TOL = 0.01    # second difference [fraction of the measured value] above which a condition is rough
 
 
 @dataclass(frozen=True)
@@ -176,6 +181,12 @@ class Fit:
     bench: dict = field(default_factory=dict)
 
     @property
+    def rough(self) -> list:
+        """Conditions (fitted and held out) whose prediction is not smooth in
+        the parameters at the solution (``roughness`` > ROUGH_TOL)."""
+        return [r for r in self.fitted_on + self.held_out if r["roughness"] > ROUGH_TOL]
+
+    @property
     def held_out_mean_abs_rel_error(self) -> float | None:
         e = [abs(r["rel_error"]) for r in self.held_out]
         return float(np.mean(e)) if e else None
@@ -183,6 +194,7 @@ class Fit:
     def to_dict(self) -> dict:
         d = asdict(self)
         d["held_out_mean_abs_rel_error"] = self.held_out_mean_abs_rel_error
+        d["rough"] = [{"speed_rpm": r["speed_rpm"], "load_Nm": r["load_Nm"]} for r in self.rough]
         return d
 
 
@@ -213,9 +225,28 @@ def _bounds(spec, names, bounds=None):
     return np.array(lo), np.array(hi), [table[n].default for n in names]
 
 
-def _rows(conditions, predicted):
+def _rows(conditions, predicted, rough):
     return [{"speed_rpm": c.speed_rpm, "load_Nm": c.load_nm, "measured": c.measured, "predicted": p,
-             "rel_error": (p - c.measured) / c.measured} for c, p in zip(conditions, predicted)]
+             "rel_error": (p - c.measured) / c.measured, "roughness": float(g)}
+            for c, p, g in zip(conditions, predicted, rough)]
+
+
+def roughness(run, x, p_at_x, scale, lo, hi, conditions) -> np.ndarray:
+    """Second difference |p(c + d) - 2 p(c) + p(c - d)| / measured of each
+    condition's prediction p, along d = ROUGH_STEP * scale * (+1, -1, +1,
+    ...) about c, the solution ``x`` moved inside the bounds by |d| (a
+    parameter whose range is narrower than 2 |d| is not stepped).
+    ``run(x, conditions)`` gives the predictions, ``p_at_x`` those at ``x``.
+    A smooth prediction changes there by O(ROUGH_STEP^2) of itself; one above
+    ROUGH_TOL jumps under that small a change, so a finite-difference
+    Jacobian sees noise in it."""
+    signs = np.where(np.arange(len(x)) % 2 == 0, 1.0, -1.0)
+    d = ROUGH_STEP * np.asarray(scale) * signs
+    d[hi - lo < 2.0 * np.abs(d)] = 0.0
+    c = np.clip(x, lo + np.abs(d), hi - np.abs(d))
+    p0 = np.asarray(p_at_x) if np.array_equal(c, x) else np.asarray(run(c, conditions))
+    second = np.asarray(run(c + d, conditions)) - 2.0 * p0 + np.asarray(run(c - d, conditions))
+    return np.abs(second) / np.array([cd.measured for cd in conditions])
 
 
 def calibrate(bench: Bench, fit, conditions, *, held_out=(), start=None, bounds=None, scheduler=None,
@@ -287,12 +318,15 @@ def calibrate(bench: Bench, fit, conditions, *, held_out=(), start=None, bounds=
         except np.linalg.LinAlgError:
             se = np.full(n_, np.inf)
         tq = float(student_t.ppf(0.975, dof))
-        fitted_pred = run_all(client, res.x, conditions)
-        held_pred = run_all(client, res.x, held_out) if held_out else []
+        every = conditions + list(held_out)
+        pred = run_all(client, res.x, every)
+        fitted_pred, held_pred = pred[:m_], pred[m_:]
+        rough = roughness(lambda x, cs: run_all(client, x, cs), res.x, pred, scale, lo, hi, every)
         return Fit(names=names, values=[float(v) for v in res.x], stderr=[float(v) for v in se],
                    ci95=[(float(v - tq * e), float(v + tq * e)) for v, e in zip(res.x, se)],
-                   start=[float(v) for v in x0], fitted_on=_rows(conditions, fitted_pred),
-                   held_out=_rows(list(held_out), held_pred), cost=float(res.cost), nfev=int(res.nfev),
+                   start=[float(v) for v in x0], fitted_on=_rows(conditions, fitted_pred, rough[:m_]),
+                   held_out=_rows(list(held_out), held_pred, rough[m_:]), cost=float(res.cost),
+                   nfev=int(res.nfev),
                    status=str(res.message), bench=asdict(bench),
                    at_bound=[n for n, v, a, b in zip(names, res.x, lo, hi) if v <= a + 1e-6 * (b - a)
                              or v >= b - 1e-6 * (b - a)])

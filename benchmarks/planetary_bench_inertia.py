@@ -1,0 +1,127 @@
+"""PlanetaryReducer on its bench: how the bench's load inertia J_load, which
+Lin et al. (2025) do not give, moves the model's load mode and with it the
+calibration's held-out prediction (docs/calibration.md).
+
+    python benchmarks/planetary_bench_inertia.py [--j-load 0.035 0.05 0.07 0.1] [--scheduler ADDRESS] [--json]
+
+The other parameters are those of the eccentric fit in docs/calibration.md
+(housing sections 0.8 and 1.2 kg, crowned suns taken at each load, the
+stage-1 sun's run-out). For each J_load [kg*m^2] the script prints:
+- the bench layout's lowest mode (input held by the speed source, the load
+  inertia on the reducer's torsional stiffness) and its modal damping ratio
+  phi^T C phi / (2 w) (mass-normalised shape);
+- the mesh line nearest to it at 1000 rpm (harmonics 1-6 of either
+  stage's mesh frequency f_m1, f_m2) and their ratio;
+- the housing p-p (housing2.ax, as the calibration predicts it) at the
+  bench's 16 loaded conditions, as relative errors against Table 6;
+- the RMS relative residual over the conditions the fit uses (500 and
+  1500 rpm) and the mean |error| over the held-out ones (1000 and 2000 rpm).
+The 0 N*m rows are left out: there the meshes rattle in their backlash and
+the prediction is rough (calibrate flags them).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+import numpy as np
+
+from reducer_fmu import reducers
+from reducer_fmu.analysis.calibrate import Bench, predict, read_conditions
+from reducer_fmu.analysis.sweep import dask_client
+from reducer_fmu.engine import elements
+from reducer_fmu.engine.modes import modes
+
+DATA = "fmu_src/reducer_fmu/data/lin2025_housing_pp.csv"
+HELD = {"m_housing1": 0.8, "m_housing2": 1.2, "te_amp": 0.0}
+FITTED = {"zeta_mesh": 0.0791, "zeta_mount": 1.09, "lead_crown_s1": 0.950e-6, "lead_crown_s2": 0.280e-6,
+          "ecc_sun1": 1.50e-6}     # the eccentric fit, docs/calibration.md
+FIT_SPEEDS, HELD_SPEEDS = (500.0, 1500.0), (1000.0, 2000.0)
+BENCH = Bench("planetary", "housing2.ax", values=tuple(sorted(HELD.items())), at_load=("mg_torque_ref",))
+
+
+def load_mode(j_load: float) -> tuple:
+    """(frequency [Hz], damping ratio) of the bench layout's lowest mode at
+    the fitted values, the modified meshes taken at 50 N*m."""
+    spec = reducers.get("planetary")
+    m = spec.build({**HELD, **FITTED, "mg_torque_ref": 50.0, "J_load": j_load, "drive_mode": 1, "load_mode": 1})
+    md = modes(m)
+    k = int(np.flatnonzero(md.frequencies_hz > 0)[0])
+    phi, w = md.shapes[:, k], 2 * math.pi * md.frequencies_hz[k]
+    return float(md.frequencies_hz[k]), float(phi @ elements.damping_matrix(m.arrays) @ phi / (2 * w))
+
+
+def mesh_hz(speed_rpm: float) -> tuple:
+    """(f_m1, f_m2) [Hz]: f_mk = z_sk (n_sk - n_ck) / 60 with n_ck = n_sk
+    z_sk / (z_sk + z_rk), the stage-2 sun turning with the stage-1 carrier."""
+    p = {q.name: q.default for q in reducers.get("planetary").params}
+    out, n = [], speed_rpm
+    for k in (1, 2):
+        zs, zr = p[f"z_s{k}"], p[f"z_r{k}"]
+        nc = n * zs / (zs + zr)
+        out.append(zs * (n - nc) / 60.0)
+        n = nc
+    return tuple(out)
+
+
+def nearest_line(f_hz: float, speed_rpm: float) -> tuple:
+    """(name, frequency [Hz]) of the mesh harmonic h f_mk (h = 1..6) nearest to f_hz."""
+    lines = [(f"{h} f_m{k}", h * fm) for k, fm in zip((1, 2), mesh_hz(speed_rpm)) for h in range(1, 7)]
+    return min(lines, key=lambda ln: abs(ln[1] - f_hz))
+
+
+def study(j_loads, conditions, client) -> list:
+    out = []
+    for j in j_loads:
+        f, zeta = load_mode(j)
+        fitted = {**FITTED, "J_load": j}
+        futs = [client.submit(predict, BENCH, fitted, c, pure=False) for c in conditions]
+        pred = client.gather(futs)
+        rows = [{"speed_rpm": c.speed_rpm, "load_Nm": c.load_nm, "measured": c.measured, "predicted": p,
+                 "rel_error": (p - c.measured) / c.measured} for c, p in zip(conditions, pred)]
+        fit_r = [r["rel_error"] for r in rows if r["speed_rpm"] in FIT_SPEEDS]
+        held_r = [r["rel_error"] for r in rows if r["speed_rpm"] in HELD_SPEEDS]
+        line, f_line = nearest_line(f, 1000.0)
+        out.append({"J_load": j, "mode_hz": f, "mode_zeta": zeta, "line_1000rpm": line, "line_hz": f_line,
+                    "fit_rms_rel": float(np.sqrt(np.mean(np.square(fit_r)))),
+                    "held_out_mean_abs_rel": float(np.mean(np.abs(held_r))), "rows": rows})
+        print(f"  J_load {j:g} kg*m^2 done", file=sys.stderr, flush=True)
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--j-load", type=float, nargs="+", default=[0.03, 0.04, 0.05, 0.06, 0.07, 0.08, 0.1, 0.15],
+                    help="bench load inertias [kg*m^2] (> 0)")
+    ap.add_argument("--scheduler", default=None, help="Dask scheduler address (default: a LocalCluster)")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    for j in args.j_load:
+        if not (math.isfinite(j) and j > 0):
+            ap.error(f"--j-load {j!r} must be a finite number > 0 kg*m^2")
+    conditions = [c for c in read_conditions(DATA, "accel_pp_m_s2") if c.load_nm > 0]
+    print(f"running {len(conditions)} loaded bench conditions for each of {len(args.j_load)} J_load values ...",
+          file=sys.stderr, flush=True)
+    with dask_client(args.scheduler, None) as client:
+        res = study(args.j_load, conditions, client)
+    if args.json:
+        print(json.dumps(res, indent=2))
+        return 0
+    print("PlanetaryReducer, the eccentric fit's values; housing2.ax p-p against Lin et al. (2025) Table 6")
+    print(f"{'J_load':>8} {'load mode':>10} {'zeta':>6} {'nearest line at 1000 rpm':>25} {'fit RMS':>8} "
+          f"{'held-out':>9}   1000 rpm errors at 30/50/80/100 N*m")
+    for r in res:
+        e1000 = " ".join(f"{100 * q['rel_error']:+5.0f}" for q in r["rows"] if q["speed_rpm"] == 1000.0)
+        near = f"{r['line_1000rpm']} {r['line_hz']:.0f} Hz ({r['mode_hz'] / r['line_hz']:.3f})"
+        print(f"{r['J_load']:8.3g} {r['mode_hz']:8.1f}Hz {r['mode_zeta']:6.3f} {near:>25} {r['fit_rms_rel']:8.3f} "
+              f"{100 * r['held_out_mean_abs_rel']:8.1f}%   {e1000} %")
+    f1, f2 = mesh_hz(1000.0)
+    print(f"at 1000 rpm f_m1 = {f1:.1f} Hz, f_m2 = {f2:.1f} Hz; fit RMS: RMS relative residual at 500 and "
+          "1500 rpm; held-out: mean |error| at 1000 and 2000 rpm (30-100 N*m)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
