@@ -109,7 +109,7 @@ def test_start_values_must_lie_inside_the_fit_range():
         calibrate(BENCH, ["te1_amp", "te2_amp"], conds, start=[1e-6], scheduler="serial", progress=False)
 
 
-def test_a_condition_whose_prediction_jumps_is_flagged_rough(monkeypatch):
+def test_a_condition_whose_prediction_jumps_is_flagged_rough(monkeypatch, tmp_path):
     """A condition whose prediction jumps under a tiny parameter change (here
     a toy with a fast sine in the parameter, as a rattling mesh's peak-to-peak
     behaves) is flagged rough at the solution; smooth ones, linear and
@@ -136,3 +136,5 @@ def test_a_condition_whose_prediction_jumps_is_flagged_rough(monkeypatch):
     assert lin1 < 1e-12 and lin2 < 1e-12
     assert quad == pytest.approx(2 * cal.ROUGH_STEP ** 2 / conds[2].measured, rel=1e-3)
     assert fit.to_dict()["rough"] == [{"speed_rpm": 3000.0, "load_Nm": 20.0}]
+    from reducer_fmu.analysis.plots import calibration_plot
+    assert all(f.stat().st_size > 0 for f in calibration_plot(fit, tmp_path, title="toy"))

@@ -141,7 +141,8 @@ def response_plots(t, x, v, section, spec, path, *, title: str):
 
 def calibration_plot(fit, out_dir, *, title: str) -> list:
     """Measured against predicted per condition (fitted and held out) of a
-    calibration :class:`~reducer_fmu.analysis.calibrate.Fit`."""
+    calibration :class:`~reducer_fmu.analysis.calibrate.Fit`; rough
+    conditions (``Fit.rough``) crossed out in red."""
     plt = _plt()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -153,6 +154,11 @@ def calibration_plot(fit, out_dir, *, title: str) -> list:
         p = [r["predicted"] for r in rows]
         ax[0].plot(m, p, mark, label=lab)
         ax[1].plot(range(len(rows)), [100 * r["rel_error"] for r in rows], mark, label=lab)
+        rough = [(k, r) for k, r in enumerate(rows) if r in fit.rough]
+        if rough:
+            kw = dict(color="red", ms=10, ls="none", label=f"rough ({lab})")
+            ax[0].plot([r["measured"] for _, r in rough], [r["predicted"] for _, r in rough], "x", **kw)
+            ax[1].plot([k for k, _ in rough], [100 * r["rel_error"] for _, r in rough], "x", **kw)
     allv = [r[k] for r in fit.fitted_on + fit.held_out for k in ("measured", "predicted")]
     lo, hi = min(allv), max(allv)
     ax[0].plot([lo, hi], [lo, hi], "k-", lw=0.6)
