@@ -268,12 +268,12 @@ def cmd_calibrate(args) -> int:
             for q in rows:
                 print(f"  {'':10} {q['speed_rpm']:6.0f} {q['load_Nm']:6.0f} {q['measured']:10.4g} "
                       f"{q['predicted']:10.4g} {100 * q['rel_error']:7.1f} %"
-                      + ("  ROUGH" if q in r.rough else ""))
+                      + (f"  ROUGH ({100 * q['roughness']:.3g} %)" if q in r.rough else ""))
     if r.held_out:
         print(f"  held-out mean |error| {100 * r.held_out_mean_abs_rel_error:.1f} %")
     if r.rough:
         worst = max(q["roughness"] for q in r.rough)
-        print(f"  ROUGH: {len(r.rough)} condition(s) whose prediction jumps by up to {100 * worst:.0f} % of "
+        print(f"  ROUGH: {len(r.rough)} condition(s) whose prediction jumps by up to {100 * worst:.3g} % of "
               f"the measured value under a {100 * ROUGH_STEP:g} % change of the parameters (more than "
               f"{100 * ROUGH_TOL:g} %: e.g. a mesh rattling in its backlash). Their Jacobian rows are noise: "
               "the intervals mean nothing while they are fitted, and their errors would change with any "
