@@ -2,7 +2,7 @@
 Lin et al. (2025) do not give, moves the model's load mode and with it the
 calibration's held-out prediction (docs/calibration.md).
 
-    python benchmarks/planetary_bench_inertia.py [--j-load 0.035 0.05 0.07 0.1] [--scheduler ADDRESS] [--json]
+    python benchmarks/planetary_bench_inertia.py [--j-load 0.03 0.05 ...] [--plot DIR] [--scheduler ADDRESS] [--json]
 
 The other parameters are those of the eccentric fit in docs/calibration.md
 (housing sections 0.8 and 1.2 kg, crowned suns taken at each load, the
@@ -18,6 +18,12 @@ stage-1 sun's run-out). For each J_load [kg*m^2] the script prints:
   1500 rpm) and the mean |error| over the held-out ones (1000 and 2000 rpm).
 The 0 N*m rows are left out: there the meshes rattle in their backlash and
 the prediction is rough (calibrate flags them).
+
+``--plot DIR`` adds a run-up: the housing p-p over 400-2200 rpm in steps of
+``--plot-step`` (50 rpm) at ``--plot-load`` (50 N*m) for each J_load, with
+the bench's points at that load, beside a Campbell diagram of the load modes
+and the mesh orders (DIR/bench_inertia_run_up.png). That is what the model
+says between the measured speeds.
 """
 from __future__ import annotations
 
@@ -25,11 +31,12 @@ import argparse
 import json
 import math
 import sys
+from pathlib import Path
 
 import numpy as np
 
 from reducer_fmu import reducers
-from reducer_fmu.analysis.calibrate import Bench, predict, read_conditions
+from reducer_fmu.analysis.calibrate import Bench, Condition, predict, read_conditions
 from reducer_fmu.analysis.sweep import dask_client
 from reducer_fmu.engine import elements
 from reducer_fmu.engine.modes import modes
@@ -91,10 +98,41 @@ def study(j_loads, conditions, client) -> list:
     return out
 
 
+def run_up(j_loads, load_nm, speeds, client) -> dict:
+    """Housing p-p over ``speeds`` [rpm] at ``load_nm`` for each J_load."""
+    out = {}
+    for j in j_loads:
+        fitted = {**FITTED, "J_load": j}
+        futs = [client.submit(predict, BENCH, fitted, Condition(float(v), load_nm, 1.0), pure=False)
+                for v in speeds]
+        out[j] = client.gather(futs)
+        print(f"  run-up at J_load {j:g} kg*m^2 done", file=sys.stderr, flush=True)
+    return out
+
+
+def plot(res, conditions, load_nm, speeds, pp, out_dir):
+    from reducer_fmu.analysis.plots import run_up_plot
+    f1, f2 = mesh_hz(1.0)
+    orders = {f"{h} f_m{k}": h * f for k, f in ((1, f1), (2, f2)) for h in range(1, 7)}
+    label = {r["J_load"]: f"J_load {r['J_load']:g}" for r in res}
+    return run_up_plot(
+        Path(out_dir) / "bench_inertia_run_up.png", speeds_rpm=speeds,
+        curves={label[j]: v for j, v in pp.items()},
+        measured=[(c.speed_rpm, c.measured) for c in conditions if c.load_nm == load_nm],
+        modes_hz={label[r["J_load"]]: r["mode_hz"] for r in res}, orders=orders,
+        title=f"PlanetaryReducer on its bench, the eccentric fit's values, {load_nm:g} N*m: housing2.ax p-p "
+              "against Lin et al. (2025) Table 6, for each bench load inertia [kg*m^2]",
+        ylabel="housing2.ax p-p [m/s^2]")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--j-load", type=float, nargs="+", default=[0.03, 0.04, 0.05, 0.06, 0.07, 0.08, 0.1, 0.15],
                     help="bench load inertias [kg*m^2] (> 0)")
+    ap.add_argument("--plot", type=Path, default=None, metavar="DIR", help="folder for the run-up plot")
+    ap.add_argument("--plot-load", type=float, default=50.0, help="brake torque of the run-up [N*m]: a Table 6 "
+                    "load (30, 50, 80, 100)")
+    ap.add_argument("--plot-step", type=float, default=50.0, help="speed step of the run-up [rpm] (> 0)")
     ap.add_argument("--scheduler", default=None, help="Dask scheduler address (default: a LocalCluster)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
@@ -102,12 +140,25 @@ def main(argv=None) -> int:
         if not (math.isfinite(j) and j > 0):
             ap.error(f"--j-load {j!r} must be a finite number > 0 kg*m^2")
     conditions = [c for c in read_conditions(DATA, "accel_pp_m_s2") if c.load_nm > 0]
+    loads = sorted({c.load_nm for c in conditions})
+    if args.plot and args.plot_load not in loads:
+        ap.error(f"--plot-load {args.plot_load!r}: must be one of the bench's loads "
+                 f"{', '.join(f'{v:g}' for v in loads)} N*m")
+    if not (math.isfinite(args.plot_step) and args.plot_step > 0):
+        ap.error(f"--plot-step {args.plot_step!r} must be a finite number > 0 rpm")
     print(f"running {len(conditions)} loaded bench conditions for each of {len(args.j_load)} J_load values ...",
           file=sys.stderr, flush=True)
+    png = None
     with dask_client(args.scheduler, None) as client:
         res = study(args.j_load, conditions, client)
+        if args.plot:
+            speeds = np.arange(400.0, 2200.0 + 1e-9, args.plot_step)
+            print(f"run-up: {len(speeds)} speeds at {args.plot_load:g} N*m for each J_load ...", file=sys.stderr,
+                  flush=True)
+            png = plot(res, conditions, args.plot_load, speeds,
+                       run_up(args.j_load, args.plot_load, speeds, client), args.plot)
     if args.json:
-        print(json.dumps(res, indent=2))
+        print(json.dumps({"j_loads": res, "run_up_png": png and str(png)}, indent=2))
         return 0
     print("PlanetaryReducer, the eccentric fit's values; housing2.ax p-p against Lin et al. (2025) Table 6")
     print(f"{'J_load':>8} {'load mode':>10} {'zeta':>6} {'nearest line at 1000 rpm':>25} {'fit RMS':>8} "
@@ -120,6 +171,8 @@ def main(argv=None) -> int:
     f1, f2 = mesh_hz(1000.0)
     print(f"at 1000 rpm f_m1 = {f1:.1f} Hz, f_m2 = {f2:.1f} Hz; fit RMS: RMS relative residual at 500 and "
           "1500 rpm; held-out: mean |error| at 1000 and 2000 rpm (30-100 N*m)")
+    if png:
+        print(f"wrote {png}")
     return 0
 
 

@@ -177,3 +177,47 @@ def calibration_plot(fit, out_dir, *, title: str) -> list:
     fig.savefig(f, dpi=110)
     plt.close(fig)
     return [f]
+
+
+def run_up_plot(path, *, speeds_rpm, curves: dict, measured=(), modes_hz=None, orders=None, title: str,
+                ylabel: str) -> Path:
+    """A run-up: ``curves`` (label -> values over ``speeds_rpm``) with the
+    ``measured`` (speed [rpm], value) points on the left; on the right a
+    Campbell diagram: each of ``modes_hz`` (label -> natural frequency [Hz])
+    as a horizontal line, each of ``orders`` (label -> Hz per rpm) as a ray
+    from the origin, the measured speeds as vertical lines."""
+    plt = _plt()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(1, 2, figsize=(12, 4.8))
+    for k, (lab, ys) in enumerate(curves.items()):
+        ax[0].plot(speeds_rpm, ys, "-", color=f"C{k}", label=lab)
+        if modes_hz and lab in modes_hz:
+            ax[1].axhline(modes_hz[lab], color=f"C{k}", lw=1.2, label=f"{lab}: {modes_hz[lab]:.0f} Hz")
+    if measured:
+        ax[0].plot(*zip(*measured), "ks", ms=6, label="measured")
+    ax[0].set_xlabel("input speed [rpm]")
+    ax[0].set_ylabel(ylabel)
+    ax[0].grid(alpha=0.3)
+    ax[0].legend(fontsize=8)
+    top = 1.6 * max(list((modes_hz or {}).values()) + [1.0])
+    right = max(speeds_rpm)
+    for lab, hz_per_rpm in (orders or {}).items():
+        ax[1].plot([0.0, right], [0.0, hz_per_rpm * right], "k-", lw=0.5, alpha=0.6)
+        if hz_per_rpm * right <= top:       # the ray leaves on the right: label it there
+            ax[1].text(right, hz_per_rpm * right, lab, fontsize=7, ha="right", va="bottom")
+        else:                               # on top: a vertical label under the edge
+            ax[1].text(top / hz_per_rpm, top, lab, fontsize=6, ha="right", va="top", rotation=90)
+    for sp in sorted({m[0] for m in measured}):
+        ax[1].axvline(sp, color="k", ls=":", lw=0.8)
+    ax[1].set_ylim(0.0, top)
+    ax[1].set_xlim(0.0, max(speeds_rpm))
+    ax[1].set_xlabel("input speed [rpm]")
+    ax[1].set_ylabel("frequency [Hz]")
+    ax[1].set_title("Campbell diagram: modes and mesh orders", fontsize=10)
+    ax[1].legend(fontsize=7, loc="upper left")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

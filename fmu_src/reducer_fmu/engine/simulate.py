@@ -237,7 +237,13 @@ def coupled_force(model: Model, state: State, dof: int) -> float:
         row = M[dof].copy()
         row[dof] = 0.0
         if np.any(row != 0.0):      # the accelerations cost one RHS evaluation
-            f -= float(row @ accelerations(model, state))
+            # summed in index order like the C core's: a BLAS dot product's
+            # order depends on the CPU, and the two FMUs must agree to the bit
+            acc = 0.0
+            for j, p in enumerate((row * accelerations(model, state)).tolist()):
+                if j != dof:
+                    acc += p
+            f -= acc
     return f
 
 
