@@ -2,11 +2,14 @@
 Lin et al. (2025) do not give, moves the model's load mode and with it the
 calibration's held-out prediction (docs/calibration.md).
 
-    python benchmarks/planetary_bench_inertia.py [--j-load 0.03 0.05 ...] [--plot DIR] [--scheduler ADDRESS] [--json]
+    python benchmarks/planetary_bench_inertia.py [--fit eccentric|damped] [--j-load 0.03 0.05 ...] [--plot DIR]
+        [--scheduler ADDRESS] [--json]
 
-The other parameters are those of the eccentric fit in docs/calibration.md
-(housing sections 0.8 and 1.2 kg, crowned suns taken at each load, the
-stage-1 sun's run-out). For each J_load [kg*m^2] the script prints:
+The other parameters are those of a fit in docs/calibration.md (housing
+sections 0.8 and 1.2 kg, crowned suns taken at each load, the stage-1 sun's
+run-out): ``--fit eccentric`` (the default), with an ideal brake, or
+``--fit damped``, with the bench's load machine damping the load mode
+(bench_damping). For each J_load [kg*m^2] the script prints:
 - the bench layout's lowest mode (input held by the speed source, the load
   inertia on the reducer's torsional stiffness) and its modal damping ratio
   phi^T C phi / (2 w) (mass-normalised shape);
@@ -22,7 +25,7 @@ the prediction is rough (calibrate flags them).
 ``--plot DIR`` adds a run-up: the housing p-p over 400-2200 rpm in steps of
 ``--plot-step`` (50 rpm) at ``--plot-load`` (50 N*m) for each J_load, with
 the bench's points at that load, beside a Campbell diagram of the load modes
-and the mesh orders (DIR/bench_inertia_run_up.png). That is what the model
+and the mesh orders (DIR/bench_inertia_run_up_FIT.png). That is what the model
 says between the measured speeds.
 """
 from __future__ import annotations
@@ -43,17 +46,21 @@ from reducer_fmu.engine.modes import modes
 
 DATA = "fmu_src/reducer_fmu/data/lin2025_housing_pp.csv"
 HELD = {"m_housing1": 0.8, "m_housing2": 1.2, "te_amp": 0.0}
-FITTED = {"zeta_mesh": 0.0791, "zeta_mount": 1.09, "lead_crown_s1": 0.950e-6, "lead_crown_s2": 0.280e-6,
-          "ecc_sun1": 1.50e-6}     # the eccentric fit, docs/calibration.md
+FITS = {    # docs/calibration.md
+    "eccentric": {"zeta_mesh": 0.0791, "zeta_mount": 1.09, "lead_crown_s1": 0.950e-6, "lead_crown_s2": 0.280e-6,
+                  "ecc_sun1": 1.50e-6},
+    "damped": {"zeta_mesh": 0.0622, "zeta_mount": 1.176, "lead_crown_s1": 1.123e-6, "lead_crown_s2": 0.280e-6,
+               "ecc_sun1": 1.516e-6, "bench_damping": 25.58},
+}
 FIT_SPEEDS, HELD_SPEEDS = (500.0, 1500.0), (1000.0, 2000.0)
 BENCH = Bench("planetary", "housing2.ax", values=tuple(sorted(HELD.items())), at_load=("mg_torque_ref",))
 
 
-def load_mode(j_load: float) -> tuple:
+def load_mode(fitted: dict, j_load: float) -> tuple:
     """(frequency [Hz], damping ratio) of the bench layout's lowest mode at
     the fitted values, the modified meshes taken at 50 N*m."""
     spec = reducers.get("planetary")
-    m = spec.build({**HELD, **FITTED, "mg_torque_ref": 50.0, "J_load": j_load, "drive_mode": 1, "load_mode": 1})
+    m = spec.build({**HELD, **fitted, "mg_torque_ref": 50.0, "J_load": j_load, "drive_mode": 1, "load_mode": 1})
     md = modes(m)
     k = int(np.flatnonzero(md.frequencies_hz > 0)[0])
     phi, w = md.shapes[:, k], 2 * math.pi * md.frequencies_hz[k]
@@ -79,11 +86,11 @@ def nearest_line(f_hz: float, speed_rpm: float) -> tuple:
     return min(lines, key=lambda ln: abs(ln[1] - f_hz))
 
 
-def study(j_loads, conditions, client) -> list:
+def study(base: dict, j_loads, conditions, client) -> list:
     out = []
     for j in j_loads:
-        f, zeta = load_mode(j)
-        fitted = {**FITTED, "J_load": j}
+        f, zeta = load_mode(base, j)
+        fitted = {**base, "J_load": j}
         futs = [client.submit(predict, BENCH, fitted, c, pure=False) for c in conditions]
         pred = client.gather(futs)
         rows = [{"speed_rpm": c.speed_rpm, "load_Nm": c.load_nm, "measured": c.measured, "predicted": p,
@@ -98,11 +105,11 @@ def study(j_loads, conditions, client) -> list:
     return out
 
 
-def run_up(j_loads, load_nm, speeds, client) -> dict:
+def run_up(base: dict, j_loads, load_nm, speeds, client) -> dict:
     """Housing p-p over ``speeds`` [rpm] at ``load_nm`` for each J_load."""
     out = {}
     for j in j_loads:
-        fitted = {**FITTED, "J_load": j}
+        fitted = {**base, "J_load": j}
         futs = [client.submit(predict, BENCH, fitted, Condition(float(v), load_nm, 1.0), pure=False)
                 for v in speeds]
         out[j] = client.gather(futs)
@@ -110,17 +117,17 @@ def run_up(j_loads, load_nm, speeds, client) -> dict:
     return out
 
 
-def plot(res, conditions, load_nm, speeds, pp, out_dir):
+def plot(fit: str, res, conditions, load_nm, speeds, pp, out_dir):
     from reducer_fmu.analysis.plots import run_up_plot
     f1, f2 = mesh_hz(1.0)
     orders = {f"{h} f_m{k}": h * f for k, f in ((1, f1), (2, f2)) for h in range(1, 7)}
     label = {r["J_load"]: f"J_load {r['J_load']:g}" for r in res}
     return run_up_plot(
-        Path(out_dir) / "bench_inertia_run_up.png", speeds_rpm=speeds,
+        Path(out_dir) / f"bench_inertia_run_up_{fit}.png", speeds_rpm=speeds,
         curves={label[j]: v for j, v in pp.items()},
         measured=[(c.speed_rpm, c.measured) for c in conditions if c.load_nm == load_nm],
         modes_hz={label[r["J_load"]]: r["mode_hz"] for r in res}, orders=orders,
-        title=f"PlanetaryReducer on its bench, the eccentric fit's values, {load_nm:g} N*m: housing2.ax p-p "
+        title=f"PlanetaryReducer on its bench, the {fit} fit's values, {load_nm:g} N*m: housing2.ax p-p "
               "against Lin et al. (2025) Table 6, for each bench load inertia [kg*m^2]",
         ylabel="housing2.ax p-p [m/s^2]")
 
@@ -129,6 +136,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--j-load", type=float, nargs="+", default=[0.03, 0.04, 0.05, 0.06, 0.07, 0.08, 0.1, 0.15],
                     help="bench load inertias [kg*m^2] (> 0)")
+    ap.add_argument("--fit", choices=sorted(FITS), default="eccentric",
+                    help="whose values: the eccentric fit (ideal brake) or the damped one (bench_damping)")
     ap.add_argument("--plot", type=Path, default=None, metavar="DIR", help="folder for the run-up plot")
     ap.add_argument("--plot-load", type=float, default=50.0, help="brake torque of the run-up [N*m]: a Table 6 "
                     "load (30, 50, 80, 100)")
@@ -150,17 +159,18 @@ def main(argv=None) -> int:
           file=sys.stderr, flush=True)
     png = None
     with dask_client(args.scheduler, None) as client:
-        res = study(args.j_load, conditions, client)
+        base = FITS[args.fit]
+        res = study(base, args.j_load, conditions, client)
         if args.plot:
             speeds = np.arange(400.0, 2200.0 + 1e-9, args.plot_step)
             print(f"run-up: {len(speeds)} speeds at {args.plot_load:g} N*m for each J_load ...", file=sys.stderr,
                   flush=True)
-            png = plot(res, conditions, args.plot_load, speeds,
-                       run_up(args.j_load, args.plot_load, speeds, client), args.plot)
+            png = plot(args.fit, res, conditions, args.plot_load, speeds,
+                       run_up(base, args.j_load, args.plot_load, speeds, client), args.plot)
     if args.json:
         print(json.dumps({"j_loads": res, "run_up_png": png and str(png)}, indent=2))
         return 0
-    print("PlanetaryReducer, the eccentric fit's values; housing2.ax p-p against Lin et al. (2025) Table 6")
+    print(f"PlanetaryReducer, the {args.fit} fit's values; housing2.ax p-p against Lin et al. (2025) Table 6")
     print(f"{'J_load':>8} {'load mode':>10} {'zeta':>6} {'nearest line at 1000 rpm':>25} {'fit RMS':>8} "
           f"{'held-out':>9}   1000 rpm errors at 30/50/80/100 N*m")
     for r in res:

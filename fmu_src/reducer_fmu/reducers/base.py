@@ -39,6 +39,13 @@ CONTRACT_PARAMS = (
           "or the link's as the joint sees it (load_mode 2)",
           "chosen: of the order of a humanoid shank+foot about the knee (0.05 kg*m^2)",
           lo=0.0, lo_open=True),
+    Param("bench_damping", 0.0, "N.m.s/rad", "damping of the test bench's load machine against its "
+          "mean speed: torque -bench_damping (w_out - w_in/ratio) on the flange, e.g. a dynamometer's "
+          "speed loop and the couplings' damping. It carries no load (zero under rigid motion) and damps "
+          "the load inertia's torsional mode. Only the test bench has it (drive_mode 1, load_mode 1); "
+          "the co-simulation layouts have no load machine",
+          "chosen: 0, an ideal brake of constant torque; a calibration parameter (a bench's load train "
+          "is rarely documented)", lo=0.0, hi=1e4),
     Param("stiffness_scale", 1.0, "1", "study scale on every mesh, shaft and bearing stiffness "
           "(curve breaks at the same torques; damping coefficients x sqrt(scale), so damping "
           "ratios stay)", "FMU contract: 1 = the preset", lo=0.0, hi=1e3, lo_open=True),
@@ -69,6 +76,15 @@ def check_ratings(p: dict) -> None:
 def scales(p: dict) -> Scales:
     """The builder scales from resolved contract parameters."""
     return Scales(p["stiffness_scale"], p["backlash_scale"], p["te_scale"])
+
+
+def add_bench_damping(b, p: dict, input_dof: int, flange_dof: int, ratio: float) -> None:
+    """The bench's load machine as a damper against its mean speed (the
+    contract's bench_damping): a viscous friction on w_flange - w_input /
+    ratio, whose reaction the speed source holding the input takes; only in
+    the test bench (drive_mode 1, load_mode 1)."""
+    if p["bench_damping"] > 0 and p["drive_mode"] == 1 and p["load_mode"] == 1:
+        b.friction([(flange_dof, 1.0), (input_dof, -1.0 / ratio)], viscous=p["bench_damping"])
 
 
 def flange_free(p: dict) -> bool:

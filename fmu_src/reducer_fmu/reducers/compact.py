@@ -22,8 +22,8 @@ from ..engine.codes import EL_DEFLECTION, EL_SIDE, EL_STIFFNESS
 from ..params import Param, resolve
 from ..engine.model import Excitation
 from ..units import ARCSEC
-from .base import (CONTRACT_PARAMS, ElementOutput, Output, ReducerSpec, check_ratings, flange_free, scales,
-                   torque_ratings)
+from .base import (CONTRACT_PARAMS, add_bench_damping, ElementOutput, Output, ReducerSpec, check_ratings,
+                   flange_free, scales, torque_ratings)
 
 # Mesh stage-1 order of the paper-B planetary: f_m = (n_s - n_c) z_s / 60 with
 # i_1 = 1 + z_r/z_s = 1 + 72/18 = 5, so per input revolution z_s (1 - 1/i_1) = 14.4.
@@ -150,6 +150,7 @@ def build(values: dict | None = None):
     for k in (1, 2):
         if p[f"te{k}_amp"] > 0.0:
             orders.append(Excitation(f"TE harmonic {k}", p[f"te{k}_order"] * per_input_rev[p[f"te{k}_ref"]]))
+    add_bench_damping(b, p, i_in, i_fl, N)
     return b.compile(ports={"input": i_in, "output": i_out, "flange": i_fl}, ratio=N,
                      kinematics=kin, excitations=orders, params=p)
 

@@ -36,8 +36,8 @@ from ..engine.model import Excitation
 from ..engine.spatial import AXES, bearing3d, bevel_normal, body3d, mesh3d
 from ..params import Param, resolve
 from ..units import DEG, KGMM2
-from .base import (CONTRACT_PARAMS, ElementOutput, Output, ReducerSpec, check_ratings, flange_free, scales,
-                   torque_ratings)
+from .base import (CONTRACT_PARAMS, add_bench_damping, ElementOutput, Output, ReducerSpec, check_ratings,
+                   flange_free, scales, torque_ratings)
 from .ddr_kinematics import IncompatibleTeeth, ToothSet
 
 SRC = "DDR source paper (Double Differential Reducer for robot joints)"
@@ -245,6 +245,7 @@ def build(values: dict | None = None, *, integrator: str = "radau"):
     excitations = [Excitation("input rotation", 1.0), Excitation("carrier rotation", ts.carrier),
                    Excitation("output rotation", 1.0 / abs(N))]
     excitations += [Excitation(f"mesh {k} ({'/'.join(_pairs(k))})", v) for k, v in ords.items()]
+    add_bench_damping(b, p, g1.th, g8.th, N)
     return b.compile(ports={"input": g1.th, "flange": g8.th}, ratio=N, kinematics=kin,
                      excitations=excitations, params=p, layout=lay, integrator=integrator)
 

@@ -26,8 +26,8 @@ from ..params import Param, resolve
 from ..engine.model import Excitation
 from ..engine.modes import classify_planetary
 from ..units import DEG, G, KGMM2
-from .base import (CONTRACT_PARAMS, ElementOutput, Output, ReducerSpec, check_ratings, flange_free, scales,
-                   torque_ratings)
+from .base import (CONTRACT_PARAMS, add_bench_damping, ElementOutput, Output, ReducerSpec, check_ratings,
+                   flange_free, scales, torque_ratings)
 from .gear_geometry import GearPair, iso1328_tolerances, planetary_ratio
 from .planetary_stage import StageSpec, add_stage
 from .tooth_contact import MicroGeometry
@@ -326,6 +326,7 @@ def build(values: dict | None = None, *, integrator: str = "radau"):
         b.friction([(d2.carrier[2], 1.0)], coulomb=p["drag_out"], speed_eps=0.1)
     if p["churning"] > 0:
         b.friction([(d1.carrier[2], 1.0)], viscous=p["churning"])
+    add_bench_damping(b, p, d1.sun[2], d2.carrier[2], ratio)
     return b.compile(ports={"input": d1.sun[2], "flange": d2.carrier[2]}, ratio=ratio,
                      integrator=integrator, kinematics=_kinematics(b, s1, s2, d1, d2, ratio),
                      excitations=_orders(p, i1, i2), params=p, layout=(d1, d2))

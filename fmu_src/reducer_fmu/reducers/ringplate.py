@@ -35,8 +35,8 @@ from ..engine.codes import EL_FORCE, EL_FX, EL_FY
 from ..engine.model import Excitation, Orbit
 from ..params import Param, resolve
 from ..units import DEG
-from .base import (CONTRACT_PARAMS, ElementOutput, Output, ReducerSpec, check_ratings, flange_free, scales,
-                   torque_ratings)
+from .base import (CONTRACT_PARAMS, add_bench_damping, ElementOutput, Output, ReducerSpec, check_ratings,
+                   flange_free, scales, torque_ratings)
 from .ringplate_mechanism import InternalPair, counterweights, dead_point_margin, phase_difference
 
 T1 = "the source's Table 1, our reading (docs/ringplate.md)"
@@ -292,6 +292,7 @@ def build(values: dict | None = None, *, integrator: str = "dopri5"):
     orbits = [Orbit(X, Y, th_in, e, ph) for (X, Y, _), ph in zip(plates, phi)]
     excitations = [Excitation("input rotation", 1.0), Excitation("output rotation", 1.0 / abs(N)),
                    Excitation("mesh", float(p["z2"]))]
+    add_bench_damping(b, p, th_in, th_o, N)
     return b.compile(ports={"input": th_in, "flange": th_o}, ratio=N, kinematics=kin, excitations=excitations,
                      params=p, layout=lay, integrator=integrator, orbits=orbits)
 
