@@ -171,7 +171,9 @@ def calibration_plot(fit, out_dir, *, title: str) -> list:
     ax[1].set_ylabel("error [%]")
     ax[1].grid(alpha=0.3)
     ax[1].legend()
-    fig.suptitle(title + ": " + ", ".join(f"{n} = {v:.4g}" for n, v in zip(fit.names, fit.values)))
+    import textwrap
+    fig.suptitle(textwrap.fill(title + ": " + ", ".join(f"{n} = {v:.4g}" for n, v in zip(fit.names, fit.values)),
+                               120), fontsize=10)
     fig.tight_layout()
     f = out / "calibration.png"
     fig.savefig(f, dpi=110)
