@@ -67,32 +67,28 @@ def load_mode(fitted: dict, j_load: float) -> tuple:
     return float(md.frequencies_hz[k]), float(phi @ elements.damping_matrix(m.arrays) @ phi / (2 * w))
 
 
-def mesh_hz(speed_rpm: float) -> tuple:
-    """(f_m1, f_m2) [Hz]: f_mk = z_sk (n_sk - n_ck) / 60 with n_ck = n_sk
-    z_sk / (z_sk + z_rk), the stage-2 sun turning with the stage-1 carrier."""
-    p = {q.name: q.default for q in reducers.get("planetary").params}
-    out, n = [], speed_rpm
-    for k in (1, 2):
-        zs, zr = p[f"z_s{k}"], p[f"z_r{k}"]
-        nc = n * zs / (zs + zr)
-        out.append(zs * (n - nc) / 60.0)
-        n = nc
-    return tuple(out)
+def mesh_lines() -> dict:
+    """Harmonics 1-6 of both stages' mesh frequencies, label -> Hz per input
+    rpm, from the planetary's declared excitation orders (per input revolution)."""
+    orders = reducers.get("planetary").build({}).excitation_orders
+    return {f"{h} f_m{k}": h * orders[f"stage-{k} mesh"] / 60.0 for k in (1, 2) for h in range(1, 7)}
 
 
 def nearest_line(f_hz: float, speed_rpm: float) -> tuple:
-    """(name, frequency [Hz]) of the mesh harmonic h f_mk (h = 1..6) nearest to f_hz."""
-    lines = [(f"{h} f_m{k}", h * fm) for k, fm in zip((1, 2), mesh_hz(speed_rpm)) for h in range(1, 7)]
-    return min(lines, key=lambda ln: abs(ln[1] - f_hz))
+    """(name, frequency [Hz]) of the mesh harmonic nearest to f_hz at ``speed_rpm``."""
+    return min(((lab, hz * speed_rpm) for lab, hz in mesh_lines().items()), key=lambda ln: abs(ln[1] - f_hz))
+
+
+def predict_all(client, fitted: dict, conditions) -> list:
+    """The housing p-p of each condition with ``fitted``, as Dask tasks."""
+    return client.gather([client.submit(predict, BENCH, fitted, c, pure=False) for c in conditions])
 
 
 def study(base: dict, j_loads, conditions, client) -> list:
     out = []
     for j in j_loads:
         f, zeta = load_mode(base, j)
-        fitted = {**base, "J_load": j}
-        futs = [client.submit(predict, BENCH, fitted, c, pure=False) for c in conditions]
-        pred = client.gather(futs)
+        pred = predict_all(client, {**base, "J_load": j}, conditions)
         rows = [{"speed_rpm": c.speed_rpm, "load_Nm": c.load_nm, "measured": c.measured, "predicted": p,
                  "rel_error": (p - c.measured) / c.measured} for c, p in zip(conditions, pred)]
         fit_r = [r["rel_error"] for r in rows if r["speed_rpm"] in FIT_SPEEDS]
@@ -109,24 +105,19 @@ def run_up(base: dict, j_loads, load_nm, speeds, client) -> dict:
     """Housing p-p over ``speeds`` [rpm] at ``load_nm`` for each J_load."""
     out = {}
     for j in j_loads:
-        fitted = {**base, "J_load": j}
-        futs = [client.submit(predict, BENCH, fitted, Condition(float(v), load_nm, 1.0), pure=False)
-                for v in speeds]
-        out[j] = client.gather(futs)
+        out[j] = predict_all(client, {**base, "J_load": j}, [Condition(float(v), load_nm, 1.0) for v in speeds])
         print(f"  run-up at J_load {j:g} kg*m^2 done", file=sys.stderr, flush=True)
     return out
 
 
 def plot(fit: str, res, conditions, load_nm, speeds, pp, out_dir):
     from reducer_fmu.analysis.plots import run_up_plot
-    f1, f2 = mesh_hz(1.0)
-    orders = {f"{h} f_m{k}": h * f for k, f in ((1, f1), (2, f2)) for h in range(1, 7)}
     label = {r["J_load"]: f"J_load {r['J_load']:g}" for r in res}
     return run_up_plot(
         Path(out_dir) / f"bench_inertia_run_up_{fit}.png", speeds_rpm=speeds,
         curves={label[j]: v for j, v in pp.items()},
         measured=[(c.speed_rpm, c.measured) for c in conditions if c.load_nm == load_nm],
-        modes_hz={label[r["J_load"]]: r["mode_hz"] for r in res}, orders=orders,
+        modes_hz={label[r["J_load"]]: r["mode_hz"] for r in res}, orders=mesh_lines(),
         title=f"PlanetaryReducer on its bench, the {fit} fit's values, {load_nm:g} N*m: housing2.ax p-p "
               "against Lin et al. (2025) Table 6, for each bench load inertia [kg*m^2]",
         ylabel="housing2.ax p-p [m/s^2]")
@@ -178,8 +169,8 @@ def main(argv=None) -> int:
         near = f"{r['line_1000rpm']} {r['line_hz']:.0f} Hz ({r['mode_hz'] / r['line_hz']:.3f})"
         print(f"{r['J_load']:8.3g} {r['mode_hz']:8.1f}Hz {r['mode_zeta']:6.3f} {near:>25} {r['fit_rms_rel']:8.3f} "
               f"{100 * r['held_out_mean_abs_rel']:8.1f}%   {e1000} %")
-    f1, f2 = mesh_hz(1000.0)
-    print(f"at 1000 rpm f_m1 = {f1:.1f} Hz, f_m2 = {f2:.1f} Hz; fit RMS: RMS relative residual at 500 and "
+    lines = mesh_lines()
+    print(f"at 1000 rpm f_m1 = {1000 * lines['1 f_m1']:.1f} Hz, f_m2 = {1000 * lines['1 f_m2']:.1f} Hz; fit RMS: RMS relative residual at 500 and "
           "1500 rpm; held-out: mean |error| at 1000 and 2000 rpm (30-100 N*m)")
     if png:
         print(f"wrote {png}")

@@ -209,7 +209,8 @@ def cmd_testbench(args) -> int:
 def cmd_calibrate(args) -> int:
     import dataclasses
 
-    from .analysis.calibrate import ROUGH_STEP, ROUGH_TOL, Bench, calibrate, predict, read_conditions, split
+    from .analysis.calibrate import (ROUGH_STEP, ROUGH_TOL, Bench, calibrate, is_rough, predict, read_conditions,
+                                     split)
     spec = reducers.get(args.model)
     bench = Bench(spec.name, args.quantity, stat=args.stat, duration=args.duration, transient=args.transient,
                   tol=args.tol, values=tuple(sorted(parse_assignments(args.set).items())),
@@ -268,7 +269,7 @@ def cmd_calibrate(args) -> int:
             for q in rows:
                 print(f"  {'':10} {q['speed_rpm']:6.0f} {q['load_Nm']:6.0f} {q['measured']:10.4g} "
                       f"{q['predicted']:10.4g} {100 * q['rel_error']:7.1f} %"
-                      + (f"  ROUGH ({100 * q['roughness']:.3g} %)" if q in r.rough else ""))
+                      + (f"  ROUGH ({100 * q['roughness']:.3g} %)" if is_rough(q) else ""))
     if r.held_out:
         print(f"  held-out mean |error| {100 * r.held_out_mean_abs_rel_error:.1f} %")
     if r.rough:

@@ -183,8 +183,8 @@ class Fit:
     @property
     def rough(self) -> list:
         """Conditions (fitted and held out) whose prediction is not smooth in
-        the parameters at the solution (``roughness`` > ROUGH_TOL)."""
-        return [r for r in self.fitted_on + self.held_out if r["roughness"] > ROUGH_TOL]
+        the parameters at the solution (:func:`is_rough`)."""
+        return [r for r in self.fitted_on + self.held_out if is_rough(r)]
 
     @property
     def held_out_mean_abs_rel_error(self) -> float | None:
@@ -229,6 +229,12 @@ def _rows(conditions, predicted, rough):
     return [{"speed_rpm": c.speed_rpm, "load_Nm": c.load_nm, "measured": c.measured, "predicted": p,
              "rel_error": (p - c.measured) / c.measured, "roughness": float(g)}
             for c, p, g in zip(conditions, predicted, rough)]
+
+
+def is_rough(row: dict) -> bool:
+    """Whether a row of :class:`Fit` (``fitted_on``, ``held_out``) has a
+    prediction that is not smooth in the parameters (roughness > ROUGH_TOL)."""
+    return row["roughness"] > ROUGH_TOL
 
 
 def roughness(run, x, p_at_x, scale, lo, hi, conditions) -> np.ndarray:

@@ -1,10 +1,12 @@
 """PNG plots for bench runs (matplotlib, headless Agg backend)."""
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import numpy as np
 
+from .calibrate import is_rough
 from .signals import phase_portrait, spectrum
 
 from ..units import ARCMIN, RPM
@@ -154,7 +156,7 @@ def calibration_plot(fit, out_dir, *, title: str) -> list:
         p = [r["predicted"] for r in rows]
         ax[0].plot(m, p, mark, label=lab)
         ax[1].plot(range(len(rows)), [100 * r["rel_error"] for r in rows], mark, label=lab)
-        rough = [(k, r) for k, r in enumerate(rows) if r in fit.rough]
+        rough = [(k, r) for k, r in enumerate(rows) if is_rough(r)]
         if rough:
             kw = dict(color="red", ms=10, ls="none", label=f"rough ({lab})")
             ax[0].plot([r["measured"] for _, r in rough], [r["predicted"] for _, r in rough], "x", **kw)
@@ -171,7 +173,6 @@ def calibration_plot(fit, out_dir, *, title: str) -> list:
     ax[1].set_ylabel("error [%]")
     ax[1].grid(alpha=0.3)
     ax[1].legend()
-    import textwrap
     fig.suptitle(textwrap.fill(title + ": " + ", ".join(f"{n} = {v:.4g}" for n, v in zip(fit.names, fit.values)),
                                120), fontsize=10)
     fig.tight_layout()
