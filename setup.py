@@ -18,7 +18,7 @@ CORE = Extension(
     "reducer_fmu.engine._reducer_core",
     # every C file of csrc/, as engine/ccore.py's SOURCES for the native FMUs
     sources=sorted(glob.glob("fmu_src/reducer_fmu/engine/csrc/*.c")),
-    depends=["fmu_src/reducer_fmu/engine/csrc/reducer_core.h"],
+    depends=sorted(glob.glob("fmu_src/reducer_fmu/engine/csrc/*.h")),
     # no FMA contraction: the package's core and a native FMU's (compiled by
     # fmu/native.py with the same flag) give the same results bit for bit
     extra_compile_args=["-std=c99", "-O2", "-ffp-contract=off"],

@@ -22,6 +22,7 @@ import numpy as np
 _HERE = Path(__file__).resolve().parent
 SOURCES = tuple(sorted((_HERE / "csrc").glob("*.c")))      # every C file of csrc/, as setup.py builds
 HEADER = _HERE / "csrc" / "reducer_core.h"
+HEADERS = tuple(sorted((_HERE / "csrc").glob("*.h")))      # the core's and the co-simulation layer's
 
 _dp = ctypes.POINTER(ctypes.c_double)
 # rc_orbit (reducer_core.h): x, y, crank DOFs, radius, phase

@@ -462,7 +462,7 @@ def _model_description(spec, name: str, rows, resolved: dict, sources) -> bytes:
 def _guid(spec, name) -> str:
     import hashlib
     h = hashlib.sha256(name.encode())
-    for f in (*ccore.SOURCES, ccore.HEADER, WRAPPER):
+    for f in (*ccore.SOURCES, *ccore.HEADERS, WRAPPER):
         h.update(f.read_bytes())
     d = h.hexdigest()
     return f"{d[:8]}-{d[8:12]}-{d[12:16]}-{d[16:20]}-{d[20:32]}"
@@ -510,7 +510,7 @@ def build_native(spec, dest_dir, values: dict | None = None, name: str | None = 
                                    rules, srules, jrules)
         compile_library(work / "binaries" / "linux64" / f"{name}.so", name)
         sources = []
-        for f in (WRAPPER, *ccore.SOURCES, ccore.HEADER):
+        for f in (WRAPPER, *ccore.SOURCES, *ccore.HEADERS):
             shutil.copy2(f, work / "sources" / f.name)
             sources.append(f.name)
         (work / "modelDescription.xml").write_bytes(_model_description(spec, name, rows, resolved, sources))

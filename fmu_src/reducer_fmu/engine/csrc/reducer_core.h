@@ -12,6 +12,7 @@
 #ifndef REDUCER_CORE_H
 #define REDUCER_CORE_H
 
+#include <stddef.h>
 #include <stdint.h>
 
 #define RC_N_EL_OUT 11
@@ -160,6 +161,12 @@ rc_radau *rc_radau_new(const rc_model *A, const double *coef);
 void rc_radau_free(rc_radau *w);
 /* Forget the carried Jacobian and stages (a restored state starts afresh). */
 void rc_radau_reset(rc_radau *w);
+/* What w carries from one call to the next (Jacobian, factorisations and
+ * their solve pattern, last stages, step-size history) as
+ * rc_radau_carry_size(w) bytes: a restored state continues bit for bit. */
+size_t rc_radau_carry_size(const rc_radau *w);
+void rc_radau_carry_save(const rc_radau *w, void *buf);
+void rc_radau_carry_load(rc_radau *w, const void *buf);
 /* As rc_advance, with Radau IIA and the carried workspace w. */
 int rc_radau_advance(const rc_model *A, rc_radau *w, double *y, const double *u, double t0, double t1,
                      double tol, double h, double h_max, int64_t max_steps, double *Q, double *el_out,

@@ -104,6 +104,58 @@ void rc_radau_reset(rc_radau *w)
     memset(w->Zp, 0, 3 * (size_t)w->m * sizeof(double));
 }
 
+/* The carried arrays in a fixed order: (pointer offset in rc_radau, bytes). */
+static size_t carried(const rc_radau *w, void **ptr, size_t *len)
+{
+    size_t N = (size_t)w->n, M = (size_t)w->m, E = (size_t)w->ne, F = (size_t)w->nf, k = 0;
+#define CARRY(p, bytes) do { if (ptr) ptr[k] = (void *)(p); if (len) len[k] = (bytes); k++; } while (0)
+    CARRY(w->Kc, N * N * sizeof(double));
+    CARRY(w->S1, F * F * sizeof(double));
+    CARRY(w->S2, F * F * sizeof(cx));
+    CARRY(w->Zp, 3 * M * sizeof(double));
+    CARRY(w->y_end, M * sizeof(double));
+    CARRY(w->u_end, N * sizeof(double));
+    CARRY(w->carry, sizeof w->carry);
+    CARRY(w->p1, F * sizeof(int64_t));
+    CARRY(w->p2, F * sizeof(int64_t));
+    CARRY(w->kreg, E * sizeof(int64_t));
+    CARRY(w->sv_ptr, (F + 1) * sizeof(int64_t));
+    CARRY(w->sv_col, F * N * sizeof(int64_t));
+#undef CARRY
+    return k;
+}
+
+size_t rc_radau_carry_size(const rc_radau *w)
+{
+    void *ptr[16];
+    size_t len[16], total = 0, k = carried(w, ptr, len);
+    for (size_t i = 0; i < k; i++)
+        total += len[i];
+    return total;
+}
+
+void rc_radau_carry_save(const rc_radau *w, void *buf)
+{
+    void *ptr[16];
+    size_t len[16], k = carried(w, ptr, len);
+    char *p = buf;
+    for (size_t i = 0; i < k; i++) {
+        memcpy(p, ptr[i], len[i]);
+        p += len[i];
+    }
+}
+
+void rc_radau_carry_load(rc_radau *w, const void *buf)
+{
+    void *ptr[16];
+    size_t len[16], k = carried(w, ptr, len);
+    const char *p = buf;
+    for (size_t i = 0; i < k; i++) {
+        memcpy(ptr[i], p, len[i]);
+        p += len[i];
+    }
+}
+
 rc_radau *rc_radau_new(const rc_model *A, const double *coef)
 {
     rc_radau *w = calloc(1, sizeof *w);

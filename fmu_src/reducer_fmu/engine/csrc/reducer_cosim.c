@@ -1,0 +1,1000 @@
+/* reducer_cosim: the co-simulation layer (reducer_cosim.h states the API). */
+#include "reducer_cosim.h"
+
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "reducer_core.h"
+
+#define MAGIC 0x52434d4f44454c31LL    /* "RCMODEL1" */
+#define FORMAT 5
+#define N_STUDY 3           /* stiffness_scale, backlash_scale, te_scale */
+#define N_SCALAR 5          /* h_max, then the N_CALC calculated parameters */
+#define N_CALC 4
+enum { IN_TAU_IN, IN_PHI_OUT, IN_W_OUT, IN_W_IN_REF, IN_TAU_LOAD, IN_TAU_LINK, N_IN };
+enum { OUT_TAU_OUT, OUT_PHI_IN, OUT_W_IN, OUT_TE, OUT_TAU_MOTOR, OUT_PHI_LOAD, OUT_W_LOAD, OUT_P_IN,
+       OUT_P_OUT, OUT_E_LOSS, OUT_OVERLOAD, N_OUT };
+enum { SOLVER_TOL, SOLVER_MAX_STEP };
+enum { MODE_DRIVE, MODE_LOAD, MODE_START };
+/* internal steps one step may take: STEP_BUDGET + H * STEP_RATE (an average
+ * of 10 ns per step over a long communication step: a runaway, e.g. far
+ * beyond peak_torque, is discarded in seconds instead of running for minutes) */
+#define STEP_BUDGET 20000
+#define STEP_RATE 1e8
+#define MSG 512
+#define STATE_MAGIC "RCSTATE2"
+
+typedef struct { int64_t role, index, open; double start, lo, hi; char name[64]; } var_t;
+/* open: bit 0 the lower bound is excluded, bit 1 the upper */
+
+/* One packed engine model for a (drive_mode, load_mode), as built, with the
+ * rules by which the study scales and J_load change it (fmu/native.py). */
+typedef struct {
+    int64_t drive_mode, load_mode, n, i_in, i_fl, nF, nI, n_orb, radau, n_extra, n_rule;
+    double ratio, h_max0, J_load, calc0[N_CALC];
+    double *kin, *F0;
+    int64_t *I, *extra;     /* extra outputs: (element, el_out column) pairs */
+    int64_t *rule;          /* study power laws: (F entry, scale) pairs, with */
+    double *rule_exp;       /*   their exponents; F[i] = F0[i] (s / s_built)^p */
+    double sexp[N_SCALAR][N_STUDY];     /* the same for h_max and calc */
+    int64_t n_jrule, nf;    /* J_load: n_jrule < 0 fixed; else F[jrule[j]] += dJ jslope[j], */
+    int64_t *jrule;         /*   calc += dJ cjslope, then minv, vel_scale, h_max from the */
+    double *jslope, cjslope[N_CALC];    /*   mass matrix (rc_mass_derived) with */
+    double *K_ff, *K_diag;              /*   K_ff, K_diag x the stiffness scale */
+    int64_t n_drule, *drule, *dg_idx;   /* damping: F[i]^2 x (1 + beta dJ) / (1 + delta dJ), */
+    double *drule_bd, *dg_val;          /*   lin_C[g] += dc x pattern (native.py _damping_rules) */
+    rc_orbit *orb;
+    int64_t n_el;
+    size_t carry;           /* Radau's carried workspace [bytes] */
+} variant_t;
+
+struct rcs_model {
+    int n_var, n_variants;
+    var_t *vars;
+    variant_t *variants;
+    double radau_coef[RC_RADAU_NCOEF];
+    double rated_torque, peak_torque;   /* the reducer's ratings [N*m] (fixed parameters) */
+    double study_built[N_STUDY];        /* the scales the model was built at */
+    double J_built;                     /* the J_load it was built with */
+    int64_t n_max;
+    size_t carry_max;
+};
+
+/* what a saved state holds besides the arrays: everything the step depends on */
+typedef struct {
+    double t, h, t_start, tol, fmi_tol, w0, rate_h, solver[2], in[N_IN], study[N_STUDY], J_load;
+    int64_t mode[3], initialized, has_fmi_tol, n_state, overload;
+} snap_t;
+
+struct rcs_inst {
+    const rcs_model *M;
+    rcs_logger log;
+    void *env;
+    const variant_t *cur;
+    double *F;                /* the current variant at the instance's scales and J_load */
+    rc_model A;
+    double h_max, calc[N_CALC];
+    double *K_work;
+    rc_work *work;            /* DOPRI5 / ROS2 scratch, or */
+    rc_radau *radau;          /* Radau IIA's workspace carried between steps */
+    double *y, *u, *Q, *el, *dy, *ysave, *Qs, *els;
+    snap_t s;
+    char *errors;   /* MSG bytes per variable; "" = no error */
+};
+
+static void logf_(const rcs_inst *c, int st, const char *fmt, ...)
+{
+    char buf[1024];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    if (c->log)
+        c->log(c->env, st, buf);
+}
+
+/* ---- the model ------------------------------------------------------------ */
+
+typedef struct { const unsigned char *p; size_t left; } reader_t;
+
+static int take(reader_t *r, void *v, size_t count, size_t size)
+{
+    if (count > ((size_t)-1) / 16 / size || count * size > r->left)
+        return 0;
+    memcpy(v, r->p, count * size);
+    r->p += count * size;
+    r->left -= count * size;
+    return 1;
+}
+static int read_i(reader_t *r, int64_t *v, size_t k) { return take(r, v, k, sizeof(int64_t)); }
+static int read_d(reader_t *r, double *v, size_t k) { return take(r, v, k, sizeof(double)); }
+static void *alloc(int64_t k, size_t size) { return k >= 0 && k < (1LL << 40) ? malloc((size_t)(k + 1) * size) : NULL; }
+
+void rcs_model_free(rcs_model *M)
+{
+    if (!M)
+        return;
+    for (int k = 0; M->variants && k < M->n_variants; k++) {
+        variant_t *m = &M->variants[k];
+        free(m->kin); free(m->orb); free(m->F0); free(m->I); free(m->extra); free(m->rule);
+        free(m->rule_exp); free(m->jrule); free(m->jslope); free(m->K_ff); free(m->K_diag);
+        free(m->drule); free(m->drule_bd); free(m->dg_idx); free(m->dg_val);
+    }
+    free(M->variants);
+    free(M->vars);
+    free(M);
+}
+
+static int read_variant(reader_t *f, variant_t *m, const double *coef)
+{
+    int64_t hi[9];
+    double hd[3 + N_CALC];
+    if (!(read_i(f, hi, 9) && read_d(f, hd, 3 + N_CALC)))
+        return 0;
+    m->drive_mode = hi[0]; m->load_mode = hi[1]; m->n = hi[2]; m->i_in = hi[3]; m->i_fl = hi[4];
+    m->nF = hi[5]; m->nI = hi[6]; m->n_orb = hi[7]; m->radau = hi[8];
+    m->ratio = hd[0]; m->h_max0 = hd[1]; m->J_load = hd[2];
+    memcpy(m->calc0, hd + 3, sizeof m->calc0);
+    if (!(m->n > 0 && m->n < 100000 && m->i_in >= 0 && m->i_in < m->n && m->i_fl >= 0 && m->i_fl < m->n
+          && m->n_orb >= 0 && m->n_orb <= 64 && m->nF >= 0 && m->nI >= 0))
+        return 0;
+    int ok = read_i(f, &m->n_extra, 1) && m->n_extra >= 0 && m->n_extra < 10000;
+    m->extra = ok ? alloc(2 * m->n_extra, sizeof(int64_t)) : NULL;
+    ok = ok && m->extra && read_i(f, m->extra, (size_t)(2 * m->n_extra));
+    if (!ok)
+        return 0;
+    m->kin = alloc(m->n, sizeof(double));
+    m->orb = calloc((size_t)(m->n_orb + 1), sizeof(rc_orbit));
+    m->F0 = alloc(m->nF, sizeof(double));
+    m->I = alloc(m->nI, sizeof(int64_t));
+    ok = m->kin && m->orb && m->F0 && m->I && read_d(f, m->kin, (size_t)m->n);
+    for (int64_t o = 0; ok && o < m->n_orb; o++) {
+        int64_t oi[3];
+        double od[2];
+        ok = read_i(f, oi, 3) && read_d(f, od, 2);
+        m->orb[o] = (rc_orbit){oi[0], oi[1], oi[2], od[0], od[1]};
+    }
+    rc_model A;
+    ok = ok && read_d(f, m->F0, (size_t)m->nF) && read_i(f, m->I, (size_t)m->nI)
+        && rc_unpack(m->F0, m->nF, m->I, m->nI, &A) == 0 && A.n == m->n;
+    ok = ok && read_i(f, &m->n_rule, 1) && m->n_rule >= 0 && m->n_rule <= N_STUDY * m->nF;
+    if (ok) {
+        m->n_el = A.n_el;
+        m->rule = alloc(2 * m->n_rule, sizeof(int64_t));
+        m->rule_exp = alloc(m->n_rule, sizeof(double));
+        ok = m->rule && m->rule_exp && read_i(f, m->rule, (size_t)(2 * m->n_rule))
+            && read_d(f, m->rule_exp, (size_t)m->n_rule) && read_d(f, &m->sexp[0][0], N_SCALAR * N_STUDY);
+    }
+    for (int64_t r = 0; ok && r < m->n_rule; r++)
+        ok = m->rule[2 * r] >= 0 && m->rule[2 * r] < m->nF && m->rule[2 * r + 1] >= 0
+            && m->rule[2 * r + 1] < N_STUDY;
+    ok = ok && read_i(f, &m->n_jrule, 1) && m->n_jrule >= -1 && m->n_jrule <= m->nF;
+    if (ok && m->n_jrule >= 0) {
+        m->jrule = alloc(m->n_jrule, sizeof(int64_t));
+        m->jslope = alloc(m->n_jrule, sizeof(double));
+        ok = m->jrule && m->jslope && read_i(f, m->jrule, (size_t)m->n_jrule)
+            && read_d(f, m->jslope, (size_t)m->n_jrule) && read_d(f, m->cjslope, N_CALC)
+            && read_i(f, &m->nf, 1) && m->nf >= 0 && m->nf <= m->n;
+        if (ok) {
+            m->K_ff = alloc(m->nf * m->nf, sizeof(double));
+            m->K_diag = alloc(m->n, sizeof(double));
+            ok = m->K_ff && m->K_diag && read_d(f, m->K_ff, (size_t)(m->nf * m->nf))
+                && read_d(f, m->K_diag, (size_t)m->n);
+        }
+        for (int64_t j = 0; ok && j < m->n_jrule; j++)
+            ok = m->jrule[j] >= 0 && m->jrule[j] < m->nF;
+        ok = ok && read_i(f, &m->n_drule, 1) && m->n_drule >= 0 && m->n_drule <= m->nF;
+        int64_t ng = 0;
+        if (ok) {
+            m->drule = alloc(2 * m->n_drule, sizeof(int64_t));
+            m->drule_bd = alloc(2 * m->n_drule, sizeof(double));
+            ok = m->drule && m->drule_bd && read_i(f, m->drule, (size_t)(2 * m->n_drule))
+                && read_d(f, m->drule_bd, (size_t)(2 * m->n_drule));
+        }
+        for (int64_t j = 0; ok && j < m->n_drule; j++) {
+            ok = m->drule[2 * j] >= 0 && m->drule[2 * j] < m->nF && m->drule[2 * j + 1] >= 0
+                && m->drule[2 * j + 1] <= m->nF;
+            ng += ok ? m->drule[2 * j + 1] : 0;
+        }
+        if (ok) {
+            m->dg_idx = alloc(ng, sizeof(int64_t));
+            m->dg_val = alloc(ng, sizeof(double));
+            ok = m->dg_idx && m->dg_val && read_i(f, m->dg_idx, (size_t)ng) && read_d(f, m->dg_val, (size_t)ng);
+        }
+        for (int64_t g = 0; ok && g < ng; g++)
+            ok = m->dg_idx[g] >= 0 && m->dg_idx[g] < m->nF;
+    }
+    for (int64_t e = 0; ok && e < m->n_extra; e++)
+        ok = m->extra[2 * e] >= 0 && m->extra[2 * e] < m->n_el && m->extra[2 * e + 1] >= 0
+            && m->extra[2 * e + 1] < RC_N_EL_OUT;
+    if (ok && m->radau) {
+        rc_radau *w = rc_radau_new(&A, coef);
+        ok = w != NULL;
+        m->carry = ok ? rc_radau_carry_size(w) : 0;
+        rc_radau_free(w);
+    }
+    return ok;
+}
+
+rcs_model *rcs_model_parse(const void *buf, size_t size, char *err, size_t errn)
+{
+    reader_t rd = {buf, size}, *f = &rd;
+    rcs_model *M = calloc(1, sizeof *M);
+    if (!M) {
+        snprintf(err, errn, "out of memory");
+        return NULL;
+    }
+    int64_t hdr[2], nv;
+    int ok = read_i(f, hdr, 2) && hdr[0] == MAGIC && hdr[1] == FORMAT && read_i(f, &nv, 1)
+        && nv > 0 && nv < 100000 && read_d(f, M->radau_coef, RC_RADAU_NCOEF);
+    if (ok) {
+        M->n_var = (int)nv;
+        M->vars = calloc((size_t)nv, sizeof(var_t));
+        ok = M->vars != NULL;
+    }
+    for (int k = 0; ok && k < M->n_var; k++) {
+        var_t *v = &M->vars[k];
+        int64_t ln;
+        double d[3] = {0.0, 0.0, 0.0};
+        ok = read_i(f, &v->role, 1) && read_i(f, &v->index, 1) && read_i(f, &v->open, 1) && read_d(f, d, 3)
+            && read_i(f, &ln, 1) && ln > 0 && ln < 64 && take(f, v->name, (size_t)ln, 1);
+        v->start = d[0]; v->lo = d[1]; v->hi = d[2];
+    }
+    M->rated_torque = M->peak_torque = -1.0;
+    for (int k = 0; ok && k < M->n_var; k++) {
+        var_t *v = &M->vars[k];
+        if (strcmp(v->name, "rated_torque") == 0) M->rated_torque = v->start;
+        if (strcmp(v->name, "peak_torque") == 0) M->peak_torque = v->start;
+        if (v->role == RCS_ROLE_STUDY) M->study_built[v->index] = v->start;
+        if (v->role == RCS_ROLE_JLOAD) M->J_built = v->start;
+    }
+    ok = ok && M->peak_torque > 0.0 && M->rated_torque > 0.0;
+    int64_t nvar;
+    ok = ok && read_i(f, &nvar, 1) && nvar > 0 && nvar < 100;
+    if (ok) {
+        M->n_variants = (int)nvar;
+        M->variants = calloc((size_t)nvar, sizeof(variant_t));
+        ok = M->variants != NULL;
+    }
+    for (int k = 0; ok && k < M->n_variants; k++) {
+        variant_t *m = &M->variants[k];
+        ok = read_variant(f, m, M->radau_coef);
+        if (m->n > M->n_max)
+            M->n_max = m->n;
+        if (m->carry > M->carry_max)
+            M->carry_max = m->carry;
+    }
+    if (!ok) {
+        snprintf(err, errn, "the model is damaged or from another version of reducer-fmu");
+        rcs_model_free(M);
+        return NULL;
+    }
+    return M;
+}
+
+rcs_model *rcs_model_read(const char *path, char *err, size_t errn)
+{
+    FILE *f = fopen(path, "rb");
+    if (!f) {
+        snprintf(err, errn, "cannot open %s", path);
+        return NULL;
+    }
+    fseek(f, 0, SEEK_END);
+    long size = ftell(f);
+    fseek(f, 0, SEEK_SET);
+    unsigned char *buf = size > 0 ? malloc((size_t)size) : NULL;
+    rcs_model *M = NULL;
+    if (buf && fread(buf, 1, (size_t)size, f) == (size_t)size) {
+        char why[256];
+        M = rcs_model_parse(buf, (size_t)size, why, sizeof why);
+        if (!M)
+            snprintf(err, errn, "%s: %s", path, why);
+    } else {
+        snprintf(err, errn, "cannot read %s", path);
+    }
+    free(buf);
+    fclose(f);
+    return M;
+}
+
+int rcs_n_var(const rcs_model *M) { return M->n_var; }
+
+const char *rcs_var_name(const rcs_model *M, int k) { return k >= 0 && k < M->n_var ? M->vars[k].name : NULL; }
+
+int rcs_var_role(const rcs_model *M, int k) { return k >= 0 && k < M->n_var ? (int)M->vars[k].role : -1; }
+
+int rcs_var_integer(const rcs_model *M, int k)
+{
+    if (k < 0 || k >= M->n_var)
+        return 0;
+    const var_t *v = &M->vars[k];
+    return v->role == RCS_ROLE_MODE || v->role == RCS_ROLE_FIXED_INT || v->role == RCS_ROLE_EXTRA_INT
+        || (v->role == RCS_ROLE_OUTPUT && v->index == OUT_OVERLOAD);
+}
+
+int rcs_var_find(const rcs_model *M, const char *name)
+{
+    for (int k = 0; k < M->n_var; k++)
+        if (strcmp(M->vars[k].name, name) == 0)
+            return k;
+    return -1;
+}
+
+/* ---- instances ---------------------------------------------------------- */
+
+static void release_variant(rcs_inst *c)
+{
+    rc_work_free(c->work);
+    rc_radau_free(c->radau);
+    free(c->F); free(c->K_work); free(c->el); free(c->els);
+    c->work = NULL; c->radau = NULL; c->F = c->K_work = c->el = c->els = NULL;
+    c->cur = NULL;
+}
+
+void rcs_free(rcs_inst *c)
+{
+    if (!c)
+        return;
+    release_variant(c);
+    free(c->errors);
+    free(c->y); free(c->u); free(c->Q); free(c->dy); free(c->ysave); free(c->Qs);
+    free(c);
+}
+
+void rcs_reset(rcs_inst *c)
+{
+    const rcs_model *M = c->M;
+    memset(&c->s, 0, sizeof c->s);
+    for (int k = 0; k < M->n_var; k++) {
+        const var_t *v = &M->vars[k];
+        if (v->role == RCS_ROLE_INPUT) c->s.in[v->index] = v->start;
+        if (v->role == RCS_ROLE_SOLVER) c->s.solver[v->index] = v->start;
+        if (v->role == RCS_ROLE_MODE) c->s.mode[v->index] = (int64_t)v->start;
+        if (v->role == RCS_ROLE_STUDY) c->s.study[v->index] = v->start;
+        if (v->role == RCS_ROLE_JLOAD) c->s.J_load = v->start;
+        c->errors[(size_t)k * MSG] = 0;
+    }
+}
+
+rcs_inst *rcs_new(const rcs_model *M, rcs_logger log, void *env)
+{
+    rcs_inst *c = calloc(1, sizeof *c);
+    if (!c)
+        return NULL;
+    c->M = M;
+    c->log = log;
+    c->env = env;
+    size_t n = (size_t)M->n_max, ns = 3 * n + 3;
+    c->errors = calloc((size_t)M->n_var, MSG);
+    c->y = calloc(ns, sizeof(double));
+    c->ysave = calloc(ns, sizeof(double));
+    c->dy = calloc(ns, sizeof(double));
+    c->u = calloc(n, sizeof(double));
+    c->Q = calloc(n, sizeof(double));
+    c->Qs = calloc(n, sizeof(double));
+    if (!c->errors || !c->y || !c->ysave || !c->dy || !c->u || !c->Q || !c->Qs) {
+        rcs_free(c);
+        return NULL;
+    }
+    rcs_reset(c);
+    return c;
+}
+
+void rcs_setup(rcs_inst *c, double t_start, int has_tol, double tol)
+{
+    c->s.t_start = t_start;
+    if (has_tol && tol > 0.0) {
+        c->s.fmi_tol = tol;
+        c->s.has_fmi_tol = 1;
+    }
+}
+
+double rcs_time(const rcs_inst *c) { return c->s.t; }
+int rcs_initialized(const rcs_inst *c) { return (int)c->s.initialized; }
+const double *rcs_y(const rcs_inst *c) { return c->y; }
+const double *rcs_u(const rcs_inst *c) { return c->u; }
+const double *rcs_Q(const rcs_inst *c) { return c->Q; }
+const double *rcs_el(const rcs_inst *c) { return c->el; }
+int64_t rcs_n_dof(const rcs_inst *c) { return c->cur ? c->cur->n : 0; }
+int64_t rcs_n_el(const rcs_inst *c) { return c->cur ? c->cur->n_el : 0; }
+
+/* ---- engine helpers (the rigid assembly and rigid move) -------------------- */
+
+static void refresh(rcs_inst *c)
+{
+    double p[3];
+    rc_internal_forces(&c->A, c->y, c->Q, c->el, p);
+}
+
+static void orbit_pos(const rc_orbit *o, double th, double *px, double *py)
+{
+    *px = o->radius * (cos(th + o->phase) - cos(o->phase));
+    *py = o->radius * (sin(th + o->phase) - sin(o->phase));
+}
+
+static void orbit_vel(const rc_orbit *o, double th, double w, double *vx, double *vy)
+{
+    *vx = -o->radius * w * sin(th + o->phase);
+    *vy = o->radius * w * cos(th + o->phase);
+}
+
+static void rigid_move(rcs_inst *c, double dq, double dw)
+{
+    const variant_t *m = c->cur;
+    int64_t n = m->n;
+    double th0[64], w0[64];
+    for (int64_t o = 0; o < m->n_orb; o++) {
+        th0[o] = c->y[m->orb[o].crank];
+        w0[o] = c->y[n + m->orb[o].crank];
+    }
+    for (int64_t i = 0; i < n; i++) {
+        c->y[i] += m->kin[i] * dq;
+        c->y[n + i] += m->kin[i] * dw;
+    }
+    for (int64_t o = 0; o < m->n_orb; o++) {
+        const rc_orbit *b = &m->orb[o];
+        double p0x, p0y, v0x, v0y, p1x, p1y, v1x, v1y;
+        orbit_pos(b, th0[o], &p0x, &p0y);
+        orbit_vel(b, th0[o], w0[o], &v0x, &v0y);
+        orbit_pos(b, c->y[b->crank], &p1x, &p1y);
+        orbit_vel(b, c->y[b->crank], c->y[n + b->crank], &v1x, &v1y);
+        c->y[b->x] += p1x - p0x;
+        c->y[b->y] += p1y - p0y;
+        c->y[n + b->x] += v1x - v0x;
+        c->y[n + b->y] += v1y - v0y;
+    }
+}
+
+static void apply_inputs(rcs_inst *c)
+{
+    const variant_t *m = c->cur;
+    int64_t n = m->n;
+    for (int64_t i = 0; i < n; i++)
+        c->u[i] = 0.0;
+    if (m->drive_mode == 0)
+        c->u[m->i_in] = c->s.in[IN_TAU_IN];
+    else
+        c->y[n + m->i_in] = c->s.in[IN_W_IN_REF];
+    if (m->load_mode == 0) {
+        c->y[m->i_fl] = c->s.in[IN_PHI_OUT];
+        c->y[n + m->i_fl] = c->s.in[IN_W_OUT];
+    } else if (m->load_mode == 2) {
+        /* the step starts where the link is: the whole reducer moved rigidly
+         * onto it, so no mesh or bearing deflection jumps */
+        rigid_move(c, c->s.in[IN_PHI_OUT] - c->y[m->i_fl], c->s.in[IN_W_OUT] - c->y[n + m->i_fl]);
+    }
+    if (m->load_mode == 1)
+        c->u[m->i_fl] -= c->s.in[IN_TAU_LOAD];
+    else if (m->load_mode == 2)
+        c->u[m->i_fl] += c->s.in[IN_TAU_LINK];
+}
+
+/* The current variant's buffer, step limit and calculated parameters at the
+ * instance's study scales and J_load: the built ones where all are as built.
+ * Nonzero if the mass matrix with that J_load is not positive definite. */
+static int apply_study(rcs_inst *c)
+{
+    const variant_t *m = c->cur;
+    const rcs_model *M = c->M;
+    double r[N_STUDY];
+    int same = 1;
+    for (int k = 0; k < N_STUDY; k++) {
+        r[k] = M->study_built[k] > 0.0 ? c->s.study[k] / M->study_built[k] : 1.0;
+        same = same && r[k] == 1.0;
+    }
+    memcpy(c->F, m->F0, (size_t)m->nF * sizeof(double));
+    c->h_max = m->h_max0;
+    memcpy(c->calc, m->calc0, sizeof c->calc);
+    double dJ = m->n_jrule >= 0 ? c->s.J_load - M->J_built : 0.0;
+    if (same && dJ == 0.0)
+        return 0;
+    for (int64_t j = 0; j < m->n_rule; j++)
+        c->F[m->rule[2 * j]] *= pow(r[m->rule[2 * j + 1]], m->rule_exp[j]);
+    for (int k = 0; k < N_STUDY; k++) {
+        c->h_max *= pow(r[k], m->sexp[0][k]);
+        for (int i = 0; i < N_CALC; i++)
+            c->calc[i] *= pow(r[k], m->sexp[i + 1][k]);
+    }
+    if (dJ == 0.0)
+        return 0;
+    for (int64_t j = 0; j < m->n_jrule; j++)
+        c->F[m->jrule[j]] += dJ * m->jslope[j];
+    const int64_t *g = m->dg_idx;
+    const double *gv = m->dg_val;
+    for (int64_t j = 0; j < m->n_drule; j++) {
+        int64_t i = m->drule[2 * j], ng = m->drule[2 * j + 1];
+        double q = (1.0 + m->drule_bd[2 * j] * dJ) / (1.0 + m->drule_bd[2 * j + 1] * dJ);
+        if (!(q > 0.0))
+            return 1;
+        double cj = c->F[i] * sqrt(q);
+        for (int64_t k = 0; k < ng; k++)
+            c->F[g[k]] += (cj - c->F[i]) * gv[k];
+        c->F[i] = cj;
+        g += ng;
+        gv += ng;
+    }
+    for (int i = 0; i < N_CALC; i++)
+        c->calc[i] += dJ * m->cjslope[i];
+    double *Kf = c->K_work, *Kd = c->K_work + m->nf * m->nf, w;
+    for (int64_t i = 0; i < m->nf * m->nf; i++)
+        Kf[i] = m->K_ff[i] * r[0];          /* r[0]: stiffness_scale / built */
+    for (int64_t i = 0; i < m->n; i++)
+        Kd[i] = m->K_diag[i] * r[0];
+    return rc_mass_derived(&c->A, Kf, Kd, &w, &c->h_max);
+}
+
+/* Index of the variable with this role and index (0 if none): where an
+ * error about it is recorded. */
+static int var_of(const rcs_inst *c, int64_t role, int64_t index)
+{
+    for (int k = 0; k < c->M->n_var; k++)
+        if (c->M->vars[k].role == role && c->M->vars[k].index == index)
+            return k;
+    return 0;
+}
+
+/* 1: selected and set up; 0: no such variant; -1: no memory; -2: J_load
+ * gives no positive definite mass matrix or no positive damping. */
+static int select_variant(rcs_inst *c)
+{
+    for (int k = 0; k < c->M->n_variants; k++) {
+        const variant_t *m = &c->M->variants[k];
+        if (m->drive_mode == c->s.mode[MODE_DRIVE] && m->load_mode == c->s.mode[MODE_LOAD]) {
+            if (c->cur != m) {
+                release_variant(c);
+                c->cur = m;
+                c->F = alloc(m->nF, sizeof(double));
+                c->K_work = alloc(m->nf * m->nf + m->n, sizeof(double));
+                c->el = calloc((size_t)(m->n_el * RC_N_EL_OUT + 1), sizeof(double));
+                c->els = calloc((size_t)(m->n_el * RC_N_EL_OUT + 1), sizeof(double));
+                if (!c->F || !c->K_work || !c->el || !c->els)
+                    return -1;
+                memcpy(c->F, m->F0, (size_t)m->nF * sizeof(double));
+                if (rc_unpack(c->F, m->nF, m->I, m->nI, &c->A) != 0)
+                    return -1;
+                if (m->radau)
+                    c->radau = rc_radau_new(&c->A, c->M->radau_coef);
+                else
+                    c->work = rc_work_new(&c->A);
+                if (!(c->work || c->radau))
+                    return -1;
+            }
+            if (apply_study(c) != 0)
+                return -2;
+            if (c->radau)       /* a fresh start: no carried Jacobian */
+                rc_radau_reset(c->radau);
+            return 1;
+        }
+    }
+    return 0;
+}
+
+int rcs_init(rcs_inst *c)
+{
+    int sel = select_variant(c);
+    if (sel == -2) {
+        int vr = var_of(c, RCS_ROLE_JLOAD, 0);
+        snprintf(c->errors + (size_t)vr * MSG, MSG, "J_load = %g kg.m2 gives no positive definite mass "
+                 "matrix or no positive damping (allowed: J_load > 0 within its range)", c->s.J_load);
+        logf_(c, RCS_ERROR, "cannot build the model: %s", c->errors + (size_t)vr * MSG);
+        return RCS_ERROR;
+    }
+    if (sel <= 0) {
+        int vr = var_of(c, RCS_ROLE_MODE, MODE_LOAD);
+        snprintf(c->errors + (size_t)vr * MSG, MSG, "drive_mode = %lld with load_mode = %lld: this "
+                 "native FMU was built without that combination (rebuild it with reducer-fmu build --native)",
+                 (long long)c->s.mode[MODE_DRIVE], (long long)c->s.mode[MODE_LOAD]);
+        logf_(c, RCS_ERROR, "cannot build the model: %s", c->errors + (size_t)vr * MSG);
+        return sel < 0 ? RCS_FATAL : RCS_ERROR;
+    }
+    const variant_t *m = c->cur;
+    int64_t n = m->n;
+    c->s.tol = c->s.has_fmi_tol ? c->s.fmi_tol : c->s.solver[SOLVER_TOL];
+    if (c->s.has_fmi_tol)
+        logf_(c, RCS_OK, "integrator tolerance %g from setupExperiment", c->s.tol);
+    int follows_link = m->load_mode != 1;
+    double w_out = follows_link ? c->s.in[IN_W_OUT] : 0.0;
+    if (m->drive_mode == 1 && !follows_link)
+        w_out = c->s.in[IN_W_IN_REF] / m->ratio;
+    double phi_out = follows_link ? c->s.in[IN_PHI_OUT] : 0.0;
+    memset(c->y, 0, (size_t)(3 * n + 3) * sizeof(double));
+    for (int64_t i = 0; i < n; i++) {
+        c->y[i] = m->kin[i] * phi_out;
+        c->y[n + i] = m->kin[i] * w_out;
+    }
+    for (int64_t o = 0; o < m->n_orb; o++) {
+        const rc_orbit *b = &m->orb[o];
+        orbit_pos(b, c->y[b->crank], &c->y[b->x], &c->y[b->y]);
+        orbit_vel(b, c->y[b->crank], c->y[n + b->crank], &c->y[n + b->x], &c->y[n + b->y]);
+    }
+    c->s.t = c->s.t_start;
+    c->s.h = 0.0;
+    c->s.n_state = 3 * n + 3;
+    apply_inputs(c);
+    c->s.w0 = c->y[n + m->i_fl];
+    if (c->s.mode[MODE_START]) {    /* start from the static equilibrium under the inputs */
+        int64_t it;
+        double worst;
+        int st = rc_static_equilibrium(&c->A, c->y, c->u, m->n_orb, m->orb, RC_EQ_MAX_ITER, RC_EQ_RTOL,
+                                       &it, &worst);
+        if (st != RC_EQ_OK) {
+            int vr = var_of(c, RCS_ROLE_MODE, MODE_START);
+            if (st == RC_EQ_SINGULAR)
+                snprintf(c->errors + (size_t)vr * MSG, MSG, "start_loaded = 1: the free stiffness matrix "
+                         "is singular (a free rigid-body mode): no static equilibrium under load");
+            else
+                snprintf(c->errors + (size_t)vr * MSG, MSG, "start_loaded = 1: Newton's method for the "
+                         "static equilibrium did not converge in %d iterations (largest correction %.3g "
+                         "deflection scales) (and by load continuation from 100x the load)", RC_EQ_MAX_ITER,
+                         worst);
+            logf_(c, RCS_ERROR, "%s", c->errors + (size_t)vr * MSG);
+            return st == RC_EQ_NO_MEMORY ? RCS_FATAL : RCS_ERROR;
+        }
+    }
+    c->s.rate_h = 0.0;
+    c->s.initialized = 1;
+    refresh(c);
+    return RCS_OK;
+}
+
+/* ---- outputs -------------------------------------------------------------- */
+
+/* Generalised force the reducer applies on DOF d, with the push of
+ * inertially coupled members: Q_d - sum_{j != d} M[d, j] a_j. */
+static double coupled_force(rcs_inst *c, int64_t d)
+{
+    const variant_t *m = c->cur;
+    double f = c->Q[d];
+    if (c->A.coupled) {
+        int64_t n = m->n;
+        int any = 0;
+        for (int64_t j = 0; j < n; j++)
+            if (j != d && c->A.mfull[d * n + j] != 0.0)
+                any = 1;
+        if (any) {
+            rc_rhs(&c->A, c->y, c->u, c->dy, c->Qs, c->els);
+            double acc = 0.0;
+            for (int64_t j = 0; j < n; j++)
+                if (j != d)
+                    acc += c->A.mfull[d * n + j] * c->dy[n + j];
+            f -= acc;
+        }
+    }
+    return f;
+}
+
+/* load_mode 2: torque the reducer applied to the link (inertia J_load): over
+ * the last step the mean, J_load (w_end - w_start) / H - tau_link; before
+ * any step the instantaneous J_load a - tau_link. */
+static double link_torque(rcs_inst *c)
+{
+    const variant_t *m = c->cur;
+    int64_t n = m->n;
+    double acc;
+    if (c->s.rate_h > 0.0) {
+        acc = (c->y[n + m->i_fl] - c->s.w0) / c->s.rate_h;
+    } else {
+        rc_rhs(&c->A, c->y, c->u, c->dy, c->Qs, c->els);
+        acc = c->dy[n + m->i_fl];
+    }
+    return (m->n_jrule >= 0 ? c->s.J_load : m->J_load) * acc - c->s.in[IN_TAU_LINK];
+}
+
+static double tau_motor(rcs_inst *c)
+{
+    const variant_t *m = c->cur;
+    if (m->drive_mode == 1)     /* what holds the input at the commanded speed */
+        return -(coupled_force(c, m->i_in) + c->u[m->i_in]);
+    return c->s.in[IN_TAU_IN];
+}
+
+static double tau_out(rcs_inst *c)
+{
+    return c->cur->load_mode == 2 ? link_torque(c) : coupled_force(c, c->cur->i_fl);
+}
+
+static double output(rcs_inst *c, int64_t k)
+{
+    if (!c->s.initialized)
+        return 0.0;
+    const variant_t *m = c->cur;
+    int64_t n = m->n;
+    switch (k) {
+    case OUT_TAU_OUT: return tau_out(c);
+    case OUT_PHI_IN: return c->y[m->i_in];
+    case OUT_W_IN: return c->y[n + m->i_in];
+    case OUT_TE: return c->y[m->i_fl] - c->y[m->i_in] / m->ratio;
+    case OUT_TAU_MOTOR: return tau_motor(c);
+    case OUT_PHI_LOAD: return c->y[m->i_fl];
+    case OUT_W_LOAD: return c->y[n + m->i_fl];
+    case OUT_P_IN: return tau_motor(c) * c->y[n + m->i_in];
+    case OUT_P_OUT: return tau_out(c) * c->y[n + m->i_fl];
+    case OUT_E_LOSS: return c->y[3 * n];
+    case OUT_OVERLOAD: return (double)c->s.overload;
+    }
+    return 0.0;
+}
+
+static double extra_output(rcs_inst *c, int64_t k)
+{
+    if (!c->s.initialized)
+        return 0.0;
+    const int64_t *p = c->cur->extra + 2 * k;
+    return c->el[p[0] * RC_N_EL_OUT + p[1]];
+}
+
+static const var_t *lookup(rcs_inst *c, int k)
+{
+    if (k < 0 || k >= c->M->n_var) {
+        logf_(c, RCS_ERROR, "value reference %d is not a variable of this FMU (0..%d)", k, c->M->n_var - 1);
+        return NULL;
+    }
+    return &c->M->vars[k];
+}
+
+int rcs_get(rcs_inst *c, int k, double *x)
+{
+    const var_t *v = lookup(c, k);
+    if (!v)
+        return RCS_ERROR;
+    switch (v->role) {
+    case RCS_ROLE_INPUT: *x = c->s.in[v->index]; break;
+    case RCS_ROLE_OUTPUT: *x = output(c, v->index); break;
+    case RCS_ROLE_SOLVER: *x = c->s.solver[v->index]; break;
+    case RCS_ROLE_STUDY: *x = c->s.study[v->index]; break;
+    case RCS_ROLE_JLOAD: *x = c->s.J_load; break;
+    case RCS_ROLE_FIXED_REAL: case RCS_ROLE_FIXED_INT: *x = v->start; break;
+    case RCS_ROLE_CALC: *x = c->s.initialized ? c->calc[v->index] : 0.0; break;
+    case RCS_ROLE_EXTRA_REAL: case RCS_ROLE_EXTRA_INT: *x = extra_output(c, v->index); break;
+    case RCS_ROLE_MODE: *x = (double)c->s.mode[v->index]; break;
+    default: return RCS_ERROR;
+    }
+    return RCS_OK;
+}
+
+static int reject(rcs_inst *c, int k, const char *fmt, double x)
+{
+    char *msg = c->errors + (size_t)k * MSG;
+    const var_t *v = &c->M->vars[k];
+    snprintf(msg, MSG, fmt, v->name, x, v->lo, v->hi);
+    logf_(c, RCS_ERROR, "%s", msg);
+    return RCS_ERROR;
+}
+
+int rcs_set(rcs_inst *c, int k, double x)
+{
+    const var_t *v = lookup(c, k);
+    if (!v)
+        return RCS_ERROR;
+    if (v->role == RCS_ROLE_INPUT) {
+        if (!isfinite(x))
+            return reject(c, k, "%s = %g is outside the allowed range (%g, %g): inputs must be finite; "
+                          "value not applied", x);
+        c->s.in[v->index] = x;
+    } else if (v->role == RCS_ROLE_OUTPUT || v->role == RCS_ROLE_CALC || v->role == RCS_ROLE_EXTRA_REAL
+               || v->role == RCS_ROLE_EXTRA_INT) {
+        logf_(c, RCS_ERROR, "%s is not settable (causality output or calculatedParameter)", v->name);
+        return RCS_ERROR;
+    } else if (c->s.initialized) {
+        return reject(c, k, "%s = %g: parameter is fixed after initialization (set it before "
+                      "fmi2EnterInitializationMode or call fmi2Reset); allowed range [%g, %g]", x);
+    } else if (v->role == RCS_ROLE_FIXED_REAL || v->role == RCS_ROLE_FIXED_INT) {
+        if (x != v->start) {
+            char fmt[MSG];
+            snprintf(fmt, sizeof fmt, "%%s = %%g: fixed at %.17g in this native FMU, allowed range "
+                     "[%%g, %%g] at build time (bake another value with reducer-fmu build --native "
+                     "--set %s=VALUE, or use the Python FMU); value not applied", v->start, v->name);
+            return reject(c, k, fmt, x);
+        }
+    } else {
+        int lo_ok = (v->open & 1) ? x > v->lo : x >= v->lo, hi_ok = (v->open & 2) ? x < v->hi : x <= v->hi;
+        if (!(lo_ok && hi_ok) || (v->role == RCS_ROLE_MODE && x != floor(x))) {
+            char fmt[MSG];
+            snprintf(fmt, sizeof fmt, "%%s = %%g is outside the allowed range %c%%g, %%g%c; value not applied",
+                     (v->open & 1) ? '(' : '[', (v->open & 2) ? ')' : ']');
+            return reject(c, k, fmt, x);
+        }
+        if (v->role == RCS_ROLE_SOLVER)
+            c->s.solver[v->index] = x;
+        else if (v->role == RCS_ROLE_STUDY)
+            c->s.study[v->index] = x;
+        else if (v->role == RCS_ROLE_JLOAD)
+            c->s.J_load = x;
+        else
+            c->s.mode[v->index] = (int64_t)x;
+    }
+    c->errors[(size_t)k * MSG] = 0;
+    return RCS_OK;
+}
+
+/* ---- stepping ------------------------------------------------------------- */
+
+static const char *status_text(int st)
+{
+    switch (st) {
+    case RC_NONFINITE: return "state became non-finite (simulation diverged)";
+    case RC_STEP_UNDERFLOW: return "step size fell below 1e-14 s (simulation diverged or is too stiff)";
+    case RC_TOO_MANY_STEPS: return "step budget exhausted before the end of the interval";
+    }
+    return "ok";
+}
+
+/* The torque beyond the peak rating written to buf as the line naming it,
+ * its value and the allowed range (0: within): tau_out, what the reducer
+ * carried, or with with_out = 0 (a step that failed) the load the inputs put
+ * on it (tau_load or tau_link, tau_in x |ratio|). */
+static int overload_text(rcs_inst *c, int with_out, char *buf, size_t size)
+{
+    const variant_t *m = c->cur;
+    const char *names[3];
+    double vals[3], lims[3], peak = c->M->peak_torque;
+    int k = 0;
+    if (with_out) {
+        names[k] = "tau_out";
+        vals[k] = tau_out(c);
+        lims[k++] = peak;
+    } else {
+        if (m->load_mode == 1 || m->load_mode == 2) {
+            names[k] = m->load_mode == 1 ? "tau_load" : "tau_link";
+            vals[k] = c->s.in[m->load_mode == 1 ? IN_TAU_LOAD : IN_TAU_LINK];
+            lims[k++] = peak;
+        }
+        if (m->drive_mode == 0) {
+            names[k] = "tau_in";
+            vals[k] = c->s.in[IN_TAU_IN];
+            lims[k++] = peak / fabs(m->ratio);
+        }
+    }
+    for (int j = 0; j < k; j++)
+        if (fabs(vals[j]) > lims[j]) {
+            snprintf(buf, size, "overload: %s = %g N.m is outside the allowed range [%g, %g] N.m "
+                     "(peak_torque = %g N.m at the output, rated %g N.m): the results are outside the "
+                     "model's validity (tooth breakage, bearing damage)", names[j], vals[j], -lims[j],
+                     lims[j], peak, c->M->rated_torque);
+            return 1;
+        }
+    return 0;
+}
+
+/* after a step: sets overload; its onset logs one warning */
+static int overload_check(rcs_inst *c)
+{
+    char msg[MSG];
+    if (!overload_text(c, 1, msg, sizeof msg)) {
+        c->s.overload = 0;
+        return RCS_OK;
+    }
+    if (!c->s.overload)
+        logf_(c, RCS_WARNING, "%s", msg);
+    c->s.overload = 1;
+    return RCS_WARNING;
+}
+
+int rcs_step(rcs_inst *c, double t, double H)
+{
+    int blocked = 0;
+    for (int k = 0; k < c->M->n_var; k++)
+        if (c->errors[(size_t)k * MSG]) {
+            logf_(c, RCS_ERROR, "refusing to step: %s", c->errors + (size_t)k * MSG);
+            blocked = 1;
+        }
+    if (blocked)
+        return RCS_DISCARD;
+    if (!c->s.initialized) {
+        logf_(c, RCS_ERROR, "doStep called before initialization");
+        return RCS_ERROR;
+    }
+    if (!(H > 0.0 && isfinite(H))) {
+        logf_(c, RCS_ERROR, "communicationStepSize = %g is outside the allowed range (0, inf)", H);
+        return RCS_DISCARD;
+    }
+    if (fabs(t - c->s.t) > 1e-9 * fmax(1.0, fabs(t))) {
+        logf_(c, RCS_ERROR, "currentCommunicationPoint = %.17g does not continue from the FMU time "
+              "%.17g (steps must be consecutive; restore a state to go back)", t, c->s.t);
+        return RCS_DISCARD;
+    }
+    const variant_t *m = c->cur;
+    int64_t n = m->n, ns = 3 * n + 3;
+    memcpy(c->ysave, c->y, (size_t)ns * sizeof(double));
+    double t_save = c->s.t, h_save = c->s.h;
+    c->s.rate_h = 0.0;
+    apply_inputs(c);
+    c->s.w0 = c->y[n + m->i_fl];
+    c->s.t = t;
+    double h_max = c->s.solver[SOLVER_MAX_STEP] > 0.0 ? c->s.solver[SOLVER_MAX_STEP] : c->h_max;
+    if (!c->A.stiff && h_max > c->h_max)
+        h_max = c->h_max;        /* DOPRI5 keeps its stability limit */
+    double out[2];
+    int64_t counts[2];
+    int64_t budget = STEP_BUDGET + (int64_t)fmin(H * STEP_RATE, 1e15);
+    int st = m->radau ? rc_radau_advance(&c->A, c->radau, c->y, c->u, t, t + H, c->s.tol, c->s.h, h_max,
+                                         budget, c->Q, c->el, out, counts)
+                      : rc_advance(&c->A, c->work, c->y, c->u, t, t + H, c->s.tol, c->s.h, h_max,
+                                   budget, c->Q, c->el, out, counts);
+    if (st != RC_OK) {
+        memcpy(c->y, c->ysave, (size_t)ns * sizeof(double));
+        c->s.t = t_save;
+        c->s.h = h_save;
+        refresh(c);
+        char over[MSG] = "";
+        if (overload_text(c, 0, over + 2, sizeof over - 2))
+            memcpy(over, "; ", 2);
+        logf_(c, RCS_ERROR, "simulation diverged: %s at t = %.9g s (step from %.9g s of %g s); state "
+              "kept at the step start%s", status_text(st), out[0], t, H, over);
+        return RCS_DISCARD;
+    }
+    c->s.t = t + H;
+    c->s.h = out[1];
+    c->s.rate_h = H;
+    return overload_check(c);
+}
+
+/* ---- state: everything the next steps depend on, bit for bit -------------- */
+
+/* magic, n_var, snap, y (3 n_max + 3), u (n_max), errors, Radau's carry */
+static size_t y_len(const rcs_model *M) { return (size_t)(3 * M->n_max + 3); }
+
+size_t rcs_state_size(const rcs_inst *c)
+{
+    const rcs_model *M = c->M;
+    return 16 + sizeof(snap_t) + (y_len(M) + (size_t)M->n_max) * sizeof(double) + (size_t)M->n_var * MSG
+        + M->carry_max;
+}
+
+int rcs_state_save(const rcs_inst *c, void *buf, size_t size)
+{
+    const rcs_model *M = c->M;
+    if (size < rcs_state_size(c))
+        return RCS_ERROR;
+    char *p = buf;
+    memset(p, 0, rcs_state_size(c));
+    memcpy(p, STATE_MAGIC, 8);
+    int64_t nv = M->n_var;
+    memcpy(p + 8, &nv, 8);
+    p += 16;
+    memcpy(p, &c->s, sizeof(snap_t)); p += sizeof(snap_t);
+    memcpy(p, c->y, y_len(M) * sizeof(double)); p += y_len(M) * sizeof(double);
+    memcpy(p, c->u, (size_t)M->n_max * sizeof(double)); p += (size_t)M->n_max * sizeof(double);
+    memcpy(p, c->errors, (size_t)M->n_var * MSG); p += (size_t)M->n_var * MSG;
+    if (c->s.initialized && c->radau)
+        rc_radau_carry_save(c->radau, p);
+    return RCS_OK;
+}
+
+int rcs_state_check(rcs_inst *c, const void *buf, size_t size)
+{
+    int64_t nv;
+    if (size < rcs_state_size(c) || memcmp(buf, STATE_MAGIC, 8) != 0) {
+        logf_(c, RCS_ERROR, "serialized state of %zu bytes is not a state of this FMU", size);
+        return RCS_ERROR;
+    }
+    memcpy(&nv, (const char *)buf + 8, 8);
+    if (nv != c->M->n_var) {
+        logf_(c, RCS_ERROR, "serialized state belongs to another FMU");
+        return RCS_ERROR;
+    }
+    return RCS_OK;
+}
+
+int rcs_state_load(rcs_inst *c, const void *buf, size_t size)
+{
+    const rcs_model *M = c->M;
+    if (rcs_state_check(c, buf, size) != RCS_OK)
+        return RCS_ERROR;
+    const char *p = (const char *)buf + 16;
+    memcpy(&c->s, p, sizeof(snap_t)); p += sizeof(snap_t);
+    if (c->s.initialized && select_variant(c) <= 0)   /* modes are fixed after initialization */
+        return RCS_ERROR;
+    memcpy(c->y, p, y_len(M) * sizeof(double)); p += y_len(M) * sizeof(double);
+    memcpy(c->u, p, (size_t)M->n_max * sizeof(double)); p += (size_t)M->n_max * sizeof(double);
+    memcpy(c->errors, p, (size_t)M->n_var * MSG); p += (size_t)M->n_var * MSG;
+    if (c->s.initialized) {
+        if (c->radau)
+            rc_radau_carry_load(c->radau, p);
+        refresh(c);
+    }
+    return RCS_OK;
+}

@@ -1,0 +1,95 @@
+/* reducer_cosim: the co-simulation layer between the engine's C core and any
+ * host (the native FMI 2.0 wrapper, the Python FMU through ctypes).
+ *
+ * A co-simulation model (rcs_model, immutable once read) is what
+ * reducer_fmu/fmu/native.py writes as model.bin: the variable table (role of
+ * each variable, name, start, range) and one packed engine model per
+ * (drive_mode, load_mode) the reducer supports, with its ports, ratio,
+ * kinematics, orbits, calculated parameters and the rules by which the
+ * study scales and J_load change it. An instance (rcs_inst) holds one
+ * simulation: the settings, the engine state, the integrator's carried
+ * workspace and the errors that block stepping. Variables are addressed by
+ * their index in the table (the FMU's value reference).
+ *
+ * Errors: a bad value is not stored; one log line names the variable, its
+ * value and the allowed range, and rcs_step returns RCS_DISCARD until the
+ * variable is set validly or the instance is reset. Statuses have the
+ * numbers of FMI's fmi2Status. SI units throughout.
+ */
+#ifndef REDUCER_COSIM_H
+#define REDUCER_COSIM_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+enum { RCS_OK, RCS_WARNING, RCS_DISCARD, RCS_ERROR, RCS_FATAL };
+
+/* variable roles (fmu/native.py ROLE_*) */
+enum { RCS_ROLE_INPUT, RCS_ROLE_OUTPUT, RCS_ROLE_SOLVER, RCS_ROLE_MODE, RCS_ROLE_FIXED_REAL,
+       RCS_ROLE_FIXED_INT, RCS_ROLE_CALC, RCS_ROLE_EXTRA_REAL, RCS_ROLE_EXTRA_INT, RCS_ROLE_STUDY,
+       RCS_ROLE_JLOAD };
+
+typedef struct rcs_model rcs_model;
+typedef struct rcs_inst rcs_inst;
+
+/* Called with each log line: status RCS_*, the text (no format escapes). */
+typedef void (*rcs_logger)(void *env, int status, const char *msg);
+
+/* The model in the n bytes at buf (copied) or in the file at path; NULL on
+ * failure with the reason in err (size errn). */
+rcs_model *rcs_model_parse(const void *buf, size_t n, char *err, size_t errn);
+rcs_model *rcs_model_read(const char *path, char *err, size_t errn);
+void rcs_model_free(rcs_model *m);
+
+int rcs_n_var(const rcs_model *m);
+/* name and role of variable k (NULL / -1 if k is out of range); whether it
+ * is an Integer; the index of the variable called name (-1 if none) */
+const char *rcs_var_name(const rcs_model *m, int k);
+int rcs_var_role(const rcs_model *m, int k);
+int rcs_var_integer(const rcs_model *m, int k);
+int rcs_var_find(const rcs_model *m, const char *name);
+
+/* A new instance of m (which must outlive it) at the variables' start
+ * values; NULL without memory. */
+rcs_inst *rcs_new(const rcs_model *m, rcs_logger log, void *env);
+void rcs_free(rcs_inst *c);
+/* Back to the start values, not initialised. */
+void rcs_reset(rcs_inst *c);
+/* Start time [s]; a tolerance > 0 (has_tol) overrides the tolerance variable. */
+void rcs_setup(rcs_inst *c, double t_start, int has_tol, double tol);
+
+int rcs_set(rcs_inst *c, int k, double x);
+int rcs_get(rcs_inst *c, int k, double *x);
+/* Select the variant, apply the study scales and J_load, assemble the state
+ * (rigid assembly at the inputs, static equilibrium with start_loaded). */
+int rcs_init(rcs_inst *c);
+/* One communication step from t (which must continue from the instance's
+ * time) over H > 0, the inputs held. RCS_WARNING: the step overloaded the
+ * reducer (output 'overload' set, logged at its onset). */
+int rcs_step(rcs_inst *c, double t, double H);
+double rcs_time(const rcs_inst *c);
+int rcs_initialized(const rcs_inst *c);
+
+/* The current state's arrays (read-only views, valid until the next call
+ * that steps, initialises or restores): y (n_state), the external forces u
+ * (n), the internal forces Q (n) and the element quantities el (n_el x
+ * RC_N_EL_OUT); n and n_el of the current variant. */
+const double *rcs_y(const rcs_inst *c);
+const double *rcs_u(const rcs_inst *c);
+const double *rcs_Q(const rcs_inst *c);
+const double *rcs_el(const rcs_inst *c);
+int64_t rcs_n_dof(const rcs_inst *c);
+int64_t rcs_n_el(const rcs_inst *c);
+
+/* Everything the next steps depend on, bit for bit (settings, engine state,
+ * the integrator's carried Jacobian, stages and step history, errors), as
+ * rcs_state_size bytes. rcs_state_load: RCS_ERROR if buf is no state of
+ * this model. */
+size_t rcs_state_size(const rcs_inst *c);
+int rcs_state_save(const rcs_inst *c, void *buf, size_t size);
+int rcs_state_load(rcs_inst *c, const void *buf, size_t size);
+/* RCS_OK if the size bytes at buf are a state of this instance's model,
+ * else RCS_ERROR with a log line. */
+int rcs_state_check(rcs_inst *c, const void *buf, size_t size);
+
+#endif
