@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from reducer_fmu import reducers, step
-from reducer_fmu.bench import engine_bench
+from reducer_fmu.reducers.contract import engine_bench
 from reducer_fmu.engine.ccore import Workspace, core_of
 
 HERE = Path(__file__).resolve().parent

@@ -43,7 +43,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from numpy_rhs import tighten_until_matched  # noqa: E402
 
 from reducer_fmu import reducers, step  # noqa: E402
-from reducer_fmu.bench import engine_bench  # noqa: E402
+from reducer_fmu.reducers.contract import engine_bench  # noqa: E402
 from reducer_fmu.engine.ccore import core_of  # noqa: E402
 from reducer_fmu.engine.codes import N_EL_OUT  # noqa: E402
 from reducer_fmu.engine.simulate import transmission_error  # noqa: E402

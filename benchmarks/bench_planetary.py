@@ -42,7 +42,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from numpy_rhs import make_rhs, tighten_until_matched  # noqa: E402
 
 from reducer_fmu import reducers, step  # noqa: E402
-from reducer_fmu.bench import engine_bench  # noqa: E402
+from reducer_fmu.reducers.contract import engine_bench  # noqa: E402
 from reducer_fmu.engine.ccore import core_of  # noqa: E402
 from reducer_fmu.engine.codes import N_EL_OUT  # noqa: E402
 
@@ -51,7 +51,7 @@ DT = 1e-4
 
 def start(spec, integrator=None):
     """The reducer's own bench (``integrator`` None: the reducer's own) at the
-    static equilibrium (reducer_fmu.bench.engine_bench)."""
+    static equilibrium (reducer_fmu.reducers.contract.engine_bench)."""
     return engine_bench(spec, spec.default_speed_rpm, spec.default_load_nm, integrator=integrator)
 
 

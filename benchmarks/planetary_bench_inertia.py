@@ -40,7 +40,7 @@ import numpy as np
 
 from reducer_fmu import reducers
 from reducer_fmu.analysis.calibrate import Bench, Condition, predict, read_conditions
-from reducer_fmu.analysis.sweep import dask_client
+from reducer_fmu.analysis.tasks import dask_client
 from reducer_fmu.engine.modes import damping_ratios, modes
 
 DATA = "fmu_src/reducer_fmu/data/lin2025_housing_pp.csv"

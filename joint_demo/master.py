@@ -39,6 +39,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from reducer_fmu.progress import Progress
+
 from .fmu_io import FMI2_WARNING, ReducerFMU
 from .leg import DEFAULT_ARMATURE, DEFAULT_RATIO, Leg, link_inertia, load, squat_pose, squat_slide_rate
 
@@ -317,8 +319,6 @@ def run(scenario, *, fmu=None, H: float | None = None, reducer: dict | None = No
         for drv in drives.values():
             if drv.inst is not None:
                 drv.inst.close()
-    if progress:
-        sys.stderr.write("\r" + " " * 40 + "\r")
     knee_adv = advice.get("knee") or (next(iter(advice.values())) if advice else {})
     params = drives[fmu_joints[0]].inst.params if fmu_joints else {}
     return CosimResult(sc["name"], "fmu" if "knee" in fmu_joints else "ideal", H, rec.t, rec.q,
@@ -398,7 +398,7 @@ def _loop(sc, leg, d, drives, n, H, n_sub, ratio, iterative, iter_tol, max_iter,
     qp = qpos.tolist()      # MuJoCo's positions as floats: read once per step, after it
     rec(0, 0.0, qp, tau, 0.0, knee.out)
     warned = _instability(d)
-    last_print = time.perf_counter()
+    bar = Progress(n, sc["name"], after=1.0) if progress else None
     for k in range(n):
         t = k * H
         support = d.ncon > 0
@@ -433,10 +433,10 @@ def _loop(sc, leg, d, drives, n, H, n_sub, ratio, iterative, iter_tol, max_iter,
                 t0 = max(0.0, (k + 1 - _CHECK_EVERY) * H)
                 raise RuntimeError(f"MuJoCo state diverged between t = {t0:.4g} and {t + H:.4g} s "
                                    f"(H = {H:g} s): MuJoCo reported {', '.join(bad)}")
-        if progress and time.perf_counter() - last_print > 1.0:
-            last_print = time.perf_counter()
-            sys.stderr.write(f"\r{sc['name']} {100 * (k + 1) / n:5.1f}%")
-            sys.stderr.flush()
+        if bar:
+            bar(k + 1)
+    if bar:
+        bar.close()
     return iters
 
 

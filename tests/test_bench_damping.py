@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from reducer_fmu import reducers
-from reducer_fmu.bench import brake_torque, engine_bench
+from reducer_fmu.reducers.contract import brake_torque, engine_bench
 from reducer_fmu.engine.checks import ParameterError
 from reducer_fmu.engine.simulate import step, transmission_error
 

@@ -68,16 +68,16 @@ def test_parameters_at_load_take_each_conditions_load(monkeypatch):
     [N m], 1 N m at no load (e.g. mg_torque_ref, the tooth contact at the
     operating torque), on top of the held and fitted values (here the
     compact's J_load stands in: any parameter whose range takes the load)."""
-    import reducer_fmu.bench as bench_mod
+    import reducer_fmu.analysis.calibrate as calibrate_mod
     from reducer_fmu.analysis.calibrate import Condition, series
     seen = []
-    real = bench_mod.engine_bench
+    real = calibrate_mod.engine_bench
 
     def spy(spec, speed, load, values=None, **kw):
         seen.append(dict(values))
         return real(spec, speed, load, values, **kw)
 
-    monkeypatch.setattr(bench_mod, "engine_bench", spy)
+    monkeypatch.setattr(calibrate_mod, "engine_bench", spy)
     b = Bench("compact", "te", duration=0.002, transient=0.0, dt=1e-4, values=(("te_scale", 0.5),),
               at_load=("J_load",))
     for load, want in ((30.0, 30.0), (0.0, 1.0)):

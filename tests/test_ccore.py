@@ -183,6 +183,10 @@ def test_the_codes_module_holds_the_headers_values():
     for first in ("RC_OK", "RC_EQ_OK"):
         names = enum_starting(first)
         assert [getattr(codes, n[3:]) for n in names] == list(range(len(names)))
+    cosim_header = (ccore.HEADER.parent / "reducer_cosim.h").read_text()
+    body = re.search(r"enum \{\s*(RCS_OUT_ELEMENT\b[^}]*)\}", cosim_header).group(1)
+    kinds = [name.strip() for name in body.split(",")]
+    assert [getattr(codes, n[4:]) for n in kinds] == list(range(len(kinds))) and len(kinds) == 6
     assert codes.EQ_MAX_ITER == int(re.search(r"#define RC_EQ_MAX_ITER (\d+)", header).group(1))
     assert codes.EQ_RTOL == float(re.search(r"#define RC_EQ_RTOL (\S+)", header).group(1))
 

@@ -8,7 +8,8 @@ from helpers import compact
 from reducer_fmu.engine.builder import Curve, ModelBuilder
 from reducer_fmu.engine.checks import ParameterError
 from reducer_fmu.engine.model import ModelArrays
-from reducer_fmu.engine.modes import modes, static_stiffness
+from reducer_fmu.engine.elements import static_stiffness
+from reducer_fmu.engine.modes import modes
 from reducer_fmu.engine.layout import field
 
 

@@ -341,29 +341,41 @@ def test_calculated_parameters_follow_the_study_scales(inst):
     assert lm_half == pytest.approx(0.5 * lm1, rel=1e-4)
 
 
-def test_fmu_state_restore_repeats_a_step_bit_for_bit(inst):
-    inst.init(drive_mode=1, load_mode=1)
-    inst.set(w_in_ref=100.0, tau_load=20.0)
-    t, H = 0.0, 1e-4
-    for _ in range(50):
-        inst.s.doStep(currentCommunicationPoint=t, communicationStepSize=H)
-        t += H
-    saved = inst.s.getFMUstate()
-    blob = inst.s.serializeFMUstate(saved)
-    names = ("tau_out", "te", "w_load", "tau_motor", "E_loss")
-    runs = []
-    for restore in ("state", "serialized", "state"):
-        if restore == "state":
-            inst.s.setFMUstate(saved)
-        else:
-            inst.s.setFMUstate(inst.s.deSerializeFMUstate(blob))
-        tt = t
-        for _ in range(20):
-            inst.s.doStep(currentCommunicationPoint=tt, communicationStepSize=H)
-            tt += H
-        runs.append(inst.get(*names))
-    assert runs[0] == runs[1] == runs[2]
-    inst.s.freeFMUstate(saved)
+def test_fmu_state_restore_repeats_the_uninterrupted_run_bit_for_bit(built):
+    """Saved after 100 steps of the loaded bench, 200 steps, restored (from
+    the state and from its serialised bytes), 200 again: each run equals a
+    second instance that never saved, bit for bit, every output included
+    (Radau's carried workspace travels with the state)."""
+    spec, path, unzipped = built
+    a, ref = Instance(path, unzipped), Instance(path, unzipped)
+    names = [v.name for v in read_model_description(path).modelVariables if v.causality == "output"]
+    w = spec.default_speed_rpm * RPM
+    inputs = {"w_in_ref": w, "tau_load": math.copysign(spec.default_load_nm, spec.build({}).ratio)}
+    H = 1e-4
+
+    def run(i, k0, n):
+        rows = []
+        for k in range(k0, k0 + n):
+            i.s.doStep(currentCommunicationPoint=k * H, communicationStepSize=H)
+            rows.append(i.get(*names))
+        return rows
+
+    try:
+        for i in (a, ref):
+            i.init(inputs, drive_mode=1, load_mode=1, start_loaded=1)
+            run(i, 0, 100)
+        uninterrupted = run(ref, 100, 200)
+        saved = a.s.getFMUstate()
+        blob = a.s.serializeFMUstate(saved)
+        assert run(a, 100, 200) == uninterrupted
+        a.s.setFMUstate(saved)
+        assert run(a, 100, 200) == uninterrupted
+        a.s.setFMUstate(a.s.deSerializeFMUstate(blob))
+        assert run(a, 100, 200) == uninterrupted
+        a.s.freeFMUstate(saved)
+    finally:
+        a.close()
+        ref.close()
 
 
 def test_fmpy_command_line_bench_run(built, tmp_path):

@@ -1,10 +1,9 @@
-"""Gear geometry and the grey relational grade (groundwork for the planetary reducer)."""
+"""Gear geometry (groundwork for the planetary reducer)."""
 import math
 
 import numpy as np
 import pytest
 
-from reducer_fmu.analysis.grey import grey_relational_grade
 from reducer_fmu.reducers.gear_geometry import GearPair, planetary_mesh_frequency, planetary_ratio
 
 DEG = math.pi / 180
@@ -59,18 +58,6 @@ def test_bad_geometry_is_refused():
         GearPair(30, 20, 1e-3, 20 * DEG, internal=True)
     with pytest.raises(ValueError, match="alpha_n"):
         GearPair(20, 30, 1e-3, 60 * DEG)
-
-
-def test_grey_relational_grade():
-    x = np.array([3.0, 3.5, 4.1, 4.4, 5.0])
-    assert grey_relational_grade(x, x) == 1.0
-    near = grey_relational_grade(x, x * np.array([1, 1.02, 0.98, 1.01, 1.0]))
-    far = grey_relational_grade(x, x * np.array([1, 1.5, 0.6, 1.4, 0.7]))
-    assert far < near < 1.0
-    # hand example: D = [0, 0.5, 1] (after normalisation), xi = 0.5:
-    # rho = [(0 + .5)/(0 + .5), (.5)/(.5 + .5), .5/(1 + .5)] -> mean 0.7222
-    r = grey_relational_grade([1, 2, 3], [1, 2.5, 4], normalise="initial")
-    assert r == pytest.approx((1 + 0.5 + 1 / 3) / 3)
 
 
 def test_contact_line_stiffness_spur_limit_whole_overlap_and_mean():

@@ -117,7 +117,7 @@ def test_native_equals_the_python_fmu_bit_for_bit(both, mode):
     if mode == "bench_loaded":     # static balance at the start: the flange carries the brake torque
         tau_load = inputs(0.0)["tau_load"]
         assert a.get("tau_out")[0] == pytest.approx(tau_load, rel=1e-9) and b.get("tau_out") == a.get("tau_out")
-    # with the reducer's extra outputs the native FMU carries (element quantities)
+    # with every extra output of the reducer
     names = BENCH_OUT + tuple(o.name for o in native_outputs(spec))
     assert len(names) > len(BENCH_OUT)
     try:
@@ -131,16 +131,42 @@ def test_native_equals_the_python_fmu_bit_for_bit(both, mode):
         b.close()
 
 
-def test_study_scales_are_tunable_and_match_the_python_fmu(both):
-    """stiffness_scale, backlash_scale and te_scale set in the native FMU
-    (power laws on its built model) give the Python FMU's bench run (which
-    rebuilds the model) to integration accuracy, and the calculated
-    parameters scale as the contract says: output stiffness x s, lost motion
-    x the backlash scale; at the built scales the run is the built one bit
-    for bit (test above)."""
+def _fine_run(both, n, params) -> np.ndarray:
+    """The Python FMU's bench run at 1/100 of the reducer's tolerance: the
+    reference that measures an integration's error at the default one."""
+    spec, _, _, py, py_dir = both
+    i = Instance(py, py_dir)
+    try:
+        i.init(tolerance=spec.default_tol / 100.0, **params)
+        return run(i, n, 1e-4, lambda t: bench_inputs(spec))
+    finally:
+        i.close()
+
+
+def assert_within_integration_error(ra, rb, fine):
+    """rb (native, rules applied to the built model) against ra (Python FMU,
+    rebuilt at the values): the two are separate integrations of equal
+    equations at the same tolerance, so they may differ by twice an
+    integration's error; ra's own error is measured against the fine run.
+    Columns in units of their largest value."""
+    scale = np.abs(ra).max(axis=0) + 1e-12
+    err = (np.abs(ra - fine) / scale).max()
+    diff = (np.abs(rb - ra) / scale).max()
+    assert diff <= 3.0 * err + 1e-9, (diff, err)
+
+
+@pytest.mark.parametrize("factor", [0.3, 3.0])
+def test_study_scales_are_tunable_and_match_the_python_fmu(both, factor):
+    """stiffness_scale, backlash_scale and te_scale at ``factor`` x their
+    built values in the native FMU (power laws on its built model) give the
+    Python FMU's bench run (which rebuilds the model) to integration accuracy,
+    and the calculated parameters scale as the contract says: output
+    stiffness x s, lost motion x the backlash scale; at the built scales the
+    run is the built one bit for bit (test above)."""
     spec = both[0]
-    study = {"stiffness_scale": 2.5, "backlash_scale": 0.4, "te_scale": 1.6}
-    a, b = _pair(both, drive_mode=1, load_mode=1, **study)
+    study = {"stiffness_scale": factor, "backlash_scale": factor, "te_scale": factor}
+    params = {"drive_mode": 1, "load_mode": 1, **study}
+    a, b = _pair(both, **params)
     ref_a, ref_b = _pair(both, drive_mode=1, load_mode=1)
     calc = ("output_stiffness", "lost_motion")
     try:
@@ -148,13 +174,12 @@ def test_study_scales_are_tunable_and_match_the_python_fmu(both):
         ra = run(a, 60, 1e-4, lambda t: bench_inputs(spec))
         rb = run(b, 60, 1e-4, lambda t: bench_inputs(spec))
         r0 = run(ref_b, 60, 1e-4, lambda t: bench_inputs(spec))
-        tol = spec.default_tol
+        assert_within_integration_error(ra, rb, _fine_run(both, 60, params))
         scale = np.abs(ra).max(axis=0) + 1e-12
-        np.testing.assert_allclose(rb / scale, ra / scale, rtol=0, atol=200 * tol)
-        assert np.abs(rb - r0).max(axis=0)[BENCH_OUT.index("te")] > 100 * tol * scale[BENCH_OUT.index("te")]
+        assert np.abs(rb - r0).max(axis=0)[BENCH_OUT.index("te")] > 100 * spec.default_tol * scale[BENCH_OUT.index("te")]
         k, lm = b.get(*calc)
         k0, lm0 = ref_b.get(*calc)
-        assert k == pytest.approx(2.5 * k0, rel=1e-12) and lm == pytest.approx(0.4 * lm0, rel=1e-12)
+        assert k == pytest.approx(factor * k0, rel=1e-12) and lm == pytest.approx(factor * lm0, rel=1e-12)
         # the Python FMU's lost motion is two static solves of the rebuilt model
         # (the backlash-alone swing less the elastic one, to 1e-5 of itself)
         k_py, lm_py = a.get(*calc)
@@ -164,14 +189,15 @@ def test_study_scales_are_tunable_and_match_the_python_fmu(both):
             i.close()
 
 
-def test_j_load_is_tunable_and_follows_the_python_fmu(both):
+@pytest.mark.parametrize("factor", [0.3, 3.0])
+def test_j_load_is_tunable_and_follows_the_python_fmu(both, factor):
     """J_load is a parameter of every native FMU: it enters the masses (the
     mass matrix and what follows from it are recomputed) and, on the
     planetary and the ring-plate, the damping coefficients set from reduced
     inertias (c^2 a Moebius function of J_load, with their share of Radau's
-    damping matrix). A bench run at 3 x the built value gives the Python
-    FMU's to integration accuracy (3 x is outside the build's fitting probes,
-    0.5 and 2 x), and the flange inertia grows by the difference."""
+    damping matrix). A bench run at 0.3 and 3 x the built value (outside the
+    build's fitting probes, 0.5 and 2 x) gives the Python FMU's to
+    integration accuracy, and the flange inertia changes by the difference."""
     spec, nat, nat_dir = both[:3]
     i = Instance(nat, nat_dir)
     try:
@@ -179,16 +205,17 @@ def test_j_load_is_tunable_and_follows_the_python_fmu(both):
     finally:
         i.close()
     J0 = spec.build({}).params["J_load"]
-    a, b = _pair(both, drive_mode=1, load_mode=1, J_load=3 * J0)
+    params = {"drive_mode": 1, "load_mode": 1, "J_load": factor * J0}
+    a, b = _pair(both, **params)
     ref = Instance(nat, nat_dir)
     ref.init(drive_mode=1, load_mode=1)
     try:
         ra = run(a, 60, 1e-4, lambda t: bench_inputs(spec))
         rb = run(b, 60, 1e-4, lambda t: bench_inputs(spec))
-        scale = np.abs(ra).max(axis=0) + 1e-12
-        np.testing.assert_allclose(rb / scale, ra / scale, rtol=0, atol=200 * spec.default_tol)
+        assert_within_integration_error(ra, rb, _fine_run(both, 60, params))
         (fl,), (fl0,) = b.get("flange_inertia"), ref.get("flange_inertia")
-        assert fl == pytest.approx(fl0 + 2 * J0, rel=1e-12) and a.get("flange_inertia")[0] == pytest.approx(fl, rel=1e-12)
+        assert fl == pytest.approx(fl0 + (factor - 1) * J0, rel=1e-12)
+        assert a.get("flange_inertia")[0] == pytest.approx(fl, rel=1e-12)
     finally:
         for x in (a, b, ref):
             x.close()
@@ -280,32 +307,34 @@ def test_million_steps_without_memory_growth_and_repeatable(host, native_fmus, t
 
 
 def test_state_round_trip_and_restore_in_a_fresh_instance(both):
+    """Saved after 100 steps, restored, 200 steps: equal to the run that never
+    saved, bit for bit (Radau's carried Jacobian, factorisations and stages
+    travel with the state), in this instance and, deserialised, in another."""
     spec, nat, nat_dir, _, _ = both
-    a = Instance(nat, nat_dir)
-    b = Instance(nat, nat_dir)
+    a, b, ref = Instance(nat, nat_dir), Instance(nat, nat_dir), Instance(nat, nat_dir)
     try:
-        params = {"drive_mode": 1, "load_mode": 1}
-        a.init(**params)
-        a.set(**bench_inputs(spec))
-        run(a, 50, 1e-4)
+        params = {"drive_mode": 1, "load_mode": 1, "start_loaded": 1}
+        for i in (a, ref):
+            i.init(**params)
+            i.set(**bench_inputs(spec))
+            run(i, 100, 1e-4)
+        uninterrupted = run(ref, 200, 1e-4, t0=100e-4)
         saved = a.s.getFMUstate()
         blob = a.s.serializeFMUstate(saved)
-        # restored each time: Radau's carried Jacobian and stages are rebuilt
-        # on restore (as in the Python FMU), so restored runs agree bit for bit
+        first = run(a, 200, 1e-4, t0=100e-4)
+        np.testing.assert_array_equal(first, uninterrupted)
         a.s.setFMUstate(saved)
-        first = run(a, 30, 1e-4, t0=50e-4)
-        a.s.setFMUstate(saved)
-        again = run(a, 30, 1e-4, t0=50e-4)
-        np.testing.assert_array_equal(again, first)
+        np.testing.assert_array_equal(run(a, 200, 1e-4, t0=100e-4), uninterrupted)
         b.init(**params)                   # a fresh instance continues from the serialised state
         b.s.setFMUstate(b.s.deSerializeFMUstate(blob))
-        np.testing.assert_array_equal(run(b, 30, 1e-4, t0=50e-4), first)
+        np.testing.assert_array_equal(run(b, 200, 1e-4, t0=100e-4), uninterrupted)
         a.s.freeFMUstate(saved)
         with pytest.raises(FMICallException):
             b.s.deSerializeFMUstate(blob[:100])
     finally:
         a.close()
         b.close()
+        ref.close()
 
 
 def test_two_instances_with_different_settings_are_independent(both):
@@ -481,3 +510,20 @@ def test_different_native_fmus_coexist_in_one_process(native_fmus, tmp_path):
     finally:
         for i in insts.values():
             i.close()
+
+
+def test_native_planetary_carries_the_accelerometers_and_runs_the_test_matrix(native_fmus, reducer_fmus):
+    """Every extra output is computed by the co-simulation layer, so the
+    native planetary has the housing accelerations (step means) and the
+    load-sharing factors, and the paper's test matrix runs through it with
+    the Python FMU's numbers."""
+    from reducer_fmu.bench import matrix
+    from fmpy import read_model_description
+    names = {v.name for v in read_model_description(str(native_fmus["planetary"])).modelVariables}
+    assert {"housing1.ax", "housing1.ay", "housing2.ax", "housing2.ay", "stage1.load_sharing1",
+            "stage2.load_sharing3"} <= names
+    kw = dict(speeds_rpm=[1000.0], loads_nm=[30.0], duration=0.02, progress=False)
+    nat, py = matrix(native_fmus["planetary"], **kw)[0], matrix(reducer_fmus["planetary"], **kw)[0]
+    for k in ("housing1.ax", "housing1.ay", "housing2.ax"):
+        assert nat["extra"][k]["pp"] > 0.0 and nat["extra"][k] == py["extra"][k]
+    assert nat["te_pp_arcmin"] == py["te_pp_arcmin"] > 0.0

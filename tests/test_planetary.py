@@ -76,7 +76,8 @@ def test_two_stage_modes_fall_into_lin_parker_families():
     is held) and 6 degenerate translational pairs, no planet modes with 3
     planets, nothing mixed -- the single-stage structure survives the
     torsional coupling of the stages."""
-    from reducer_fmu.engine.modes import classify_planetary, modes
+    from reducer_fmu.engine.modes import modes
+    from reducer_fmu.reducers.planetary import classify_planetary
     m = planetary.build({})
     md = modes(m)
     kinds = classify_planetary(m, md, m.layout)
@@ -431,11 +432,13 @@ def test_axial_model_tends_to_the_transverse_one_as_the_axial_supports_stiffen()
 def test_a_light_load_bench_starts_from_its_static_equilibrium(load):
     """At 1000 rpm and 0.5 or 2 N*m every mesh starts inside its backlash and
     plain Newton crawls (it failed before load continuation): the start is
-    found, and the stage-2 sun meshes carry the lever-rule torque load / 5
-    (within the 0.3 % the TE slope shifts it)."""
+    found, and the stage-2 sun meshes carry the lever-rule torque load / 5:
+    to 1e-6 without TE, within 0.5 % with it (the TE's slope changes the
+    instantaneous ratio: 0.2-0.33 % here)."""
     from reducer_fmu.engine.codes import EL_FORCE
-    m, st = bench_start(1000 * RPM, load)
-    step(m, st, 1e-7)
-    s2 = planetary._stage(m.params, 2, False)[0]
-    torque = sum(st.el[e, EL_FORCE] for e in m.layout[1].meshes_sp) * s2.r_bs
-    assert torque == pytest.approx(load / 5.0, rel=1e-2)
+    s2 = planetary._stage(planetary.build({}).params, 2, False)[0]
+    for over, rel in (({"te_amp": 0.0}, 1e-6), ({}, 5e-3)):
+        m, st = bench_start(1000 * RPM, load, **over)
+        step(m, st, 1e-7)
+        torque = sum(st.el[e, EL_FORCE] for e in m.layout[1].meshes_sp) * s2.r_bs
+        assert torque == pytest.approx(load / 5.0, rel=rel)

@@ -112,7 +112,7 @@ def test_a_crowned_planetary_mesh_stiffens_with_load():
     approach is the slice model's curve at that force, and it grows less than
     the force (a stiffening contact), where the unmodified mesh's grows 4x."""
     from reducer_fmu import reducers
-    from reducer_fmu.bench import engine_bench
+    from reducer_fmu.reducers.contract import engine_bench
     from reducer_fmu.engine.codes import EL_DEFLECTION, EL_FORCE
     from reducer_fmu.reducers.planetary import _stage
     spec = reducers.get("planetary")

@@ -11,18 +11,22 @@ from pathlib import Path
 import numpy as np
 
 from .analysis.signals import metrics, peaks, spectrum
-
+from .progress import Progress
+from .reducers.contract import brake_torque
 from .units import ARCMIN, RPM
+
 BENCH_OUTPUTS = ("tau_out", "phi_in", "w_in", "te", "tau_motor", "phi_load", "w_load", "overload")
 
 
 def fmu_parameters(fmu_path) -> dict:
-    """Start values of the FMU's parameters, from its modelDescription.xml."""
+    """Start values of the FMU's parameters, from its modelDescription.xml
+    (with the constants a native FMU bakes its physical parameters into)."""
     from fmpy import read_model_description
     md = read_model_description(str(fmu_path))
     out = {}
     for v in md.modelVariables:
-        if v.causality in ("parameter", "calculatedParameter") and v.start is not None:
+        baked = v.causality == "local" and v.variability == "constant"
+        if (v.causality in ("parameter", "calculatedParameter") or baked) and v.start is not None:
             out[v.name] = int(v.start) if v.type == "Integer" else float(v.start)
     return out
 
@@ -33,17 +37,11 @@ def run_fmu(fmu_path, *, start_values: dict, stop_time: float, dt: float, output
     and return fmpy's structured result array. Progress is printed to stderr
     for runs longer than a few seconds."""
     from fmpy import simulate_fmu
-    t_wall = time.perf_counter()
-    state = {"last": t_wall, "shown": False}
+    bar = Progress(stop_time, label, after=3.0) if progress else None
 
     def step_finished(t, recorder):
-        now = time.perf_counter()
-        if progress and now - t_wall > 3.0 and now - state["last"] > 0.5:
-            state["last"], state["shown"] = now, True
-            frac = min(t / stop_time, 1.0)
-            sys.stderr.write(f"\r{label} [{'#' * int(30 * frac):<30}] {100 * frac:5.1f}%  "
-                             f"{now - t_wall:6.1f} s")
-            sys.stderr.flush()
+        if bar:
+            bar(t)
         return True
 
     try:
@@ -51,8 +49,8 @@ def run_fmu(fmu_path, *, start_values: dict, stop_time: float, dt: float, output
                            output_interval=dt, start_values=start_values, output=list(outputs),
                            step_finished=step_finished)
     finally:
-        if state["shown"]:
-            sys.stderr.write("\n")
+        if bar:
+            bar.close()
     return res
 
 
@@ -171,35 +169,6 @@ def excitations(spec, params: dict, speed_rpm: float) -> list:
     model = spec.build({k: v for k, v in params.items() if k in {p.name for p in spec.all_params}})
     f_in = abs(speed_rpm) / 60.0
     return [(e.label, e.order * f_in) for e in model.excitations if e.order > 0]
-
-
-def brake_torque(load_nm: float, speed_rpm: float, ratio: float) -> float:
-    """The contract's ``tau_load`` [N m] of a brake of ``load_nm`` that resists
-    the output's rotation at input speed ``speed_rpm`` (tau_load is positive
-    when it resists +phi_out; a negative ratio turns the output against the
-    input)."""
-    return math.copysign(load_nm, speed_rpm / ratio)
-
-
-def engine_bench(spec, speed_rpm: float, load_nm: float, values: dict | None = None, *, integrator=None):
-    """The reducer's bench on the engine itself, without the FMU: speed source
-    at the input (``speed_rpm``), brake ``load_nm`` resisting the output on the
-    reducer's bench flywheel (``spec.bench_J_load`` unless ``values`` sets
-    J_load), every DOF at its rigid speed and, under load, at the static
-    equilibrium (as the FMU's start_loaded = 1). ``integrator``: None for the
-    reducer's own. Returns (model, state); the state's inputs hold the brake."""
-    from .engine.equilibrium import static_equilibrium
-    from .engine.simulate import assembled_state
-    v = dict(values or {})
-    v.update(drive_mode=1, load_mode=1)
-    if spec.bench_J_load is not None:
-        v.setdefault("J_load", spec.bench_J_load)
-    m = spec.build(v) if integrator is None else spec.build(v, integrator=integrator)
-    st = assembled_state(m, 0.0, speed_rpm * RPM / m.ratio)
-    st.u[m.ports["flange"]] = -brake_torque(load_nm, speed_rpm, m.ratio)
-    if load_nm != 0.0:
-        static_equilibrium(m, st)
-    return m, st
 
 
 def testbench(fmu_path, *, speed_rpm: float | None = None, load_nm: float | None = None,

@@ -6,6 +6,7 @@ import json
 import math
 import os
 import sys
+from importlib.metadata import entry_points
 from pathlib import Path
 
 import numpy as np
@@ -157,9 +158,10 @@ def _print_matrix(rows) -> None:
 
 def cmd_testbench(args) -> int:
     from .bench import matrix, testbench
-    path = _fmu_path(args.model, args.build_dir)
+    path = _fmu_path(args.model, args.build_dir / "native" if args.native else args.build_dir)
     if not path.exists():
-        print(f"error: {path} does not exist; run `reducer-fmu build` first", file=sys.stderr)
+        print(f"error: {path} does not exist; run `reducer-fmu build{' --native' if args.native else ''}` "
+              "first", file=sys.stderr)
         return 2
     if args.matrix:
         kw = {}
@@ -182,9 +184,10 @@ def cmd_testbench(args) -> int:
         from .bench import spec_of
         title = f"{path.stem} {res.speed_rpm:g} rpm, {res.load_nm:g} N·m"
         s["plots"] = bench_plots(res, args.plot, title=title, excitations=res.excitations)
+        from .bench_reports import BENCH_REPORTS
         spec = spec_of(path)
-        if spec is not None and spec.bench_report is not None:
-            s["plots"] += spec.bench_report(path, res, args.plot, title)
+        if spec is not None and spec.name in BENCH_REPORTS:
+            s["plots"] += BENCH_REPORTS[spec.name](path, res, args.plot, title)
     if args.json:
         print(json.dumps(s, indent=2))
         return 0
@@ -355,8 +358,8 @@ def cmd_ddr_ratios(args) -> int:
 
 
 def cmd_demo(args) -> int:
-    """Build and validate every FMU, run the bench study and (when the leg is
-    available) the MuJoCo co-simulation study; write build/report/."""
+    """Build and validate every FMU, run the bench study and the installed
+    demo studies (the MuJoCo leg co-simulation); write build/report/."""
     from .fmu.build import build_fmu, validate
     report_dir = args.build_dir / "report"
     report_dir.mkdir(parents=True, exist_ok=True)
@@ -385,14 +388,13 @@ def cmd_demo(args) -> int:
         summary["testbench"][spec.fmu_name] = s
         print(f"{spec.fmu_name} bench: TE p-p {s['te_pp_arcmin']:.4f} arcmin, tau_out ripple p-p "
               f"{s['tau_out_ripple_pp_Nm']:.3f} N·m, plots in {report_dir / f'testbench_{spec.name}'}")
-    try:
-        from joint_demo.study import default_study
-    except ImportError:
-        default_study = None
-    if default_study is not None:
-        summary["leg"] = default_study(args.build_dir, report_dir, full=args.full)
-    else:
-        summary["leg"] = "joint_demo (the MuJoCo leg) is not installed"
+    # applications on top of the package register their demo studies (joint_demo: the
+    # MuJoCo leg) as entry points, so the command line does not import them
+    studies = entry_points(group="reducer_fmu.demo")
+    for ep in studies:
+        summary[ep.name] = ep.load()(args.build_dir, report_dir, full=args.full)
+    if not studies:
+        summary["leg"] = "no demo study is installed (joint_demo registers the MuJoCo leg)"
     out = report_dir / "summary.json"
     out.write_text(json.dumps(summary, indent=2, default=float))
     print(f"wrote {out}")
@@ -510,6 +512,8 @@ def main(argv=None) -> int:
     t.add_argument("--speeds", type=float, nargs="+", default=None, help="matrix speeds [rpm]")
     t.add_argument("--loads", type=float, nargs="+", default=None, help="matrix loads [N·m]")
     t.add_argument("--plot", type=Path, default=None, help="folder for PNG plots")
+    t.add_argument("--native", action="store_true", help="the reducer's native FMU (build-dir/native/, "
+                   "from `reducer-fmu build --native`) instead of its Python FMU")
     t.add_argument("--build-dir", type=Path, default=DEFAULT_BUILD)
     t.set_defaults(func=cmd_testbench)
     ca = sub.add_parser("calibrate", help="fit bounded physical parameters to bench measurements "

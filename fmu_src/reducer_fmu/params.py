@@ -77,14 +77,6 @@ def resolve(table, overrides: dict | None = None) -> dict:
     return {k: by_name[k].check(v) for k, v in values.items()}
 
 
-def to_display(value: float, display: str) -> float:
-    return value * DISPLAY_UNITS[display][1]
-
-
-def from_display(value: float, display: str) -> float:
-    return value / DISPLAY_UNITS[display][1]
-
-
 def parse_assignments(pairs, option: str = "--set") -> dict:
     """``NAME=VALUE`` strings (a command line's ``option``) as {name: float}."""
     out = {}

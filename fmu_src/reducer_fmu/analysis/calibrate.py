@@ -29,6 +29,8 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
+from ..progress import Progress
+from ..reducers.contract import engine_bench
 
 STATS = ("pp", "rms")
 ROUGH_STEP = 1e-3   # relative parameter step of the smoothness check, least_squares' diff_step
@@ -113,7 +115,6 @@ def series(bench: Bench, fitted: dict, condition: Condition, quantities=None) ->
     chain (``bench.bandwidth``, ``bench.sample_rate``): the filter runs from
     the start, the statistic's samples are those after the transient."""
     from .. import reducers
-    from ..bench import engine_bench
     from ..engine.equilibrium import NoEquilibrium
     from ..engine.simulate import step, transmission_error
     from .signals import acquisition
@@ -318,13 +319,12 @@ def calibrate(bench: Bench, fit, conditions, *, held_out=(), start=None, bounds=
     parameter's range;
     ``scheduler``: None (embedded LocalCluster), "serial" or a Dask
     scheduler address."""
-    import sys
 
     from scipy.optimize import least_squares
     from scipy.stats import t as student_t
 
     from .. import reducers
-    from .sweep import dask_client
+    from .tasks import dask_client
     names = list(fit)
     if not names:
         raise ValueError("--fit: name at least one parameter")
@@ -353,6 +353,7 @@ def calibrate(bench: Bench, fit, conditions, *, held_out=(), start=None, bounds=
     x0 = np.clip(x0, lo + 1e-6 * span, hi - 1e-6 * span)
     scale = np.maximum(np.abs(x0), 1e-3 * span)
     calls = {"n": 0}
+    bar = Progress(None, "calibrate: evaluation", after=0.0) if progress else None
 
     def run_all(client, x, conds):
         fitted = dict(zip(names, map(float, x)))
@@ -366,17 +367,15 @@ def calibrate(bench: Bench, fit, conditions, *, held_out=(), start=None, bounds=
             calls["n"] += 1
             pred = run_all(client, x, conditions)
             r = np.array([(p - c.measured) / c.measured for p, c in zip(pred, conditions)])
-            if progress:
-                sys.stderr.write(f"\rcalibrate: evaluation {calls['n']}, "
-                                 + ", ".join(f"{n} = {v:.4g}" for n, v in zip(names, x))
-                                 + f", RMS relative residual {np.sqrt(np.mean(r ** 2)):.3g}    ")
-                sys.stderr.flush()
+            if bar:
+                bar(calls["n"], ", ".join(f"{n} = {v:.4g}" for n, v in zip(names, x))
+                    + f", RMS relative residual {np.sqrt(np.mean(r ** 2)):.3g}")
             return r
 
         res = least_squares(residuals, x0, bounds=(lo, hi), x_scale=scale, diff_step=1e-3, xtol=1e-8,
                             ftol=1e-8)
-        if progress:
-            sys.stderr.write("\n")
+        if bar:
+            bar.close()
         m_, n_ = len(conditions), len(names)
         J = res.jac
         dof = m_ - n_

@@ -12,7 +12,7 @@ from .signals import phase_portrait, spectrum
 from ..units import ARCMIN, RPM
 
 
-def _plt():
+def pyplot():
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -22,7 +22,7 @@ def _plt():
 def bench_plots(res, out_dir, *, title: str, excitations=()) -> list:
     """Time series, spectra and phase portrait of a :class:`BenchResult`.
     Returns the written file paths."""
-    plt = _plt()
+    plt = pyplot()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     t, k = res.t, res.steady
@@ -90,7 +90,7 @@ def bifurcation_plot(points, path, *, xlabel: str, title: str):
     """Bifurcation diagram (dimensionless section displacement against the swept
     value, coloured by the detected motion) over the largest Lyapunov
     exponent per mesh period. ``points``: :class:`~reducer_fmu.analysis.sweep.Point` list."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(2, 1, figsize=(9, 7), sharex=True, gridspec_kw={"height_ratios": [3, 1]})
     seen = set()
     for p in points:
@@ -117,7 +117,7 @@ def bifurcation_plot(points, path, *, xlabel: str, title: str):
 def response_plots(t, x, v, section, spec, path, *, title: str):
     """Time trace, phase portrait with its Poincaré points, and amplitude
     spectrum of one steady mesh response (dimensionless: tau, x / b, x' / (b omega_n))."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(2, 2, figsize=(10, 7))
     ax[0, 0].plot(t - t[0], x, lw=0.7)
     ax[0, 0].set_xlabel("τ = ω_n t")
@@ -147,7 +147,7 @@ def calibration_plot(fit, out_dir, *, title: str) -> list:
     conditions (``Fit.rough``) crossed out in red; and where a load has two
     or more speeds (``Fit.speed_exponents``), both against speed on log-log
     axes, one colour a load, with the growth exponents in the legend."""
-    plt = _plt()
+    plt = pyplot()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     trends = fit.speed_exponents
@@ -214,7 +214,7 @@ def run_up_plot(path, *, speeds_rpm, curves: dict, measured=(), modes_hz=None, o
     Campbell diagram: each of ``modes_hz`` (label -> natural frequency [Hz])
     as a horizontal line, each of ``orders`` (label -> Hz per rpm) as a ray
     from the origin, the measured speeds as vertical lines."""
-    plt = _plt()
+    plt = pyplot()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig, ax = plt.subplots(1, 2, figsize=(12, 4.8))

@@ -22,12 +22,8 @@ tests compare the cluster against).
 """
 from __future__ import annotations
 
-import contextlib
 import functools
-import logging
 import math
-import os
-import sys
 import time
 from dataclasses import asdict, dataclass, field
 
@@ -35,10 +31,12 @@ import numpy as np
 
 from ..engine.equilibrium import static_equilibrium
 from ..engine.model import State
-from ..engine.simulate import Progress, assembled_state, rigid_move
+from ..engine.simulate import assembled_state, rigid_move
+from ..progress import Progress
 from . import nonlinear as nl
 from . import oscillators as osc
 from .signals import peaks
+from .tasks import dask_client
 
 RPM = 2.0 * math.pi / 60.0
 KS = "ks"
@@ -49,7 +47,7 @@ KS_TOL = 1e-8   # chosen: the oscillator is cheap; section points to ~1e-7 of th
 class Study:
     """What a sweep varies and holds.
 
-    model: a reducer name (``reducer-fmu list``) or "ks".
+    model: a registered reducer's name (``reducer_fmu.reducers``) or "ks".
     mesh: the mesh analysed (element name, or the DDR's pair number "12").
     param: "speed" (the dimensionless speed excitation Omega of ``mesh``),
         "load" [N*m at the flange; for "ks" the dimensionless F_m] or the name
@@ -230,21 +228,6 @@ def _chain(study: Study, value: float, prev: Point | None) -> Point:
     return point(study, value, prev.state if prev is not None else None)
 
 
-@contextlib.contextmanager
-def _own_package_first():
-    """Spawned workers get this process's sys.path; an FMU loaded here puts
-    its bundled copy of reducer_fmu first (fmu/boot.py), which may be another
-    version of the package than this process runs. Put the folder of the
-    reducer_fmu this process runs first while they start."""
-    import reducer_fmu
-    root = os.path.dirname(os.path.dirname(os.path.abspath(reducer_fmu.__file__)))
-    sys.path.insert(0, root)
-    try:
-        yield
-    finally:
-        sys.path.remove(root)
-
-
 def sweep(study: Study, values, *, scheduler: str | None = None, workers: int | None = None,
           progress: bool = True) -> list:
     """Run ``study`` at each of ``values``; returns the :class:`Point` list in
@@ -282,31 +265,6 @@ def sweep(study: Study, values, *, scheduler: str | None = None, workers: int | 
         if bar:
             bar.close()
         return client.gather(futs)
-
-
-@contextlib.contextmanager
-def dask_client(scheduler: str | None = None, workers: int | None = None):
-    """A Dask client: an embedded LocalCluster of ``workers`` single-threaded
-    processes (default every core) when ``scheduler`` is None, else the
-    cluster at that address; closed on exit."""
-    from dask.distributed import Client, LocalCluster
-    cluster = None
-    if scheduler is None:
-        n = workers or os.cpu_count() or 1
-        if not (isinstance(n, int) and n >= 1):
-            raise ValueError(f"workers = {workers!r} must be a whole number >= 1")
-        with _own_package_first():
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=logging.ERROR)
-        client = Client(cluster)
-    else:
-        client = Client(scheduler)
-    try:
-        yield client
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
 
 
 def write_outputs(points, study: Study, out_dir, *, plot: bool = True) -> list:

@@ -24,6 +24,19 @@ SOURCES = tuple(sorted((_HERE / "csrc").glob("*.c")))      # every C file of csr
 HEADER = _HERE / "csrc" / "reducer_core.h"
 HEADERS = tuple(sorted((_HERE / "csrc").glob("*.h")))      # the core's and the co-simulation layer's
 
+
+def _model_fields() -> tuple:
+    """(name, dtype) of each packed model field, from RC_MODEL_FIELDS in
+    csrc/reducer_fields.h, where the fields are declared once."""
+    import re
+    text = (_HERE / "csrc" / "reducer_fields.h").read_text()
+    body = text[text.index("#define RC_MODEL_FIELDS(X)"):].split("\n\n", 1)[0]
+    kinds = {"double": np.float64, "int64_t": np.int64}
+    return tuple((name, kinds[ctype]) for name, ctype in re.findall(r"X\((\w+), (\w+)\)", body))
+
+
+MODEL_FIELDS = _model_fields()
+
 _dp = ctypes.POINTER(ctypes.c_double)
 # rc_orbit (reducer_core.h): x, y, crank DOFs, radius, phase
 ORBIT_DTYPE = np.dtype([("x", "<i8"), ("y", "<i8"), ("crank", "<i8"), ("radius", "<f8"), ("phase", "<f8")])
@@ -44,10 +57,10 @@ def library_path() -> Path:
 
 
 class _Model(ctypes.Structure):
-    # rc_model: four counts, two flags, then one pointer per ModelArrays field (reducer_core.h)
+    # rc_model: four counts, two flags, then one pointer per field (reducer_fields.h)
     _fields_ = ([("n", ctypes.c_int64), ("n_el", ctypes.c_int64), ("n_fr", ctypes.c_int64),
                  ("n_fm", ctypes.c_int64), ("coupled", ctypes.c_int), ("stiff", ctypes.c_int)]
-                + [(f"p{k}", ctypes.c_void_p) for k in range(55)])
+                + [(name, ctypes.c_void_p) for name, _ in MODEL_FIELDS])
 
 
 _lib = None
@@ -122,6 +135,7 @@ class CoreModel:
                            ctypes.byref(self._m)) != 0:
             raise ValueError(f"{name}: packed buffers do not match the C core's layout")
         self.ref = ctypes.byref(self._m)
+        self.address = ctypes.addressof(self._m)   # for functions declared with void pointers
         self.n_dof, self.n_el = int(self._m.n), int(self._m.n_el)
 
     @classmethod
@@ -202,7 +216,7 @@ def radau_coefficients() -> np.ndarray:
     """Radau IIA's coefficients (radau_tableau.py: c1, c2, T, T^-1, u1, alpha,
     beta, dd: RC_RADAU_NCOEF numbers), for rc_radau_new."""
     from . import radau_tableau as r
-    return np.array([r.C1, r.C2, *r._T.ravel(), *r._TI.ravel(), r.U1, r.ALPHA, r.BETA,
+    return np.array([r.C1, r.C2, *r.T.ravel(), *r.TI.ravel(), r.U1, r.ALPHA, r.BETA,
                      r.DD1, r.DD2, r.DD3], dtype=np.float64)
 
 

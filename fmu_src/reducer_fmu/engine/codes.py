@@ -14,6 +14,8 @@ orbit mesh's tooth-depth change w(a) and its - flank's current stiffness.
 N_EL_OUT = 11
 
 OK, NONFINITE, STEP_UNDERFLOW, TOO_MANY_STEPS = 0, 1, 2, 3
+# kinds of the reducer outputs the co-simulation layer computes (reducer_cosim.h RCS_OUT_*)
+OUT_ELEMENT, OUT_EL_SUM, OUT_SHARE, OUT_PEAK_SHARE, OUT_ANGLE, OUT_POINT_ACC = range(6)
 # rc_static_equilibrium's results (RC_EQ_*) and its defaults (RC_EQ_MAX_ITER, RC_EQ_RTOL)
 EQ_OK, EQ_SINGULAR, EQ_NO_CONVERGENCE, EQ_NO_MEMORY = 0, 1, 2, 3
 EQ_MAX_ITER, EQ_RTOL = 200, 1e-10

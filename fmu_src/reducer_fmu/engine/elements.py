@@ -6,18 +6,18 @@ reads from the arrays and where its law lives:
 ========== ================================================= =====================
 kind       deflection                                        law (csrc/reducer_core.c)
 ========== ================================================= =====================
-LINEAR     d = c . q + e0 + TE, 1-D (meshes, shafts, the      ``_linear_element``
+LINEAR     d = c . q + e0 + TE, 1-D (meshes, shafts, the      ``linear_element``
            torsional and axial parts of bearings)
-RADIAL     (d_x, d_y) = (c_x . q, c_y . q) + e0, isotropic    ``_radial_bearing``
+RADIAL     (d_x, d_y) = (c_x . q, c_y . q) + e0, isotropic    ``radial_bearing``
            2-D bearing with optional radial clearance
-ECCENTRIC  (d_x, d_y) = (c_x . q, c_y . q) - e (cos, sin)     ``_eccentric``
+ECCENTRIC  (d_x, d_y) = (c_x . q, c_y . q) - e (cos, sin)     ``radial_bearing``
            (theta + phase), theta = q[el_ref[e, 0]]: a body
            on an eccentric of a crank, through its bearing
-UNBALANCE  none; mass m at radius r on a shaft (angle          ``_unbalance``
+UNBALANCE  none; mass m at radius r on a shaft (angle          ``unbalance``
            el_ref[e, 0], centre translations el_ref[e, 1:3]
            or -1 if the centre is held): m r w^2 along the
            actual angle plus the tangential m r dw/dt
-ORBIT_MESH d+- = c . q + e0 + TE + c_b beta +- w(a), two flanks:  ``_orbit_mesh``
+ORBIT_MESH d+- = c . q + e0 + TE + c_b beta +- w(a), two flanks:  ``orbit_mesh``
            an internal involute mesh whose ring centre orbits
            the pinion centre at polar (a, beta) from the
            combinations el_ref[e, 0:2] (beta unwrapped next
@@ -119,3 +119,19 @@ def damping_matrix(A, q=None, *, coulomb: bool = True) -> np.ndarray:
             g[A.fr_dof[j]] += A.fr_coef[j]
         C += (A.fr_cv[r] + (A.fr_tc[r] / A.fr_ueps[r] if coulomb else 0.0)) * np.outer(g, g)
     return C
+
+
+def static_stiffness(model, at: int, hold) -> float:
+    """Static stiffness [N*m/rad or N/m] seen at DOF ``at`` with DOFs ``hold``
+    clamped and every other DOF free to find its equilibrium (at the initial
+    slope of each element, backlash closed)."""
+    n = model.n_dof
+    keep = [i for i in range(n) if i not in set(hold)]
+    if at not in keep:
+        raise ValueError(f"DOF {at} is held; cannot load it")
+    K = stiffness_matrix(model.arrays)[np.ix_(keep, keep)]
+    try:
+        flex = np.linalg.solve(K, np.eye(len(keep))[:, keep.index(at)])
+    except np.linalg.LinAlgError:
+        return 0.0
+    return float(1.0 / flex[keep.index(at)])

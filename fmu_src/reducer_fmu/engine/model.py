@@ -139,13 +139,6 @@ class Orbit:
     radius: float
     phase: float = 0.0
 
-    def position(self, theta: float):
-        return (self.radius * (math.cos(theta + self.phase) - math.cos(self.phase)),
-                self.radius * (math.sin(theta + self.phase) - math.sin(self.phase)))
-
-    def velocity(self, theta: float, omega: float):
-        return (-self.radius * omega * math.sin(theta + self.phase),
-                self.radius * omega * math.cos(theta + self.phase))
 
 
 @dataclass(frozen=True)

@@ -1,5 +1,5 @@
 """Radau IIA's (order 5, 3 stages) coefficients in the form RADAU5 uses them:
-the nodes, the eigenbasis T of A^-1 (one real eigenvalue u1 and the pair
+the nodes, the eigenbasis T of A^-1 and its inverse TI (one real eigenvalue u1 and the pair
 alpha +- i beta) and the embedded-error weights dd (Hairer & Wanner, Solving
 ODEs II, IV.8). Computed once with numpy/LAPACK; the C core takes them as
 data (ccore.radau_coefficients).
@@ -26,10 +26,7 @@ def _coefficients():
             np.array([-(13 + 7 * s6) / 3, (-13 + 7 * s6) / 3, -1.0 / 3.0]))
 
 
-_C, _T, _TI, U1, ALPHA, BETA, _DD = _coefficients()
+_C, T, TI, U1, ALPHA, BETA, _DD = _coefficients()
 C1, C2 = float(_C[0]), float(_C[1])
-T11, T12, T13, T21, T22, T23, T31, T32, T33 = (float(x) for x in _T.ravel())
-TI11, TI12, TI13, TI21, TI22, TI23, TI31, TI32, TI33 = (float(x) for x in _TI.ravel())
 U1, ALPHA, BETA = float(U1), float(ALPHA), float(BETA)
 DD1, DD2, DD3 = (float(x) for x in _DD)
-

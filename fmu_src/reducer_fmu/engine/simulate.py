@@ -7,14 +7,14 @@ The FMU, the analysis tools and the co-simulation all advance a
 from __future__ import annotations
 
 import math
-import sys
-import time
 from dataclasses import dataclass
 
 import numpy as np
 
-from .ccore import Workspace, core_of
+from . import cosim
+from .ccore import ORBIT_DTYPE, Workspace, core_of
 from .codes import EL_DEFLECTION, EL_FORCE, EL_SIDE, EL_STIFFNESS, N_EL_OUT, STATUS_TEXT
+from ..progress import Progress
 from .model import Model, State
 
 DEFAULT_TOL = 1e-6
@@ -118,33 +118,6 @@ class Result:
         return self.q[:, i], self.v[:, i]
 
 
-class Progress:
-    """Prints a one-line progress bar to stderr for runs longer than ``after`` s."""
-
-    def __init__(self, total: float, label: str = "simulating", after: float = 2.0, stream=None):
-        self.total, self.label, self.after = total, label, after
-        self.stream = stream or sys.stderr
-        self.t0 = time.perf_counter()
-        self.last = self.t0
-        self.shown = False
-
-    def __call__(self, done: float):
-        now = time.perf_counter()
-        if now - self.t0 < self.after or (now - self.last < 0.5 and done < self.total):
-            return
-        self.last = now
-        self.shown = True
-        frac = min(done / self.total, 1.0) if self.total > 0 else 1.0
-        bar = "#" * int(30 * frac)
-        self.stream.write(f"\r{self.label} [{bar:<30}] {100 * frac:5.1f}%  {now - self.t0:6.1f} s")
-        self.stream.flush()
-
-    def close(self):
-        if self.shown:
-            self.stream.write("\n")
-            self.stream.flush()
-
-
 def simulate(model: Model, t_end: float, dt: float, *, forces=None, motion=None,
              state: State | None = None, tol: float = DEFAULT_TOL, progress: bool = False) -> Result:
     """Integrate ``model`` from ``state`` (default: at rest) for ``t_end`` seconds,
@@ -230,21 +203,15 @@ def accelerations(model: Model, state: State) -> np.ndarray:
 def coupled_force(model: Model, state: State, dof: int) -> float:
     """Generalised force the reducer applies on ``dof`` from ``state.Q``,
     including the push of inertially coupled members: ``Q_d - sum_{j != d}
-    M[d, j] a_j`` (just ``Q_d`` with a diagonal mass matrix)."""
-    f = float(state.Q[dof])
-    M = model.arrays.mfull
-    if M.shape[0] > 0:
-        row = M[dof].copy()
-        row[dof] = 0.0
-        if np.any(row != 0.0):      # the accelerations cost one RHS evaluation
-            # summed in index order like the C core's: a BLAS dot product's
-            # order depends on the CPU, and the two FMUs must agree to the bit
-            acc = 0.0
-            for j, p in enumerate((row * accelerations(model, state)).tolist()):
-                if j != dof:
-                    acc += p
-            f -= acc
-    return f
+    M[d, j] a_j`` (just ``Q_d`` with a diagonal mass matrix); the
+    co-simulation layer's rcs_coupled_force."""
+    core = core_of(model)
+    dy = np.zeros(model.n_state)
+    Qs = np.zeros(model.n_dof)
+    els = np.zeros((len(model.element_names), N_EL_OUT))
+    y, u, Q = (np.ascontiguousarray(a, dtype=float) for a in (state.y, state.u, state.Q))
+    return float(cosim.lib().rcs_coupled_force(core.address, y.ctypes.data, u.ctypes.data, Q.ctypes.data,
+                                               int(dof), dy.ctypes.data, Qs.ctypes.data, els.ctypes.data))
 
 
 def flange_torque(model: Model, state: State) -> float:
@@ -266,31 +233,31 @@ def transmission_error(model: Model, y) -> float:
     return float(y[model.ports["flange"]] - y[model.ports["input"]] / model.ratio)
 
 
+def _rigid(model: Model):
+    """The model's kinematics and orbits as the C layer takes them."""
+    kin = np.ascontiguousarray(model.kinematics, dtype=float)
+    orb = np.array([(o.x, o.y, o.crank, o.radius, o.phase) for o in model.orbits], dtype=ORBIT_DTYPE)
+    return kin, orb
+
+
 def assembled_state(model: Model, phi_out: float = 0.0, w_out: float = 0.0) -> State:
     """The rigid assembly: every DOF at its kinematic position and speed
     (``model.kinematics``, and the circles of ``model.orbits``) for the flange
     at ``phi_out`` [rad] turning at ``w_out`` [rad/s]; meshes and bearings
-    undeflected."""
-    k = np.asarray(model.kinematics, dtype=float)
-    st = State.initial(model, q0=k * phi_out, v0=k * w_out)
-    n = model.n_dof
-    for o in model.orbits:
-        st.y[[o.x, o.y]] = o.position(st.y[o.crank])
-        st.y[[n + o.x, n + o.y]] = o.velocity(st.y[o.crank], st.y[n + o.crank])
+    undeflected (the co-simulation layer's rcs_assemble)."""
+    st = State.initial(model)
+    kin, orb = _rigid(model)
+    cosim.lib().rcs_assemble(model.n_dof, kin.ctypes.data, orb.size, orb.ctypes.data, float(phi_out),
+                             float(w_out), st.y.ctypes.data)
     return st
 
 
 def rigid_move(model: Model, y, dq: float, dw: float) -> None:
     """Move state vector ``y`` rigidly (in place) by ``dq`` [rad] and ``dw``
     [rad/s] of flange angle and speed: every DOF by its kinematics, orbiting
-    pairs along their circles, so no deflection changes."""
-    n = model.n_dof
-    before = [(o, y[o.crank], y[n + o.crank]) for o in model.orbits]
-    k = np.asarray(model.kinematics, dtype=float)
-    y[:n] += k * dq
-    y[n:2 * n] += k * dw
-    for o, th, w in before:
-        p0, v0 = o.position(th), o.velocity(th, w)
-        p1, v1 = o.position(y[o.crank]), o.velocity(y[o.crank], y[n + o.crank])
-        y[[o.x, o.y]] += np.subtract(p1, p0)
-        y[[n + o.x, n + o.y]] += np.subtract(v1, v0)
+    pairs along their circles, so no deflection changes (rcs_rigid_move)."""
+    if not (isinstance(y, np.ndarray) and y.dtype == np.float64 and y.flags.c_contiguous):
+        raise TypeError("rigid_move moves a contiguous float64 state vector in place")
+    kin, orb = _rigid(model)
+    cosim.lib().rcs_rigid_move(model.n_dof, kin.ctypes.data, orb.size, orb.ctypes.data, y.ctypes.data,
+                               float(dq), float(dw))

@@ -26,7 +26,7 @@ from ..params import DISPLAY_UNITS
 from .ports import variables
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]
-REQUIREMENTS = "numpy>=1.24\n"
+REQUIREMENTS = "numpy>=1.24\nscipy>=1.10\n"   # scipy: the builder's inverse-mass pattern (coupled models)
 
 BASE_UNITS = {
     "1": {}, "rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1}, "s": {"s": 1},

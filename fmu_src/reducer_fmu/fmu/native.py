@@ -34,9 +34,9 @@ dJ) with their share of the implicit integrators' damping matrix, plus the
 inverse mass matrix, the velocity error scales and the step limit, which the
 wrapper recomputes from the mass matrix (csrc/reducer_mass.c), all checked
 against rebuilt models.
-Of the reducer's extra outputs (``ReducerSpec.outputs``) a native FMU carries
-the element quantities (``ElementOutput``); the others are Python functions of
-the state and only in the Python FMU.
+Every extra output of the reducer (``ReducerSpec.outputs``) is data (a
+``StateOutput``: kind and parameters) that the co-simulation layer computes,
+as in the Python FMU.
 """
 from __future__ import annotations
 
@@ -51,7 +51,6 @@ from xml.etree import ElementTree as ET
 import numpy as np
 
 from ..engine import ccore
-from ..reducers.base import ElementOutput
 from ..reducers.contract import coupling, lost_motion
 from .build import complete_model_description
 from .ports import CALCULATED, INPUTS, OUTPUTS, Var, param_var, solver_params
@@ -61,7 +60,7 @@ WRAPPER = NATIVE_DIR / "fmi2_reducer.c"
 MAGIC = 0x52434D4F44454C31        # "RCMODEL1"
 (ROLE_INPUT, ROLE_OUTPUT, ROLE_SOLVER, ROLE_MODE, ROLE_FIXED_REAL, ROLE_FIXED_INT, ROLE_CALC,
  ROLE_EXTRA_REAL, ROLE_EXTRA_INT, ROLE_STUDY, ROLE_JLOAD) = range(11)
-FORMAT = 5
+FORMAT = 6
 MODES = ("drive_mode", "load_mode", "start_loaded")
 SOLVER = ("tolerance", "max_step")
 STUDY = ("stiffness_scale", "backlash_scale", "te_scale")
@@ -88,9 +87,8 @@ def fmi_headers() -> Path:
 
 
 def native_outputs(spec) -> tuple:
-    """The reducer's extra outputs a native FMU carries: element quantities
-    (ElementOutput), not rates."""
-    return tuple(o for o in spec.outputs if isinstance(o.value, ElementOutput) and o.rate_of is None)
+    """The reducer's extra outputs, in the order the model file carries them."""
+    return tuple(spec.outputs)
 
 
 def native_variables(spec, study=STUDY, j_load=True):
@@ -358,10 +356,18 @@ def _resolved(spec, values: dict) -> dict:
 
 def write_model_bin(path: Path, spec, values: dict, rows, variants, scalars, rules=None,
                     srules=None, jrules=None) -> dict:
-    """resources/model.bin (layout read by fmi2_reducer.c's load_resources);
-    returns the start value of every parameter. ``scalars``: each variant's
-    :func:`_scalars`."""
+    """resources/model.bin (:func:`model_bytes`); returns the start value of
+    every parameter. ``scalars``: each variant's :func:`_scalars`."""
     resolved = _resolved(spec, values)
+    path.write_bytes(model_bytes(spec, resolved, rows, variants, scalars, rules, srules, jrules))
+    return resolved
+
+
+def model_bytes(spec, resolved: dict, rows, variants, scalars, rules=None, srules=None,
+                jrules=None) -> bytes:
+    """The co-simulation model (the layout engine/csrc/reducer_cosim.c reads):
+    the variable table with ``resolved`` start values, then each variant with
+    its study and J_load rules."""
     rules, srules = rules or {}, srules or {}
     chunks = [np.array([MAGIC, FORMAT, len(rows)], dtype="<i8").tobytes(),
               ccore.radau_coefficients().astype("<f8").tobytes()]
@@ -380,8 +386,10 @@ def write_model_bin(path: Path, spec, values: dict, rows, variants, scalars, rul
         chunks.append(np.array([dm, lm_, m.n_dof, m.ports["input"], m.ports["flange"], F.size, I.size,
                                 len(m.orbits), int(m.method == "radau")], dtype="<i8").tobytes())
         chunks.append(np.array([m.ratio, sc[0], m.params.get("J_load", 0.0), *sc[1:]], dtype="<f8").tobytes())
-        extra = [(o.value.element(m), o.value.column) for o in native_outputs(spec)]
-        chunks.append(np.array([len(extra), *np.ravel(extra)], dtype="<i8").tobytes())
+        extra = [o.value.record(m) for o in native_outputs(spec)]
+        chunks.append(np.array([len(extra), *[x for kind, i, r in extra for x in (kind, len(i), len(r))],
+                                *[x for _, i, _ in extra for x in i]], dtype="<i8").tobytes())
+        chunks.append(np.array([x for *_, r in extra for x in r], dtype="<f8").tobytes())
         chunks.append(np.asarray(m.kinematics, dtype="<f8").tobytes())
         for o in m.orbits:
             chunks += [np.array([o.x, o.y, o.crank], dtype="<i8").tobytes(),
@@ -406,8 +414,19 @@ def write_model_bin(path: Path, spec, values: dict, rows, variants, scalars, rul
                        np.array([x for _, b, d, _, _ in dr for x in (b, d)], dtype="<f8").tobytes(),
                        np.array([x for *_, gi, _ in dr for x in gi], dtype="<i8").tobytes(),
                        np.array([x for *_, gv in dr for x in gv], dtype="<f8").tobytes()]
-    path.write_bytes(b"".join(chunks))
-    return resolved
+    return b"".join(chunks)
+
+
+
+
+def built_model_bytes(spec, model, solver: dict) -> bytes:
+    """The co-simulation model of one built model with every parameter as
+    built (the Python FMU's, rebuilt at each initialisation): its variant
+    only, no rules; the calculated parameters are left to the caller (NaN)."""
+    rows = native_variables(spec, study=(), j_load=False)
+    p = model.params
+    scalars = [np.array([model.h_max, *[np.nan] * 4])]
+    return model_bytes(spec, {**p, **solver}, rows, [(p["drive_mode"], p["load_mode"], model)], scalars)
 
 
 def _model_description(spec, name: str, rows, resolved: dict, sources) -> bytes:

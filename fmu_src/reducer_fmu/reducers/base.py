@@ -17,8 +17,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Callable
 
+from ..engine import cosim
 from ..engine.builder import Scales
 from ..engine.checks import ParameterError
+from ..engine.codes import OUT_ANGLE, OUT_EL_SUM, OUT_ELEMENT, OUT_PEAK_SHARE, OUT_POINT_ACC, OUT_SHARE
 from ..params import Param
 
 CONTRACT_PARAMS = (
@@ -93,33 +95,88 @@ def flange_free(p: dict) -> bool:
 
 
 @dataclass(frozen=True)
-class ElementOutput:
-    """An output value that is one element quantity, ``state.el[element(model),
-    column]`` (columns ``reducer_fmu.engine.codes.EL_*``): data rather than
-    code, so a native FMU can carry it (``element`` is resolved when it is built)."""
+class StateOutput:
+    """An output value computed from the state by the C co-simulation layer
+    (kinds ``codes.OUT_*``, stated in engine/csrc/reducer_cosim.h): data
+    rather than code, so both FMU flavours and every host compute it the
+    same way. ``resolve(model) -> (ints, reals)`` gives its parameters on a
+    built model (element and DOF indices, weights)."""
 
-    element: Callable           # model -> element index
-    column: int
+    kind: int
+    resolve: Callable
+
+    def record(self, model) -> tuple:
+        """(kind, ints, reals) on ``model``, as the model file carries it."""
+        ints, reals = self.resolve(model)
+        return self.kind, [int(i) for i in ints], [float(r) for r in reals]
+
+    @property
+    def is_rate(self) -> bool:
+        """Whether the FMU reports the step mean of its rate (d rate_of / dt)."""
+        return cosim.is_rate(self.kind)
 
     def __call__(self, model, state) -> float:
-        return float(state.el[self.element(model), self.column])
+        """The instantaneous value at ``state`` (its y, u, el)."""
+        _, ints, reals = self.record(model)
+        return cosim.output_value(model, self.kind, ints, reals, state)
+
+    def rate_of(self, model, state) -> float:
+        """For a rate output, the quantity whose rate it reports (a point's velocity)."""
+        _, ints, reals = self.record(model)
+        return cosim.output_value(model, self.kind, ints, reals, state, rate=True)
+
+
+def element_output(element: Callable, column: int) -> StateOutput:
+    """``state.el[element(model), column]`` (columns ``codes.EL_*``)."""
+    return StateOutput(OUT_ELEMENT, lambda m: ([element(m), column], []))
+
+
+def element_sum(elements: Callable, column: int, weights: Callable) -> StateOutput:
+    """sum_j weights(model)[j] el[elements(model)[j], column]."""
+    return StateOutput(OUT_EL_SUM, lambda m: ([column, *elements(m)], weights(m)))
+
+
+def share(target: Callable, group: Callable, column: int, scale: float) -> StateOutput:
+    """scale el[target, column] / sum over the group (1 where the sum is 0)."""
+    return StateOutput(OUT_SHARE, lambda m: ([column, target(m), *group(m)], [scale]))
+
+
+def peak_share(group: Callable, column: int) -> StateOutput:
+    """max |el[e, column]| / mean |el[e, column]| over the group (1 where all are 0)."""
+    return StateOutput(OUT_PEAK_SHARE, lambda m: ([column, *group(m)], []))
+
+
+def angle(dof: Callable, offset: Callable) -> StateOutput:
+    """(q[dof(model)] + offset(model)) mod 2 pi, in [0, 2 pi) [rad]."""
+    return StateOutput(OUT_ANGLE, lambda m: ([dof(m)], [offset(m)]))
+
+
+def point_acceleration(body: Callable, axis: str) -> StateOutput:
+    """Acceleration [m/s2] along the fixed x or y axis of the point at radius
+    R on a body: ``body(model) -> (x, y, rotation, frame DOFs, R)``, its
+    centre (x, y) in the frame turning with the frame DOF, the point at angle
+    pi/2 + q_rotation; the FMU reports the step mean (the velocity's change
+    over the step, a boxcar anti-alias filter)."""
+    return StateOutput(OUT_POINT_ACC, lambda m: ([*body(m)[:4], "xy".index(axis)], [body(m)[4]]))
 
 
 @dataclass(frozen=True)
 class Output:
-    """An extra FMU output: ``value(model, state) -> float``; ``state.Q`` and
-    ``state.el`` hold the forces and element quantities of the state
-    (columns ``reducer_fmu.engine.codes.EL_*``)."""
+    """An extra FMU output: ``value`` a :class:`StateOutput` (computed by the
+    co-simulation layer in every FMU flavour)."""
 
     name: str
     unit: str
     description: str
-    value: Callable
+    value: StateOutput
     display: str | None = None
     integer: bool = False
-    # the FMU reports d(rate_of)/dt averaged over each communication step,
-    # (rate_of(end) - rate_of(start)) / H, instead of ``value`` (anti-aliased)
-    rate_of: Callable | None = None
+
+    @property
+    def rate_of(self) -> Callable | None:
+        """For an output reported as a step-mean rate, ``rate_of(model, state)``:
+        the FMU reports (rate_of(end) - rate_of(start)) / H; None otherwise."""
+        return self.value.rate_of if self.value.is_rate else None
 
 
 @dataclass(frozen=True)
@@ -149,8 +206,6 @@ class ReducerSpec:
     mode_families: Callable | None = None
     # balance(values) -> dict: the reducer's counterweights (reducer-fmu counterweights)
     balance: Callable | None = None
-    # bench_report(fmu_path, result, out_dir, title) -> [files]: the reducer's own bench figures
-    bench_report: Callable | None = None
 
     @property
     def all_params(self) -> tuple:

@@ -22,7 +22,7 @@ from ..engine.codes import EL_DEFLECTION, EL_SIDE, EL_STIFFNESS
 from ..params import Param, resolve
 from ..engine.model import Excitation
 from ..units import ARCSEC
-from .base import (CONTRACT_PARAMS, add_bench_damping, ElementOutput, Output, ReducerSpec, check_ratings,
+from .base import (CONTRACT_PARAMS, add_bench_damping, element_output, Output, ReducerSpec, check_ratings,
                    flange_free, scales, torque_ratings)
 
 # Mesh stage-1 order of the paper-B planetary: f_m = (n_s - n_c) z_s / 60 with
@@ -156,7 +156,7 @@ def build(values: dict | None = None):
 
 
 def _mesh(column):
-    return ElementOutput(lambda model: model.element("mesh"), column)
+    return element_output(lambda model: model.element("mesh"), column)
 
 
 OUTPUTS = (

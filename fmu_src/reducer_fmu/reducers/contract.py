@@ -1,7 +1,7 @@
 """What a co-simulation needs to know about a reducer, computed from the
 model itself (docs/fmu-contract.md): the output-referred torsional stiffness
-and lost motion, the inertias on either side of the output, the lowest mode
-with the flange held, and the coupling-step figure built from them."""
+and lost motion, the inertias on either side of the output, and the
+coupling frequency built from them."""
 from __future__ import annotations
 
 import math
@@ -11,8 +11,9 @@ import numpy as np
 
 from ..engine.equilibrium import static_equilibrium
 from ..engine.model import Model, State
-from ..engine.modes import modes, static_stiffness
+from ..engine.elements import static_stiffness
 from ..engine.simulate import assembled_state
+from ..units import RPM
 
 
 @dataclass(frozen=True)
@@ -23,14 +24,12 @@ class Coupling:
         (every element at its initial slope, backlash closed, ripple at its mean);
     input_inertia: inertia of everything but the flange DOF, reflected to the
         output through the rigid kinematics, k^T M k without the flange [kg*m^2];
-    flange_inertia: inertia of the flange DOF itself (the output member) [kg*m^2];
-    omega_held: lowest natural frequency with the flange held, input free [rad/s].
+    flange_inertia: inertia of the flange DOF itself (the output member) [kg*m^2].
     """
 
     stiffness: float
     input_inertia: float
     flange_inertia: float
-    omega_held: float
 
     @property
     def reflected_inertia(self) -> float:
@@ -54,11 +53,8 @@ def coupling(model: Model) -> Coupling:
         raise ValueError(f"{model.name}: kinematics must be 1 at the flange, got {k[i_fl]!r}")
     J_total = float(k @ M @ k)
     J_fl = float(M[i_fl, i_fl])
-    md = modes(model, hold=[i_fl])
-    f = md.frequencies_hz[md.frequencies_hz > 0.0]
     return Coupling(stiffness=static_stiffness(model, i_fl, hold=[i_in]),
-                    input_inertia=J_total - J_fl, flange_inertia=J_fl,
-                    omega_held=float(2 * math.pi * f[0]) if f.size else 0.0)
+                    input_inertia=J_total - J_fl, flange_inertia=J_fl)
 
 
 def lost_motion(spec, values: dict | None = None) -> float:
@@ -86,3 +82,30 @@ def lost_motion(spec, values: dict | None = None) -> float:
             phi.append(st.y[m.ports["flange"]])
         swing.append(phi[0] - phi[1])
     return max(0.0, swing[0] - swing[1])
+
+
+def brake_torque(load_nm: float, speed_rpm: float, ratio: float) -> float:
+    """The contract's ``tau_load`` [N m] of a brake of ``load_nm`` that resists
+    the output's rotation at input speed ``speed_rpm`` (tau_load is positive
+    when it resists +phi_out; a negative ratio turns the output against the
+    input)."""
+    return math.copysign(load_nm, speed_rpm / ratio)
+
+
+def engine_bench(spec, speed_rpm: float, load_nm: float, values: dict | None = None, *, integrator=None):
+    """The reducer's bench on the engine itself, without the FMU: speed source
+    at the input (``speed_rpm``), brake ``load_nm`` resisting the output on the
+    reducer's bench flywheel (``spec.bench_J_load`` unless ``values`` sets
+    J_load), every DOF at its rigid speed and, under load, at the static
+    equilibrium (as the FMU's start_loaded = 1). ``integrator``: None for the
+    reducer's own. Returns (model, state); the state's inputs hold the brake."""
+    v = dict(values or {})
+    v.update(drive_mode=1, load_mode=1)
+    if spec.bench_J_load is not None:
+        v.setdefault("J_load", spec.bench_J_load)
+    m = spec.build(v) if integrator is None else spec.build(v, integrator=integrator)
+    st = assembled_state(m, 0.0, speed_rpm * RPM / m.ratio)
+    st.u[m.ports["flange"]] = -brake_torque(load_nm, speed_rpm, m.ratio)
+    if load_nm != 0.0:
+        static_equilibrium(m, st)
+    return m, st

@@ -36,7 +36,7 @@ from ..engine.model import Excitation
 from ..engine.spatial import AXES, bearing3d, bevel_normal, body3d, mesh3d
 from ..params import Param, resolve
 from ..units import DEG, KGMM2
-from .base import (CONTRACT_PARAMS, add_bench_damping, ElementOutput, Output, ReducerSpec, check_ratings,
+from .base import (CONTRACT_PARAMS, add_bench_damping, element_output, Output, ReducerSpec, check_ratings,
                    flange_free, scales, torque_ratings)
 from .ddr_kinematics import IncompatibleTeeth, ToothSet
 
@@ -255,7 +255,7 @@ def _pairs(k):
 
 
 def _mesh_force(mesh):
-    return ElementOutput(lambda model: model.layout[mesh], EL_FORCE)
+    return element_output(lambda model: model.layout[mesh], EL_FORCE)
 
 
 OUTPUTS = tuple(

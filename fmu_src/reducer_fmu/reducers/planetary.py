@@ -19,15 +19,16 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ..engine.builder import Curve, ModelBuilder
 from ..engine.checks import ParameterError
 from ..engine.codes import EL_FORCE
 from ..params import Param, resolve
 from ..engine.model import Excitation
-from ..engine.modes import classify_planetary
 from ..units import DEG, G, KGMM2
-from .base import (CONTRACT_PARAMS, add_bench_damping, ElementOutput, Output, ReducerSpec, check_ratings,
-                   flange_free, scales, torque_ratings)
+from .base import (add_bench_damping, check_ratings, CONTRACT_PARAMS, element_output, flange_free, Output,
+                   point_acceleration, ReducerSpec, scales, share, torque_ratings)
 from .gear_geometry import GearPair, iso1328_tolerances, planetary_ratio
 from .planetary_stage import StageSpec, add_stage
 from .tooth_contact import MicroGeometry
@@ -358,65 +359,50 @@ def _mesh_force(stage, kind, n):
     def element(model):
         d = model.layout[stage - 1]
         return (d.meshes_sp if kind == "sp" else d.meshes_rp)[n - 1]
-    return ElementOutput(element, EL_FORCE)
+    return element_output(element, EL_FORCE)
 
 
 def _share(stage, n):
-    def f(model, state):
-        d = model.layout[stage - 1]
-        F = [state.el[e, EL_FORCE] for e in d.meshes_sp]
-        tot = sum(F)
-        return 3.0 * F[n - 1] / tot if tot != 0.0 else 1.0
-    return f
+    def group(model):
+        return model.layout[stage - 1].meshes_sp
+    return share(lambda model: group(model)[n - 1], group, EL_FORCE, 3.0)
 
 
-def _accel_body(model, state, stage):
+def _accel_body(stage):
     """What stage ``stage``'s accelerometer sits on: the housing section (with
-    m_housingK > 0) or else the ring, as its (x, y) DOFs in the carrier frame
-    and its rotation DOF; with the accelerometer radius, the carrier speed w
-    and the frame's orientation (cos, sin) at ``state``."""
-    d = model.layout[stage - 1]
-    xy, rot = (d.housing[:2], d.housing[2]) if d.housing else (d.ring[:2], d.ring[2])
-    y = state.y
-    th, w = y[d.carrier[2]], y[model.n_dof + d.carrier[2]]
-    return xy, rot, model.params["r_accel"], w, math.cos(th), math.sin(th)
+    m_housingK > 0) or else the ring, as its (x, y) DOFs in the carrier frame,
+    its rotation DOF, the carrier DOF and the accelerometer radius r_accel."""
+    def body(model):
+        d = model.layout[stage - 1]
+        xy, rot = (d.housing[:2], d.housing[2]) if d.housing else (d.ring[:2], d.ring[2])
+        return (*xy, rot, d.carrier[2], model.params["r_accel"])
+    return body
 
 
-def _housing_vel(stage, axis):
-    """Velocity of the housing point at the accelerometer (top of stage
-    ``stage``'s ring or housing section, radius ``r_accel``) in the fixed x or
-    y direction [m/s]."""
-    def f(model, state):
-        (ix, iy), rot, R, w, c, s = _accel_body(model, state, stage)
-        n, y = model.n_dof, state.y
-        x, yy = y[ix], y[iy]
-        vx, vy = y[n + ix] - w * yy, y[n + iy] + w * x            # frame velocity + W x r
-        th_r, w_r = y[rot], y[n + rot]
-        if axis == "x":   # point at r = R(-sin th_r, cos th_r)
-            return c * vx - s * vy - R * math.cos(th_r) * w_r
-        return s * vx + c * vy - R * math.sin(th_r) * w_r
-    return f
-
-
-def _housing_acc(stage, axis):
-    """Instantaneous acceleration of that point: the body centre's inertial
-    acceleration plus the rotation's tangential and centripetal parts."""
-    def f(model, state):
-        from ..engine.simulate import accelerations
-        (ix, iy), rot, R, w, c, s = _accel_body(model, state, stage)
-        n, y = model.n_dof, state.y
-        x, yy, vx, vy = y[ix], y[iy], y[n + ix], y[n + iy]
-        a = accelerations(model, state)
-        # frame acceleration + Coriolis + centripetal, rotated to the fixed frame
-        ax = a[ix] - 2 * w * vy - w * w * x
-        ay = a[iy] + 2 * w * vx - w * w * yy
-        ax, ay = c * ax - s * ay, s * ax + c * ay
-        th_r, w_r, al_r = y[rot], y[n + rot], a[rot]
-        cr, sr = math.cos(th_r), math.sin(th_r)
-        if axis == "x":
-            return ax + R * (sr * w_r * w_r - cr * al_r)
-        return ay - R * (cr * w_r * w_r + sr * al_r)
-    return f
+def classify_planetary(model, md, stages, tol: float = 1e-8) -> list:
+    """Lin & Parker's families for each mode of a planetary model: "rotational"
+    (central members only rotate), "translational" (central members only
+    translate), "planet" (central members at rest) or "mixed". ``stages`` are
+    the StageDofs of the model; energy shares below ``tol`` count as zero."""
+    A = model.arrays
+    M = A.mfull if A.mfull.shape[0] > 0 else np.diag(A.mass)
+    central_t = [i for d in stages for m in (d.sun, d.carrier, d.ring) for i in m[:2]]
+    central_r = [m[2] for d in stages for m in (d.sun, d.carrier, d.ring)]
+    out = []
+    for k in range(md.shapes.shape[1]):
+        phi = md.shapes[:, k]
+        e = np.abs(phi * (M @ phi))
+        total = e.sum()
+        ct, cr = e[central_t].sum() / total, e[central_r].sum() / total
+        if ct < tol and cr < tol:
+            out.append("planet")
+        elif ct < tol:
+            out.append("rotational")
+        elif cr < tol:
+            out.append("translational")
+        else:
+            out.append("mixed")
+    return out
 
 
 OUTPUTS = tuple(
@@ -433,7 +419,7 @@ OUTPUTS = tuple(
            f"the housing section (of the ring with m_housing{k} = 0; radius r_accel), fixed {ax} direction ({'horizontal' if ax == 'x' else 'vertical'}); "
            "the mean over the last communication step (velocity change / step: a boxcar "
            "anti-alias filter, as a sampled accelerometer channel), instantaneous at the start",
-           _housing_acc(k, ax), rate_of=_housing_vel(k, ax))
+           point_acceleration(_accel_body(k), ax))
     for k in (1, 2) for ax in ("x", "y")
 )
 

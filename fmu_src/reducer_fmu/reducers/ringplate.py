@@ -34,9 +34,9 @@ from ..engine.checks import ParameterError
 from ..engine.codes import EL_FORCE, EL_FX, EL_FY
 from ..engine.model import Excitation, Orbit
 from ..params import Param, resolve
-from ..units import DEG
-from .base import (CONTRACT_PARAMS, add_bench_damping, ElementOutput, Output, ReducerSpec, check_ratings,
-                   flange_free, scales, torque_ratings)
+from ..units import DEG, RPM
+from .base import (add_bench_damping, angle, check_ratings, CONTRACT_PARAMS, element_output, element_sum,
+                   flange_free, Output, peak_share, ReducerSpec, scales, torque_ratings)
 from .ringplate_mechanism import InternalPair, counterweights, dead_point_margin, phase_difference
 
 T1 = "the source's Table 1, our reading (docs/ringplate.md)"
@@ -304,17 +304,44 @@ def counterweight_set(p: dict) -> list:
                           z_II=p["L_crank"] / 2, mass=p["m_counterweight"])
 
 
+def balance(values: dict | None = None, speed_rpm: float = 1500.0) -> dict:
+    """The two-plane balance of resolved parameters: each plate's rotating
+    inertia force per crank at ``speed_rpm``, the four counterweights (SI and
+    display units) and the resultant force and moment left on each crank."""
+    p = resolve(PARAMS + CONTRACT_PARAMS, values)
+    check(p)
+    w = speed_rpm * RPM
+    ph = phases(p)
+    z_pl = (-p["s_plates"] / 2, p["s_plates"] / 2)
+    m_k = 0.5 * p["m_plate"] + p["m_bearing"]
+    forces = [{"plate": k + 1, "z_mm": 1e3 * z, "phase_deg": math.degrees(a), "mass_kg": m_k,
+               "force_N": m_k * p["e"] * w * w} for k, (a, z) in enumerate(zip(ph, z_pl))]
+    cws = counterweight_set(p)
+    rows = [{"crank": c.crank, "plane": c.plane, "z_mm": 1e3 * c.z, "mass_kg": c.mass,
+             "radius_mm": 1e3 * c.radius, "phase_deg": math.degrees(c.phase), "m_r_kg_mm": 1e3 * c.moment,
+             "force_N": c.moment * w * w} for c in cws]
+    residual = []
+    for crank in ("input", "support"):
+        F = sum(m_k * p["e"] * np.exp(1j * a) for a in ph) + \
+            sum(c.moment * np.exp(1j * c.phase) for c in cws if c.crank == crank)
+        M = sum(m_k * p["e"] * np.exp(1j * a) * z for a, z in zip(ph, z_pl)) + \
+            sum(c.moment * np.exp(1j * c.phase) * c.z for c in cws if c.crank == crank)
+        residual.append({"crank": crank, "force_N": abs(F) * w * w, "moment_Nm": abs(M) * w * w})
+    return {"speed_rpm": speed_rpm, "phase_difference_deg": math.degrees(ph[1]),
+            "inertia_forces_per_crank": forces, "counterweights": rows, "residual": residual}
+
+
 # ---- outputs --------------------------------------------------------------
 def _force(key, i=None):
-    return ElementOutput(lambda model: model.layout[key] if i is None else model.layout[key][i], EL_FORCE)
+    return element_output(lambda model: model.layout[key] if i is None else model.layout[key][i], EL_FORCE)
 
 
 def _ecc_force(name):
-    return ElementOutput(lambda model: model.layout["ecc"][name], EL_FORCE)
+    return element_output(lambda model: model.layout["ecc"][name], EL_FORCE)
 
 
 def _housing(i):
-    return ElementOutput(lambda model: model.layout["housing"][i], EL_FORCE)
+    return element_output(lambda model: model.layout["housing"][i], EL_FORCE)
 
 
 def _housing_z(model):
@@ -322,25 +349,31 @@ def _housing_z(model):
     return [z for L in (p["L_crank"], p["L_crank"], p["L_out"]) for z in (-L / 2, L / 2)]
 
 
+def _housing_list(model):
+    return list(model.layout["housing"])
+
+
+def _shaking(column, weights):
+    """A resultant of the housing-bearing reactions on the housing about the
+    housing origin (plates' mid-plane on the output axis): force x, y
+    (weights 1) or moment about x (-z F_y) and y (z F_x)."""
+    return element_sum(_housing_list, column, weights)
+
+
+SHAKING = (("Fx", "N", "shaking force on the housing, x", _shaking(EL_FX, lambda m: [1.0] * 6)),
+           ("Fy", "N", "shaking force on the housing, y", _shaking(EL_FY, lambda m: [1.0] * 6)),
+           ("Mx", "N.m", "shaking moment on the housing about x",
+            _shaking(EL_FY, lambda m: [-z for z in _housing_z(m)])),
+           ("My", "N.m", "shaking moment on the housing about y", _shaking(EL_FX, _housing_z)))
+
+
 def shaking(model, state) -> tuple:
-    """(F_x, F_y, M_x, M_y): resultant force [N] and moment [N*m] about the
-    housing origin (plates' mid-plane on the output axis) of all housing-bearing
-    reactions on the housing."""
-    h = model.layout["housing"]
-    fx, fy = state.el[list(h), EL_FX], state.el[list(h), EL_FY]
-    z = np.array(_housing_z(model))
-    return float(fx.sum()), float(fy.sum()), float(-(z * fy).sum()), float((z * fx).sum())
+    """(F_x, F_y, M_x, M_y) [N, N*m] at ``state``: the four SHAKING outputs."""
+    return tuple(out(model, state) for *_, out in SHAKING)
 
 
-def load_sharing(model, state) -> float:
-    """Load-sharing factor of the two plates: the larger mesh force over the
-    mean of both (1: equal shares, 2: one plate carries all)."""
-    f = np.abs(state.el[list(model.layout["meshes"]), EL_FORCE])
-    return float(f.max() / f.mean()) if f.sum() > 0 else 1.0
-
-
-def crank_angle(model, state) -> float:
-    return float((state.y[model.layout["input"]] + model.params["theta0"]) % (2 * math.pi))
+load_sharing = peak_share(lambda m: list(m.layout["meshes"]), EL_FORCE)
+crank_angle = angle(lambda m: m.layout["input"], lambda m: m.params["theta0"])
 
 
 OUTPUTS = (
@@ -351,10 +384,7 @@ OUTPUTS = (
              f"plate {n[-1]} (magnitude)", _ecc_force(n)) for n in ("in1", "in2", "s1", "s2")),
     *(Output(f"housing.{s}.F", "N", f"housing-bearing reaction, {s.replace('_', ' ')} (magnitude)", _housing(i))
       for i, s in enumerate(("input_a", "input_b", "support_a", "support_b", "output_a", "output_b"))),
-    Output("shaking.Fx", "N", "shaking force on the housing, x", lambda m, s: shaking(m, s)[0]),
-    Output("shaking.Fy", "N", "shaking force on the housing, y", lambda m, s: shaking(m, s)[1]),
-    Output("shaking.Mx", "N.m", "shaking moment on the housing about x", lambda m, s: shaking(m, s)[2]),
-    Output("shaking.My", "N.m", "shaking moment on the housing about y", lambda m, s: shaking(m, s)[3]),
+    *(Output(f"shaking.{n}", unit, text, out) for n, unit, text, out in SHAKING),
     Output("load_sharing", "1", "load-sharing factor: larger plate mesh force / mean of both", load_sharing),
     Output("crank_angle", "rad", "input crank angle, 0..2 pi (plate 1's eccentrics towards the support crank "
            "at 0)", crank_angle, display="deg"),
@@ -376,11 +406,5 @@ SPEC = ReducerSpec(
                         "points without settling (docs/ringplate.md)",
     default_tol=1e-6,
     default_tol_source="chosen: deflection errors ~1e-6 of the elastic scale (DOPRI5)",
-    balance=lambda values=None, speed_rpm=1500.0: _report().balance(values, speed_rpm),
-    bench_report=lambda *a, **kw: _report().bench_report(*a, **kw),
+    balance=balance,
 )
-
-
-def _report():
-    from . import ringplate_report
-    return ringplate_report

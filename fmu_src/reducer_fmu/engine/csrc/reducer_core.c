@@ -22,44 +22,35 @@ int rc_unpack(const double *F, int64_t nF, const int64_t *I, int64_t nI, rc_mode
     int64_t len[RC_N_FIELDS];
     if (nI < 3 * RC_N_FIELDS)
         return -1;
-    for (int k = 0; k < RC_N_FIELDS; k++) {
-        int64_t off = I[3 * k], l = I[3 * k + 1], buf = I[3 * k + 2];
+    for (int j = 0; j < RC_N_FIELDS; j++) {
+        int64_t off = I[3 * j], l = I[3 * j + 1], buf = I[3 * j + 2];
         if (off < 0 || l < 0 || (buf == 0 ? off + l > nF : off + l > nI))
             return -1;
-        p[k] = buf == 0 ? (const void *)(F + off) : (const void *)(I + off);
-        len[k] = l;
+        p[j] = buf == 0 ? (const void *)(F + off) : (const void *)(I + off);
+        len[j] = l;
     }
     memset(A, 0, sizeof *A);
-#define FLD(name, k) A->name = p[k]
-    FLD(mass, 0); FLD(mfull, 1); FLD(minv, 2); FLD(lin_K, 3); FLD(lin_C, 4); FLD(prescribed, 5);
-    FLD(pos_scale, 6); FLD(vel_scale, 7); FLD(cmb_ptr, 8); FLD(cmb_dof, 9); FLD(cmb_coef, 10);
-    FLD(cmb_off, 11); FLD(el_ptr, 12); FLD(el_dof, 13); FLD(el_coef, 14); FLD(el_drive, 15);
-    FLD(el_k, 16); FLD(el_s, 17); FLD(el_gap, 18); FLD(el_damp, 19); FLD(el_e0, 20); FLD(el_eta, 21);
-    FLD(el_feps, 22); FLD(el_veps, 23); FLD(el_phase, 24); FLD(el_rp_ptr, 25); FLD(el_te_ptr, 26);
-    FLD(el_ycmb, 27); FLD(rp_el, 28); FLD(rp_order, 29); FLD(rp_amp, 30); FLD(rp_ph, 31);
-    FLD(te_el, 32); FLD(te_cmb, 33); FLD(te_order, 34); FLD(te_amp, 35); FLD(te_ph, 36);
-    FLD(fr_ptr, 37); FLD(fr_dof, 38); FLD(fr_coef, 39); FLD(fr_cv, 40); FLD(fr_tc, 41);
-    FLD(fr_ueps, 42); FLD(fm_x, 43); FLD(fm_y, 44); FLD(fm_mass, 45); FLD(fm_ox, 46); FLD(fm_oy, 47);
-    FLD(fm_cmb, 48); FLD(el_kind, 49); FLD(el_par, 50); FLD(el_ref, 51); FLD(bias, 52);
-    FLD(minv_ptr, 53); FLD(minv_col, 54);
-#undef FLD
-    A->n = len[0];
-    A->n_el = len[21];
-    A->n_fr = len[40];
-    A->n_fm = len[43];
-    A->coupled = len[1] > 0;
-    A->stiff = len[3] > 0;
-    if (len[1] != 0 && len[1] != A->n * A->n)
+    int k = 0;
+#define RC_FIELD_SET(name, type) A->name = p[k++];
+    RC_MODEL_FIELDS(RC_FIELD_SET)
+#undef RC_FIELD_SET
+    A->n = len[RC_F_mass];
+    A->n_el = len[RC_F_el_eta];
+    A->n_fr = len[RC_F_fr_cv];
+    A->n_fm = len[RC_F_fm_x];
+    A->coupled = len[RC_F_mfull] > 0;
+    A->stiff = len[RC_F_lin_K] > 0;
+    if (len[RC_F_mfull] != 0 && len[RC_F_mfull] != A->n * A->n)
         return -1;
-    if (len[16] != 3 * A->n_el || len[50] != 3 * A->n_el || len[51] != 3 * A->n_el)
+    if (len[RC_F_el_k] != 3 * A->n_el || len[RC_F_el_par] != 3 * A->n_el || len[RC_F_el_ref] != 3 * A->n_el)
         return -1;
     if (A->coupled) {        /* minv's pattern: row pointers from 0 to the column count, columns in range */
-        if (len[53] != A->n + 1 || A->minv_ptr[0] != 0 || A->minv_ptr[A->n] != len[54])
+        if (len[RC_F_minv_ptr] != A->n + 1 || A->minv_ptr[0] != 0 || A->minv_ptr[A->n] != len[RC_F_minv_col])
             return -1;
         for (int64_t i = 0; i < A->n; i++)
             if (A->minv_ptr[i + 1] < A->minv_ptr[i])
                 return -1;
-        for (int64_t k = 0; k < len[54]; k++)
+        for (int64_t k = 0; k < len[RC_F_minv_col]; k++)
             if (A->minv_col[k] < 0 || A->minv_col[k] >= A->n)
                 return -1;
     }

@@ -1,10 +1,11 @@
-/* reducer_core: the engine's C99 core (kernel, element laws, DOPRI5 and ROS2
- * with event location). No dependencies beyond libc and libm.
+/* reducer_core: the engine's C99 core (kernel, element laws, DOPRI5, ROS2 and
+ * Radau IIA with event location, static equilibrium). No dependencies beyond
+ * libc and libm.
  *
  * A model is the pair of packed buffers written by engine/layout.py: F
  * (float64) and I (int64), I[3k:3k+3] = (offset, length, buffer 0 = F, 1 = I)
- * of field k in the order of ModelArrays (engine/model.py). rc_model holds
- * pointers into them; it owns nothing.
+ * of field k in the order of RC_MODEL_FIELDS (reducer_fields.h). rc_model
+ * holds pointers into them; it owns nothing.
  *
  * State vector y (length 3n + 3): q[0:n], v[n:2n], the work done on each DOF
  * [2n:3n], W_diss, W_par, W_frame (see engine/model.py). SI units throughout.
@@ -15,39 +16,21 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "reducer_fields.h"
+
 #define RC_N_EL_OUT 11
 enum { RC_EL_DEFLECTION, RC_EL_FORCE, RC_EL_SIDE, RC_EL_KSCALE, RC_EL_RATE, RC_EL_STIFFNESS,
        RC_EL_REGION, RC_EL_FX, RC_EL_FY, RC_EL_DEPTH, RC_EL_STIFFNESS_NEG };
 enum { RC_KIND_LINEAR, RC_KIND_RADIAL, RC_KIND_ECCENTRIC, RC_KIND_UNBALANCE, RC_KIND_ORBIT_MESH };
 enum { RC_OK, RC_NONFINITE, RC_STEP_UNDERFLOW, RC_TOO_MANY_STEPS };
-#define RC_N_FIELDS 55
 
 typedef struct {
     int64_t n, n_el, n_fr, n_fm;
     int coupled;      /* full mass matrix present */
     int stiff;        /* compiled for ROS2 (lin_K present) */
-    const double *mass, *mfull, *minv, *lin_K, *lin_C;
-    const int64_t *prescribed;
-    const double *pos_scale, *vel_scale;
-    const int64_t *cmb_ptr, *cmb_dof;
-    const double *cmb_coef, *cmb_off;
-    const int64_t *el_ptr, *el_dof;
-    const double *el_coef;
-    const int64_t *el_drive;
-    const double *el_k, *el_s, *el_gap, *el_damp, *el_e0, *el_eta, *el_feps, *el_veps;
-    const int64_t *el_phase, *el_rp_ptr, *el_te_ptr, *el_ycmb, *rp_el;
-    const double *rp_order, *rp_amp, *rp_ph;
-    const int64_t *te_el, *te_cmb;
-    const double *te_order, *te_amp, *te_ph;
-    const int64_t *fr_ptr, *fr_dof;
-    const double *fr_coef, *fr_cv, *fr_tc, *fr_ueps;
-    const int64_t *fm_x, *fm_y;
-    const double *fm_mass, *fm_ox, *fm_oy;
-    const int64_t *fm_cmb, *el_kind;
-    const double *el_par;
-    const int64_t *el_ref;
-    const double *bias;
-    const int64_t *minv_ptr, *minv_col;   /* CSR of minv's structural nonzeros (coupled models) */
+#define RC_FIELD_POINTER(name, type) const type *name;
+    RC_MODEL_FIELDS(RC_FIELD_POINTER)
+#undef RC_FIELD_POINTER
 } rc_model;
 
 /* Scratch of the step loop, sized for one model (rc_work_new / rc_work_free). */

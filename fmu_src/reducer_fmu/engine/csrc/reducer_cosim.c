@@ -10,7 +10,7 @@
 #include "reducer_core.h"
 
 #define MAGIC 0x52434d4f44454c31LL    /* "RCMODEL1" */
-#define FORMAT 5
+#define FORMAT 6
 #define N_STUDY 3           /* stiffness_scale, backlash_scale, te_scale */
 #define N_SCALAR 5          /* h_max, then the N_CALC calculated parameters */
 #define N_CALC 4
@@ -36,7 +36,10 @@ typedef struct {
     int64_t drive_mode, load_mode, n, i_in, i_fl, nF, nI, n_orb, radau, n_extra, n_rule;
     double ratio, h_max0, J_load, calc0[N_CALC];
     double *kin, *F0;
-    int64_t *I, *extra;     /* extra outputs: (element, el_out column) pairs */
+    int64_t *I;
+    int64_t *out_hdr;       /* extra outputs: (kind, offset in out_i, count, offset in out_r, count) */
+    int64_t *out_i;
+    double *out_r;
     int64_t *rule;          /* study power laws: (F entry, scale) pairs, with */
     double *rule_exp;       /*   their exponents; F[i] = F0[i] (s / s_built)^p */
     double sexp[N_SCALAR][N_STUDY];     /* the same for h_max and calc */
@@ -59,7 +62,7 @@ struct rcs_model {
     double rated_torque, peak_torque;   /* the reducer's ratings [N*m] (fixed parameters) */
     double study_built[N_STUDY];        /* the scales the model was built at */
     double J_built;                     /* the J_load it was built with */
-    int64_t n_max;
+    int64_t n_max, n_extra_max;
     size_t carry_max;
 };
 
@@ -81,6 +84,7 @@ struct rcs_inst {
     rc_work *work;            /* DOPRI5 / ROS2 scratch, or */
     rc_radau *radau;          /* Radau IIA's workspace carried between steps */
     double *y, *u, *Q, *el, *dy, *ysave, *Qs, *els;
+    double *rate_start;       /* rate outputs: their rate_of at the last step's start */
     snap_t s;
     char *errors;   /* MSG bytes per variable; "" = no error */
 };
@@ -94,6 +98,107 @@ static void logf_(const rcs_inst *c, int st, const char *fmt, ...)
     va_end(ap);
     if (c->log)
         c->log(c->env, st, buf);
+}
+
+/* ---- reducer outputs from the state (reducer_cosim.h lists the kinds) ------ */
+
+int rcs_output_is_rate(int64_t kind) { return kind == RCS_OUT_POINT_ACC; }
+
+/* whether the parameters fit the model: counts, element and DOF indices */
+static int output_fits(const rc_model *A, int64_t kind, const int64_t *ints, int64_t ni, int64_t nr)
+{
+    int64_t need_i[] = {2, 1, 2, 1, 1, 5}, need_r[] = {0, 0, 1, 0, 1, 1};
+    if (kind < 0 || kind > RCS_OUT_POINT_ACC || ni < need_i[kind] || nr < need_r[kind])
+        return 0;
+    if (kind == RCS_OUT_EL_SUM && nr != ni - 1)
+        return 0;
+    if (kind == RCS_OUT_ANGLE || kind == RCS_OUT_POINT_ACC) {
+        for (int64_t j = 0; j < (kind == RCS_OUT_ANGLE ? 1 : 4); j++)
+            if (ints[j] < 0 || ints[j] >= A->n)
+                return 0;
+        return kind == RCS_OUT_ANGLE || ints[4] == 0 || ints[4] == 1;
+    }
+    int64_t col = kind == RCS_OUT_ELEMENT ? ints[1] : ints[0];
+    if (col < 0 || col >= RC_N_EL_OUT)
+        return 0;
+    for (int64_t j = kind == RCS_OUT_ELEMENT ? 0 : 1; j < (kind == RCS_OUT_ELEMENT ? 1 : ni); j++)
+        if (ints[j] < 0 || ints[j] >= A->n_el)
+            return 0;
+    return 1;
+}
+
+/* rcs_output_value with scratch dy (3 n + 3), Qs (n), els (n_el x RC_N_EL_OUT) */
+static double output_value(const rc_model *A, int64_t kind, const int64_t *ints, int64_t ni,
+                           const double *reals, const double *y, const double *u, const double *el,
+                           int rate, double *dy, double *Qs, double *els)
+{
+    int64_t n = A->n;
+    switch (kind) {
+    case RCS_OUT_ELEMENT:
+        return el[ints[0] * RC_N_EL_OUT + ints[1]];
+    case RCS_OUT_EL_SUM: {
+        double acc = 0.0;
+        for (int64_t j = 1; j < ni; j++)
+            acc += reals[j - 1] * el[ints[j] * RC_N_EL_OUT + ints[0]];
+        return acc;
+    }
+    case RCS_OUT_SHARE: {
+        double tot = 0.0;
+        for (int64_t j = 2; j < ni; j++)
+            tot += el[ints[j] * RC_N_EL_OUT + ints[0]];
+        return tot != 0.0 ? reals[0] * el[ints[1] * RC_N_EL_OUT + ints[0]] / tot : 1.0;
+    }
+    case RCS_OUT_PEAK_SHARE: {
+        double tot = 0.0, big = 0.0;
+        for (int64_t j = 1; j < ni; j++) {
+            double f = fabs(el[ints[j] * RC_N_EL_OUT + ints[0]]);
+            tot += f;
+            big = f > big ? f : big;
+        }
+        return tot > 0.0 ? big / (tot / (double)(ni - 1)) : 1.0;
+    }
+    case RCS_OUT_ANGLE: {
+        /* as Python's float %: the result in [0, 2 pi), +0 for a multiple */
+        double two_pi = 2.0 * 3.141592653589793, r = fmod(y[ints[0]] + reals[0], two_pi);
+        return r == 0.0 ? 0.0 : r < 0.0 ? r + two_pi : r;
+    }
+    case RCS_OUT_POINT_ACC: {
+        int64_t ix = ints[0], iy = ints[1], rot = ints[2], f = ints[3], axis = ints[4];
+        double R = reals[0], th = y[f], w = y[n + f], c = cos(th), s = sin(th);
+        double x = y[ix], yy = y[iy], th_r = y[rot], w_r = y[n + rot];
+        if (rate) {     /* the point's velocity: frame velocity + W x r, rotated to the fixed frame */
+            double vx = y[n + ix] - w * yy, vy = y[n + iy] + w * x;
+            return axis == 0 ? c * vx - s * vy - R * cos(th_r) * w_r : s * vx + c * vy - R * sin(th_r) * w_r;
+        }
+        rc_rhs(A, y, u, dy, Qs, els);
+        const double *a = dy + n;
+        double vx = y[n + ix], vy = y[n + iy];
+        /* frame acceleration + Coriolis + centripetal, rotated to the fixed frame */
+        double ax = a[ix] - 2 * w * vy - w * w * x, ay = a[iy] + 2 * w * vx - w * w * yy;
+        double axf = c * ax - s * ay, ayf = s * ax + c * ay, al_r = a[rot];
+        double cr = cos(th_r), sr = sin(th_r);
+        return axis == 0 ? axf + R * (sr * w_r * w_r - cr * al_r) : ayf - R * (cr * w_r * w_r + sr * al_r);
+    }
+    }
+    return NAN;
+}
+
+double rcs_output_value(const rc_model *A, int64_t kind, const int64_t *ints, int64_t ni,
+                        const double *reals, int64_t nr, const double *y, const double *u,
+                        const double *el, int rate)
+{
+    if (!output_fits(A, kind, ints, ni, nr))
+        return NAN;
+    double *dy = NULL, *Qs = NULL, *els = NULL;
+    if (kind == RCS_OUT_POINT_ACC && !rate) {
+        dy = malloc((size_t)(3 * A->n + 3) * sizeof(double));
+        Qs = malloc((size_t)A->n * sizeof(double));
+        els = malloc((size_t)(A->n_el * RC_N_EL_OUT + 1) * sizeof(double));
+    }
+    double v = (kind == RCS_OUT_POINT_ACC && !rate && !(dy && Qs && els)) ? NAN
+        : output_value(A, kind, ints, ni, reals, y, u, el, rate, dy, Qs, els);
+    free(dy); free(Qs); free(els);
+    return v;
 }
 
 /* ---- the model ------------------------------------------------------------ */
@@ -119,7 +224,8 @@ void rcs_model_free(rcs_model *M)
         return;
     for (int k = 0; M->variants && k < M->n_variants; k++) {
         variant_t *m = &M->variants[k];
-        free(m->kin); free(m->orb); free(m->F0); free(m->I); free(m->extra); free(m->rule);
+        free(m->kin); free(m->orb); free(m->F0); free(m->I); free(m->out_hdr); free(m->out_i);
+        free(m->out_r); free(m->rule);
         free(m->rule_exp); free(m->jrule); free(m->jslope); free(m->K_ff); free(m->K_diag);
         free(m->drule); free(m->drule_bd); free(m->dg_idx); free(m->dg_val);
     }
@@ -141,9 +247,22 @@ static int read_variant(reader_t *f, variant_t *m, const double *coef)
     if (!(m->n > 0 && m->n < 100000 && m->i_in >= 0 && m->i_in < m->n && m->i_fl >= 0 && m->i_fl < m->n
           && m->n_orb >= 0 && m->n_orb <= 64 && m->nF >= 0 && m->nI >= 0))
         return 0;
+    /* extra outputs: count, then (kind, n ints, n reals) per output, then all ints, all reals */
     int ok = read_i(f, &m->n_extra, 1) && m->n_extra >= 0 && m->n_extra < 10000;
-    m->extra = ok ? alloc(2 * m->n_extra, sizeof(int64_t)) : NULL;
-    ok = ok && m->extra && read_i(f, m->extra, (size_t)(2 * m->n_extra));
+    m->out_hdr = ok ? alloc(5 * m->n_extra, sizeof(int64_t)) : NULL;
+    int64_t n_i = 0, n_r = 0;
+    for (int64_t k = 0; ok && k < m->n_extra; k++) {
+        int64_t h[3] = {0, 0, 0}, *o = m->out_hdr + 5 * k;
+        ok = m->out_hdr && read_i(f, h, 3) && h[1] >= 0 && h[1] < 100000 && h[2] >= 0 && h[2] < 100000;
+        if (!ok)
+            break;
+        o[0] = h[0]; o[1] = n_i; o[2] = h[1]; o[3] = n_r; o[4] = h[2];
+        n_i += h[1];
+        n_r += h[2];
+    }
+    m->out_i = ok ? alloc(n_i, sizeof(int64_t)) : NULL;
+    m->out_r = ok ? alloc(n_r, sizeof(double)) : NULL;
+    ok = ok && m->out_i && m->out_r && read_i(f, m->out_i, (size_t)n_i) && read_d(f, m->out_r, (size_t)n_r);
     if (!ok)
         return 0;
     m->kin = alloc(m->n, sizeof(double));
@@ -207,9 +326,10 @@ static int read_variant(reader_t *f, variant_t *m, const double *coef)
         for (int64_t g = 0; ok && g < ng; g++)
             ok = m->dg_idx[g] >= 0 && m->dg_idx[g] < m->nF;
     }
-    for (int64_t e = 0; ok && e < m->n_extra; e++)
-        ok = m->extra[2 * e] >= 0 && m->extra[2 * e] < m->n_el && m->extra[2 * e + 1] >= 0
-            && m->extra[2 * e + 1] < RC_N_EL_OUT;
+    for (int64_t k = 0; ok && k < m->n_extra; k++) {
+        const int64_t *o = m->out_hdr + 5 * k;
+        ok = output_fits(&A, o[0], m->out_i + o[1], o[2], o[4]);
+    }
     if (ok && m->radau) {
         rc_radau *w = rc_radau_new(&A, coef);
         ok = w != NULL;
@@ -266,6 +386,8 @@ rcs_model *rcs_model_parse(const void *buf, size_t size, char *err, size_t errn)
             M->n_max = m->n;
         if (m->carry > M->carry_max)
             M->carry_max = m->carry;
+        if (m->n_extra > M->n_extra_max)
+            M->n_extra_max = m->n_extra;
     }
     if (!ok) {
         snprintf(err, errn, "the model is damaged or from another version of reducer-fmu");
@@ -340,7 +462,7 @@ void rcs_free(rcs_inst *c)
         return;
     release_variant(c);
     free(c->errors);
-    free(c->y); free(c->u); free(c->Q); free(c->dy); free(c->ysave); free(c->Qs);
+    free(c->y); free(c->u); free(c->Q); free(c->dy); free(c->ysave); free(c->Qs); free(c->rate_start);
     free(c);
 }
 
@@ -375,7 +497,8 @@ rcs_inst *rcs_new(const rcs_model *M, rcs_logger log, void *env)
     c->u = calloc(n, sizeof(double));
     c->Q = calloc(n, sizeof(double));
     c->Qs = calloc(n, sizeof(double));
-    if (!c->errors || !c->y || !c->ysave || !c->dy || !c->u || !c->Q || !c->Qs) {
+    c->rate_start = calloc((size_t)M->n_extra_max + 1, sizeof(double));
+    if (!c->errors || !c->y || !c->ysave || !c->dy || !c->u || !c->Q || !c->Qs || !c->rate_start) {
         rcs_free(c);
         return NULL;
     }
@@ -421,31 +544,67 @@ static void orbit_vel(const rc_orbit *o, double th, double w, double *vx, double
     *vy = o->radius * w * cos(th + o->phase);
 }
 
-static void rigid_move(rcs_inst *c, double dq, double dw)
+void rcs_rigid_move(int64_t n, const double *kin, int64_t n_orb, const rc_orbit *orb, double *y, double dq,
+                    double dw)
 {
-    const variant_t *m = c->cur;
-    int64_t n = m->n;
     double th0[64], w0[64];
-    for (int64_t o = 0; o < m->n_orb; o++) {
-        th0[o] = c->y[m->orb[o].crank];
-        w0[o] = c->y[n + m->orb[o].crank];
+    for (int64_t o = 0; o < n_orb && o < 64; o++) {
+        th0[o] = y[orb[o].crank];
+        w0[o] = y[n + orb[o].crank];
     }
     for (int64_t i = 0; i < n; i++) {
-        c->y[i] += m->kin[i] * dq;
-        c->y[n + i] += m->kin[i] * dw;
+        y[i] += kin[i] * dq;
+        y[n + i] += kin[i] * dw;
     }
-    for (int64_t o = 0; o < m->n_orb; o++) {
-        const rc_orbit *b = &m->orb[o];
+    for (int64_t o = 0; o < n_orb && o < 64; o++) {
+        const rc_orbit *b = &orb[o];
         double p0x, p0y, v0x, v0y, p1x, p1y, v1x, v1y;
         orbit_pos(b, th0[o], &p0x, &p0y);
         orbit_vel(b, th0[o], w0[o], &v0x, &v0y);
-        orbit_pos(b, c->y[b->crank], &p1x, &p1y);
-        orbit_vel(b, c->y[b->crank], c->y[n + b->crank], &v1x, &v1y);
-        c->y[b->x] += p1x - p0x;
-        c->y[b->y] += p1y - p0y;
-        c->y[n + b->x] += v1x - v0x;
-        c->y[n + b->y] += v1y - v0y;
+        orbit_pos(b, y[b->crank], &p1x, &p1y);
+        orbit_vel(b, y[b->crank], y[n + b->crank], &v1x, &v1y);
+        y[b->x] += p1x - p0x;
+        y[b->y] += p1y - p0y;
+        y[n + b->x] += v1x - v0x;
+        y[n + b->y] += v1y - v0y;
     }
+}
+
+void rcs_assemble(int64_t n, const double *kin, int64_t n_orb, const rc_orbit *orb, double phi_out, double w_out,
+                  double *y)
+{
+    memset(y, 0, (size_t)(3 * n + 3) * sizeof(double));
+    for (int64_t i = 0; i < n; i++) {
+        y[i] = kin[i] * phi_out;
+        y[n + i] = kin[i] * w_out;
+    }
+    for (int64_t o = 0; o < n_orb; o++) {
+        const rc_orbit *b = &orb[o];
+        orbit_pos(b, y[b->crank], &y[b->x], &y[b->y]);
+        orbit_vel(b, y[b->crank], y[n + b->crank], &y[n + b->x], &y[n + b->y]);
+    }
+}
+
+double rcs_coupled_force(const rc_model *A, const double *y, const double *u, const double *Q, int64_t d,
+                         double *dy, double *Qs, double *els)
+{
+    double f = Q[d];
+    if (A->coupled) {
+        int64_t n = A->n;
+        int any = 0;
+        for (int64_t j = 0; j < n; j++)
+            if (j != d && A->mfull[d * n + j] != 0.0)
+                any = 1;
+        if (any) {
+            rc_rhs(A, y, u, dy, Qs, els);
+            double acc = 0.0;
+            for (int64_t j = 0; j < n; j++)
+                if (j != d)
+                    acc += A->mfull[d * n + j] * dy[n + j];
+            f -= acc;
+        }
+    }
+    return f;
 }
 
 static void apply_inputs(rcs_inst *c)
@@ -464,7 +623,8 @@ static void apply_inputs(rcs_inst *c)
     } else if (m->load_mode == 2) {
         /* the step starts where the link is: the whole reducer moved rigidly
          * onto it, so no mesh or bearing deflection jumps */
-        rigid_move(c, c->s.in[IN_PHI_OUT] - c->y[m->i_fl], c->s.in[IN_W_OUT] - c->y[n + m->i_fl]);
+        rcs_rigid_move(n, m->kin, m->n_orb, m->orb, c->y, c->s.in[IN_PHI_OUT] - c->y[m->i_fl],
+                       c->s.in[IN_W_OUT] - c->y[n + m->i_fl]);
     }
     if (m->load_mode == 1)
         c->u[m->i_fl] -= c->s.in[IN_TAU_LOAD];
@@ -600,16 +760,7 @@ int rcs_init(rcs_inst *c)
     if (m->drive_mode == 1 && !follows_link)
         w_out = c->s.in[IN_W_IN_REF] / m->ratio;
     double phi_out = follows_link ? c->s.in[IN_PHI_OUT] : 0.0;
-    memset(c->y, 0, (size_t)(3 * n + 3) * sizeof(double));
-    for (int64_t i = 0; i < n; i++) {
-        c->y[i] = m->kin[i] * phi_out;
-        c->y[n + i] = m->kin[i] * w_out;
-    }
-    for (int64_t o = 0; o < m->n_orb; o++) {
-        const rc_orbit *b = &m->orb[o];
-        orbit_pos(b, c->y[b->crank], &c->y[b->x], &c->y[b->y]);
-        orbit_vel(b, c->y[b->crank], c->y[n + b->crank], &c->y[n + b->x], &c->y[n + b->y]);
-    }
+    rcs_assemble(n, m->kin, m->n_orb, m->orb, phi_out, w_out, c->y);
     c->s.t = c->s.t_start;
     c->s.h = 0.0;
     c->s.n_state = 3 * n + 3;
@@ -642,28 +793,9 @@ int rcs_init(rcs_inst *c)
 
 /* ---- outputs -------------------------------------------------------------- */
 
-/* Generalised force the reducer applies on DOF d, with the push of
- * inertially coupled members: Q_d - sum_{j != d} M[d, j] a_j. */
 static double coupled_force(rcs_inst *c, int64_t d)
 {
-    const variant_t *m = c->cur;
-    double f = c->Q[d];
-    if (c->A.coupled) {
-        int64_t n = m->n;
-        int any = 0;
-        for (int64_t j = 0; j < n; j++)
-            if (j != d && c->A.mfull[d * n + j] != 0.0)
-                any = 1;
-        if (any) {
-            rc_rhs(&c->A, c->y, c->u, c->dy, c->Qs, c->els);
-            double acc = 0.0;
-            for (int64_t j = 0; j < n; j++)
-                if (j != d)
-                    acc += c->A.mfull[d * n + j] * c->dy[n + j];
-            f -= acc;
-        }
-    }
-    return f;
+    return rcs_coupled_force(&c->A, c->y, c->u, c->Q, d, c->dy, c->Qs, c->els);
 }
 
 /* load_mode 2: torque the reducer applied to the link (inertia J_load): over
@@ -718,12 +850,24 @@ static double output(rcs_inst *c, int64_t k)
     return 0.0;
 }
 
+/* extra output k at the current state: for a rate output its rate_of */
+static double extra_value(rcs_inst *c, int64_t k, int rate)
+{
+    const variant_t *m = c->cur;
+    const int64_t *o = m->out_hdr + 5 * k;
+    return output_value(&c->A, o[0], m->out_i + o[1], o[2], m->out_r + o[3], c->y, c->u, c->el, rate,
+                        c->dy, c->Qs, c->els);
+}
+
+/* extra output k: a rate output's step mean over the last step
+ * (instantaneous before any step), any other its value at the state */
 static double extra_output(rcs_inst *c, int64_t k)
 {
     if (!c->s.initialized)
         return 0.0;
-    const int64_t *p = c->cur->extra + 2 * k;
-    return c->el[p[0] * RC_N_EL_OUT + p[1]];
+    if (rcs_output_is_rate(c->cur->out_hdr[5 * k]) && c->s.rate_h > 0.0)
+        return (extra_value(c, k, 1) - c->rate_start[k]) / c->s.rate_h;
+    return extra_value(c, k, 0);
 }
 
 static const var_t *lookup(rcs_inst *c, int k)
@@ -900,6 +1044,9 @@ int rcs_step(rcs_inst *c, double t, double H)
     int64_t n = m->n, ns = 3 * n + 3;
     memcpy(c->ysave, c->y, (size_t)ns * sizeof(double));
     double t_save = c->s.t, h_save = c->s.h;
+    for (int64_t k = 0; k < m->n_extra; k++)
+        if (rcs_output_is_rate(m->out_hdr[5 * k]))
+            c->rate_start[k] = extra_value(c, k, 1);
     c->s.rate_h = 0.0;
     apply_inputs(c);
     c->s.w0 = c->y[n + m->i_fl];
@@ -934,14 +1081,14 @@ int rcs_step(rcs_inst *c, double t, double H)
 
 /* ---- state: everything the next steps depend on, bit for bit -------------- */
 
-/* magic, n_var, snap, y (3 n_max + 3), u (n_max), errors, Radau's carry */
+/* magic, n_var, snap, y (3 n_max + 3), u (n_max), errors, rate starts, Radau's carry */
 static size_t y_len(const rcs_model *M) { return (size_t)(3 * M->n_max + 3); }
 
 size_t rcs_state_size(const rcs_inst *c)
 {
     const rcs_model *M = c->M;
-    return 16 + sizeof(snap_t) + (y_len(M) + (size_t)M->n_max) * sizeof(double) + (size_t)M->n_var * MSG
-        + M->carry_max;
+    return 16 + sizeof(snap_t) + (y_len(M) + (size_t)(M->n_max + M->n_extra_max)) * sizeof(double)
+        + (size_t)M->n_var * MSG + M->carry_max;
 }
 
 int rcs_state_save(const rcs_inst *c, void *buf, size_t size)
@@ -959,6 +1106,8 @@ int rcs_state_save(const rcs_inst *c, void *buf, size_t size)
     memcpy(p, c->y, y_len(M) * sizeof(double)); p += y_len(M) * sizeof(double);
     memcpy(p, c->u, (size_t)M->n_max * sizeof(double)); p += (size_t)M->n_max * sizeof(double);
     memcpy(p, c->errors, (size_t)M->n_var * MSG); p += (size_t)M->n_var * MSG;
+    memcpy(p, c->rate_start, (size_t)M->n_extra_max * sizeof(double));
+    p += (size_t)M->n_extra_max * sizeof(double);
     if (c->s.initialized && c->radau)
         rc_radau_carry_save(c->radau, p);
     return RCS_OK;
@@ -991,6 +1140,8 @@ int rcs_state_load(rcs_inst *c, const void *buf, size_t size)
     memcpy(c->y, p, y_len(M) * sizeof(double)); p += y_len(M) * sizeof(double);
     memcpy(c->u, p, (size_t)M->n_max * sizeof(double)); p += (size_t)M->n_max * sizeof(double);
     memcpy(c->errors, p, (size_t)M->n_var * MSG); p += (size_t)M->n_var * MSG;
+    memcpy(c->rate_start, p, (size_t)M->n_extra_max * sizeof(double));
+    p += (size_t)M->n_extra_max * sizeof(double);
     if (c->s.initialized) {
         if (c->radau)
             rc_radau_carry_load(c->radau, p);

@@ -22,12 +22,56 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "reducer_core.h"
+
 enum { RCS_OK, RCS_WARNING, RCS_DISCARD, RCS_ERROR, RCS_FATAL };
 
 /* variable roles (fmu/native.py ROLE_*) */
 enum { RCS_ROLE_INPUT, RCS_ROLE_OUTPUT, RCS_ROLE_SOLVER, RCS_ROLE_MODE, RCS_ROLE_FIXED_REAL,
        RCS_ROLE_FIXED_INT, RCS_ROLE_CALC, RCS_ROLE_EXTRA_REAL, RCS_ROLE_EXTRA_INT, RCS_ROLE_STUDY,
        RCS_ROLE_JLOAD };
+
+/* Kinds of the reducer outputs computed from the state (a model carries
+ * each as kind, integer and real parameters; reducers/outputs.py builds them):
+ *   ELEMENT     el[e, col]                                 ints e, col
+ *   EL_SUM      sum_j w_j el[e_j, col]                      ints col, e_j; reals w_j
+ *   SHARE       s el[t, col] / sum_j el[e_j, col] (1 at 0)  ints col, t, e_j; reals s
+ *   PEAK_SHARE  max_j |el[e_j, col]| / mean_j |..| (1 at 0) ints col, e_j
+ *   ANGLE       (y[d] + a) mod 2 pi, in [0, 2 pi)            ints d; reals a
+ *   POINT_ACC   acceleration along fixed axis (0 x, 1 y) of the point at
+ *               radius R on a body (centre x, y in the frame turning with
+ *               DOF f, rotation DOF r) at angle pi/2 + q_r: reported as the
+ *               step mean of its velocity's rate (instantaneous before a step)
+ *                                                          ints x, y, r, f, axis; reals R
+ */
+enum { RCS_OUT_ELEMENT, RCS_OUT_EL_SUM, RCS_OUT_SHARE, RCS_OUT_PEAK_SHARE, RCS_OUT_ANGLE,
+       RCS_OUT_POINT_ACC };
+
+/* The value of such an output at state y (u, Q, el: the state's external
+ * and internal forces and element quantities; rate = 1: the quantity whose
+ * step-mean rate is reported, e.g. POINT_ACC's velocity); NAN if the
+ * parameters do not fit the model. */
+double rcs_output_value(const rc_model *A, int64_t kind, const int64_t *ints, int64_t ni,
+                        const double *reals, int64_t nr, const double *y, const double *u,
+                        const double *el, int rate);
+/* Whether an output of this kind reports the step mean of its rate. */
+int rcs_output_is_rate(int64_t kind);
+
+/* The rigid assembly into y (3 n + 3, zeroed first): every DOF at kin[i]
+ * phi_out [rad] and kin[i] w_out [rad/s], the n_orb orbiting pairs on their
+ * circles; meshes and bearings undeflected. */
+void rcs_assemble(int64_t n, const double *kin, int64_t n_orb, const rc_orbit *orb, double phi_out, double w_out,
+                  double *y);
+/* Move y rigidly by dq [rad] and dw [rad/s] of flange angle and speed: every
+ * DOF by its kinematics, orbiting pairs along their circles (n_orb <= 64),
+ * so no deflection changes. */
+void rcs_rigid_move(int64_t n, const double *kin, int64_t n_orb, const rc_orbit *orb, double *y, double dq,
+                    double dw);
+/* Generalised force the reducer applies on DOF d at y (Q: its internal
+ * forces), with the push of inertially coupled members: Q_d - sum_{j != d}
+ * M[d, j] a_j; dy (3 n + 3), Qs (n), els (n_el x RC_N_EL_OUT) are scratch. */
+double rcs_coupled_force(const rc_model *A, const double *y, const double *u, const double *Q, int64_t d,
+                         double *dy, double *Qs, double *els);
 
 typedef struct rcs_model rcs_model;
 typedef struct rcs_inst rcs_inst;

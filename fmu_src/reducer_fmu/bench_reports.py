@@ -1,7 +1,7 @@
-"""Ring-plate reports: the counterweight table (``reducer-fmu counterweights
-ringplate``) and the bench figures of ``reducer-fmu testbench ringplate
---plot DIR`` (mesh forces, bearing reactions, shaking moments with and
-without counterweights, over two input revolutions)."""
+"""Reducer-specific bench figures, added to ``reducer-fmu testbench MODEL
+--plot DIR``'s: ``BENCH_REPORTS[name](fmu_path, result, out_dir, title) ->
+[files]``. The ring-plate's: mesh forces, bearing reactions and shaking
+moments with and without counterweights, over two input revolutions."""
 from __future__ import annotations
 
 import math
@@ -9,37 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..params import resolve
-from ..units import RPM
-from .base import CONTRACT_PARAMS
-
-
-def balance(values: dict | None = None, speed_rpm: float = 1500.0) -> dict:
-    """The two-plane balance of resolved parameters: each plate's rotating
-    inertia force per crank at ``speed_rpm``, the four counterweights (SI and
-    display units) and the resultant force and moment left on each crank."""
-    from .ringplate import PARAMS, check, counterweight_set, phases
-    p = resolve(PARAMS + CONTRACT_PARAMS, values)
-    check(p)
-    w = speed_rpm * RPM
-    ph = phases(p)
-    z_pl = (-p["s_plates"] / 2, p["s_plates"] / 2)
-    m_k = 0.5 * p["m_plate"] + p["m_bearing"]
-    forces = [{"plate": k + 1, "z_mm": 1e3 * z, "phase_deg": math.degrees(a), "mass_kg": m_k,
-               "force_N": m_k * p["e"] * w * w} for k, (a, z) in enumerate(zip(ph, z_pl))]
-    cws = counterweight_set(p)
-    rows = [{"crank": c.crank, "plane": c.plane, "z_mm": 1e3 * c.z, "mass_kg": c.mass,
-             "radius_mm": 1e3 * c.radius, "phase_deg": math.degrees(c.phase), "m_r_kg_mm": 1e3 * c.moment,
-             "force_N": c.moment * w * w} for c in cws]
-    residual = []
-    for crank in ("input", "support"):
-        F = sum(m_k * p["e"] * np.exp(1j * a) for a in ph) + \
-            sum(c.moment * np.exp(1j * c.phase) for c in cws if c.crank == crank)
-        M = sum(m_k * p["e"] * np.exp(1j * a) * z for a, z in zip(ph, z_pl)) + \
-            sum(c.moment * np.exp(1j * c.phase) * c.z for c in cws if c.crank == crank)
-        residual.append({"crank": crank, "force_N": abs(F) * w * w, "moment_Nm": abs(M) * w * w})
-    return {"speed_rpm": speed_rpm, "phase_difference_deg": math.degrees(ph[1]),
-            "inertia_forces_per_crank": forces, "counterweights": rows, "residual": residual}
+from .analysis.plots import pyplot
+from .bench import fmu_parameters, testbench
+from .reducers.ringplate_mechanism import phase_difference
 
 
 def _series(res, name):
@@ -54,13 +26,10 @@ def _last_two_revolutions(res, rev):
     return k, ang - 360.0 * math.floor(ang[0] / 360.0)
 
 
-def bench_report(fmu_path, res, out_dir, title: str) -> list:
+def ringplate_report(fmu_path, res, out_dir, title: str) -> list:
     """Figures over the last two input revolutions of a bench result, plus a
     second bench run without counterweights for the shaking moments."""
-    from ..analysis.plots import _plt
-    from ..bench import fmu_parameters, testbench
-    from .ringplate_mechanism import phase_difference
-    plt = _plt()
+    plt = pyplot()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     rev = 2 * math.pi / abs(res.w_in[-1]) if res.w_in[-1] else 0.0
@@ -123,3 +92,6 @@ def bench_report(fmu_path, res, out_dir, title: str) -> list:
     ax[0].set_title(f"{title}: shaking moments on the housing")
     save(fig, ax, "shaking_moments.png", marks=False)
     return files
+
+
+BENCH_REPORTS = {"ringplate": ringplate_report}
