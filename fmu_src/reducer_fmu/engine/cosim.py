@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 
+from .ccore import core_of
 from .ccore import lib as _core_lib
 from .codes import N_EL_OUT
 
@@ -69,7 +70,6 @@ def output_value(model, kind: int, ints, reals, state, rate: bool = False) -> fl
     parameters at ``state`` (its y, u and el), computed by the layer's C
     function (rcs_output_value); ``rate``: the quantity whose step-mean rate
     the FMU reports (a point's velocity for its acceleration)."""
-    from .ccore import core_of
     ia = np.ascontiguousarray(ints, dtype=np.int64)
     ra = np.ascontiguousarray(reals, dtype=np.float64)
     el = np.ascontiguousarray(state.el, dtype=np.float64)

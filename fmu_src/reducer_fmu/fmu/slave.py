@@ -163,15 +163,22 @@ class ReducerSlave(Fmi2Slave):
         self._fmi = (float(start_time or 0.0), float(tolerance) if tolerance is not None and tolerance > 0
                      else self._fmi[1])
 
-    def exit_initialization_mode(self):
+    def _new_instance(self) -> cosim.Cosim:
+        """Build the model from the parameters and a layer instance of it (every
+        physical parameter at its value; the solver settings and the modes as
+        its variables' start values)."""
         spec = type(self).spec
-        try:
-            self.model = spec.build(self._model_values())
-            self._calc = {}
-        except (ParameterError, KeyError, ValueError) as e:
-            return self._reject(getattr(e, "name", "parameters"), f"cannot build the model: {e}")
+        self.model = spec.build(self._model_values())
+        self._calc = {}
         solver = {k: self._par[k] for k in self._solver}
-        c = cosim.Cosim(cosim.CosimModel(built_model_bytes(spec, self.model, solver)), self._log)
+        return cosim.Cosim(cosim.CosimModel(built_model_bytes(spec, self.model, solver)), self._log)
+
+    def exit_initialization_mode(self):
+        try:
+            c = self._new_instance()
+        except (ParameterError, KeyError, ValueError) as e:
+            self.model = None
+            return self._reject(getattr(e, "name", "parameters"), f"cannot build the model: {e}")
         c.setup(*self._fmi)
         for name, value in self._in.items():
             c.set(c.model.index[name], value)
@@ -215,11 +222,7 @@ class ReducerSlave(Fmi2Slave):
         if s["c"] is None:
             self.model = self.c = None
             return
-        spec = type(self).spec
         if rebuild:
-            self.model = spec.build(self._model_values())
-            self._calc = {}
-            solver = {k: self._par[k] for k in self._solver}
-            self.c = cosim.Cosim(cosim.CosimModel(built_model_bytes(spec, self.model, solver)), self._log)
+            self.c = self._new_instance()
         self.c.load(base64.b64decode(s["c"]))
         self._attach(self.c)

@@ -79,15 +79,17 @@ typedef struct { int64_t x, y, crank; double radius, phase; } rc_orbit;
  * upper triangle zeroed; 0 if S is not positive definite (S then partly
  * factored). Also ROS2's factor of M + g h C + (g h)^2 K (reducer_step.c). */
 int rc_cholesky(double *S, int64_t n);
-/* With A's mass (or mfull) and pos_scale set: the free block of A->minv
- * (coupled models) and A->vel_scale rewritten in place (the caller's
- * buffer), the highest natural frequency omega_max [rad/s] of
- * K_ff x = w^2 M_ff x and the step limit h_max [s], as builder.compile
- * derives them. K_ff: the free block (nf x nf) of the stiffness at every
- * element's largest slope and ripple peak; K_diag: its full diagonal (n).
- * Returns 0, 1 if M_ff is not positive definite, -1 without memory. */
-int rc_mass_derived(const rc_model *A, const double *K_ff, const double *K_diag, double *omega_max,
-                    double *h_max);
+/* With A's mass (or mfull) and pos_scale set: the free block of the inverse
+ * mass matrix written into minv (n x n; coupled models) and the velocity
+ * error scales into vel (n), buffers the caller owns (a model's own minv and
+ * vel_scale fields where the caller owns the model's buffer), the highest
+ * natural frequency omega_max [rad/s] of K_ff x = w^2 M_ff x and the step
+ * limit h_max [s], as builder.compile derives them. K_ff: the free block
+ * (nf x nf) of the stiffness at every element's largest slope and ripple
+ * peak; K_diag: its full diagonal (n). Returns 0, 1 if M_ff is not positive
+ * definite, -1 without memory. */
+int rc_mass_derived(const rc_model *A, const double *K_ff, const double *K_diag, double *minv, double *vel,
+                    double *omega_max, double *h_max);
 
 /* ---- static equilibrium (reducer_equilibrium.c) ---- */
 enum { RC_EQ_OK, RC_EQ_SINGULAR, RC_EQ_NO_CONVERGENCE, RC_EQ_NO_MEMORY };

@@ -56,6 +56,13 @@ double rcs_output_value(const rc_model *A, int64_t kind, const int64_t *ints, in
                         const double *el, int rate);
 /* Whether an output of this kind reports the step mean of its rate. */
 int rcs_output_is_rate(int64_t kind);
+/* Whether the parameters fit the model (counts, element and DOF indices). */
+int rcs_output_fits(const rc_model *A, int64_t kind, const int64_t *ints, int64_t ni, int64_t nr);
+/* rcs_output_value of fitting parameters with scratch dy (3 n + 3), Qs (n)
+ * and els (n_el x RC_N_EL_OUT), for callers that evaluate it every step. */
+double rcs_output_eval(const rc_model *A, int64_t kind, const int64_t *ints, int64_t ni,
+                       const double *reals, const double *y, const double *u, const double *el,
+                       int rate, double *dy, double *Qs, double *els);
 
 /* The rigid assembly into y (3 n + 3, zeroed first): every DOF at kin[i]
  * phi_out [rad] and kin[i] w_out [rad/s], the n_orb orbiting pairs on their

@@ -84,8 +84,8 @@ static double largest_eigenvalue(double *S, int64_t nf)
     return big;
 }
 
-int rc_mass_derived(const rc_model *A, const double *K_ff, const double *K_diag, double *omega_max,
-                    double *h_max)
+int rc_mass_derived(const rc_model *A, const double *K_ff, const double *K_diag, double *minv, double *vel,
+                    double *omega_max, double *h_max)
 {
     int64_t n = A->n, nf = 0;
     int64_t *fr = malloc((size_t)(n + 1) * sizeof(int64_t));
@@ -105,7 +105,6 @@ int rc_mass_derived(const rc_model *A, const double *K_ff, const double *K_diag,
         status = 1;
         goto done;
     }
-    double *minv = (double *)A->minv;       /* the caller's buffer: writable */
     if (A->coupled) {                       /* inv(M_ff) = L^-T L^-1 */
         for (int64_t a = 0; a < nf * nf; a++)
             X[a] = (a / nf == a % nf) ? 1.0 : 0.0;
@@ -135,7 +134,6 @@ int rc_mass_derived(const rc_model *A, const double *K_ff, const double *K_diag,
         w2 = largest_eigenvalue(X, nf);
     }
     double w = sqrt(fmax(w2, 0.0)), wc = fmax(w, 1.0);
-    double *vel = (double *)A->vel_scale;
     for (int64_t i = 0; i < n; i++) {
         if (A->stiff) {       /* each DOF held to the vibration speed at its own frequency */
             double mii = A->coupled ? A->mfull[i * n + i] : A->mass[i];
