@@ -147,9 +147,8 @@ def test_eccentric_bearings_carry_more_than_the_housing_bearings(rated):
     exceeds every housing-bearing reaction (the source: much larger)."""
     _, _, rows = rated
     ecc, housing = rows[:, 3:7].mean(axis=0), rows[:, 7:13].mean(axis=0)
-    print(f"eccentric bearings {np.round(ecc / 1e3, 1)} kN, housing {np.round(housing / 1e3, 1)} kN, "
-          f"smallest ratio {ecc.min() / housing.max():.2f}")
-    assert ecc.min() > housing.max()
+    assert ecc.min() > housing.max(), (f"eccentric bearings {np.round(ecc / 1e3, 1)} kN, housing "
+                                       f"{np.round(housing / 1e3, 1)} kN")
 
 
 def _at_rest(values):
