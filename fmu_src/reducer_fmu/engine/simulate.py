@@ -11,10 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..progress import Progress
 from . import cosim
 from .ccore import ORBIT_DTYPE, Workspace, core_of
 from .codes import EL_DEFLECTION, EL_FORCE, EL_SIDE, EL_STIFFNESS, N_EL_OUT, STATUS_TEXT
-from ..progress import Progress
 from .model import Model, State
 
 DEFAULT_TOL = 1e-6
@@ -234,7 +234,10 @@ def transmission_error(model: Model, y) -> float:
 
 
 def _rigid(model: Model):
-    """The model's kinematics and orbits as the C layer takes them."""
+    """The model's kinematics and orbits as the C layer takes them (at most
+    64 orbiting pairs, as a model file holds)."""
+    if len(model.orbits) > 64:
+        raise ValueError(f"{model.name}: {len(model.orbits)} orbiting pairs; the C layer takes at most 64")
     kin = np.ascontiguousarray(model.kinematics, dtype=float)
     orb = np.array([(o.x, o.y, o.crank, o.radius, o.phase) for o in model.orbits], dtype=ORBIT_DTYPE)
     return kin, orb

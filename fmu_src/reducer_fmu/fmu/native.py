@@ -1,5 +1,7 @@
-"""Native FMUs: the engine's C core plus a thin FMI 2.0 wrapper
-(``fmu/csrc/fmi2_reducer.c``), no Python in the importer's process.
+"""Native FMUs: the engine's C core and co-simulation layer with the thin
+FMI 2.0 shell ``fmu/csrc/fmi2_reducer.c``, no Python in the importer's
+process; and the model file that layer reads (:func:`model_bytes`), which
+the Python FMU writes for its one built model too (:func:`built_model_bytes`).
 
 ``build_native(spec)`` writes ``<dest>/<Name>.fmu`` with
 ``binaries/linux64/<Name>.so`` compiled by gcc on this machine,
@@ -22,7 +24,7 @@ buffer, and its step limit and calculated parameters, is its built value
 times ``(scale / built scale) ** p`` with p in {-1, -1/2, 0, 1/2, 1} (a
 stiffness x s, a damping coefficient x sqrt(s), a deflection scale / s, the
 step limit / sqrt(s), ...), checked against models built at other values of
-each scale and at all three changed together. The wrapper applies them at
+each scale and at all three changed together. The layer applies them at
 initialisation; at the built values it uses the built buffer unchanged. A
 scale whose model does not follow power laws stays a constant (the build says
 which entry broke them).
@@ -32,8 +34,9 @@ masses and the damping coefficients set from them (:func:`j_load_rules`):
 affine entries, damping coefficients by c^2 = c0^2 (1 + beta dJ) / (1 + delta
 dJ) with their share of the implicit integrators' damping matrix, plus the
 inverse mass matrix, the velocity error scales and the step limit, which the
-wrapper recomputes from the mass matrix (csrc/reducer_mass.c), all checked
+layer recomputes from the mass matrix (csrc/reducer_mass.c), all checked
 against rebuilt models.
+
 Every extra output of the reducer (``ReducerSpec.outputs``) is data (a
 ``StateOutput``: kind and parameters) that the co-simulation layer computes,
 as in the Python FMU.
@@ -127,7 +130,7 @@ def _variants(spec, values):
 
 
 def _scalars(m, lm: float) -> np.ndarray:
-    """What the wrapper reads of a variant besides its buffers: the step limit
+    """What the co-simulation layer reads of a variant besides its buffers: the step limit
     and the calculated parameters (in N_CALC order)."""
     c = coupling(m)
     return np.array([m.h_max, c.stiffness, c.input_inertia, c.flange_inertia, lm])
@@ -274,8 +277,8 @@ def _damping_rules(A, F0, built, J0, names, idx, fit):
 
 def _predict_j(F0, slope, drules, dJ):
     """The float buffer at J_load = J0 + dJ by the rules (as apply_study in
-    fmi2_reducer.c): affine entries, then each damping rule with its lin_C
-    pattern."""
+    engine/csrc/reducer_cosim.c): affine entries, then each damping rule with
+    its lin_C pattern."""
     F = F0 + dJ * slope
     for i, beta, delta, gi, gv in drules:
         c = F[i] * np.sqrt((1.0 + beta * dJ) / (1.0 + delta * dJ))
@@ -488,7 +491,7 @@ def _guid(spec, name) -> str:
 
 
 def compile_library(out: Path, name: str) -> None:
-    """gcc: the wrapper and the core into one shared library exporting the fmi2 functions."""
+    """gcc: the FMI 2.0 shell, the layer and the core into one shared library exporting the fmi2 functions."""
     cmd = ["gcc", "-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared", "-fvisibility=default",
            "-I", str(ccore.HEADER.parent), "-I", str(fmi_headers()), str(WRAPPER),
            *map(str, ccore.SOURCES), "-lm", "-o", str(out)]
