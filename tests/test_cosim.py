@@ -75,3 +75,39 @@ def test_the_layers_outputs_are_the_engines_quantities():
     assert c.get(c.model.index["te"]) == transmission_error(m, View.y)
     assert c.get(c.model.index["tau_out"]) == pytest.approx(flange_torque(m, View), rel=1e-12)
     assert np.isfinite(outputs(c)).all()
+
+
+@pytest.mark.parametrize("name", ["compact", "planetary", "ddr", "ringplate"])
+@pytest.mark.parametrize("factor", [0.3, 3.0])
+def test_the_tunables_recompute_the_model_the_builder_lays_out(name, factor):
+    """The study scales and J_load set on the layer (the model's declared
+    tunable fields, engine/csrc/reducer_cosim.c apply_tunables) give the
+    float buffer the Python builder lays out at those values, field by field
+    (to 1e-9 of each field's largest entry: the inverse mass matrix and the
+    velocity scales come from the layer's own Cholesky and eigenvalue code)."""
+    from reducer_fmu.engine.ccore import MODEL_FIELDS
+    spec = reducers.get(name)
+    bench = {"drive_mode": 1, "load_mode": 1}
+    built = spec.build(bench)
+    p = built.params
+    tuned = {"stiffness_scale": factor, "backlash_scale": factor, "te_scale": factor,
+             "J_load": factor * p["J_load"]}
+    c = cosim.Cosim(cosim.CosimModel(built_model_bytes(spec, built, SOLVER)))
+    for k, v in tuned.items():
+        assert c.set(c.model.index[k], v) == cosim.OK
+    assert c.init() == cosim.OK
+    F = c.buffer()
+    ref, I = spec.build({**bench, **tuned}).packed
+    assert F.size == ref.size and np.array_equal(I, built.packed[1])
+    changed = 0
+    for k, (field, dtype) in enumerate(MODEL_FIELDS):
+        off, n, buf = (int(x) for x in I[3 * k:3 * k + 3])
+        if buf != 0 or n == 0:
+            continue
+        a, b = F[off:off + n], ref[off:off + n]
+        fin = np.isfinite(b)
+        assert np.array_equal(np.isfinite(a), fin), field
+        size = max(np.abs(b[fin]).max(initial=0.0), 1e-300)
+        assert np.abs(a[fin] - b[fin]).max(initial=0.0) <= 1e-9 * size, field
+        changed += not np.array_equal(a, built.packed[0][off:off + n])
+    assert changed >= 5          # the scales and J_load did change the model

@@ -105,6 +105,17 @@ class Scales:
         check_range("te_scale", self.te, 0.0, INF)
 
 
+def _inertia_law(law):
+    """(a, b, c, d) of an inertia (a + b J) / (c + d J) that a damping
+    coefficient was set from, checked; None for none."""
+    if law is None:
+        return None
+    a, b, c, d = (float(x) for x in law)
+    if not (c > 0.0 or d > 0.0) or min(a, b, c, d) < 0.0 or (a == 0.0 and b == 0.0):
+        raise ValueError(f"damping_inertia = {law!r}: (a, b, c, d) >= 0 with a + b > 0 and c + d > 0")
+    return (a, b, c, d)
+
+
 def _min_stiffness_factor(ripple) -> float:
     """Lowest value of 1 + sum(a cos(n psi + ph)): sampled over one period when
     all orders are whole numbers, else the bound 1 - sum|a|."""
@@ -186,6 +197,7 @@ class ModelBuilder:
         self._frame = []     # (dof_x, dof_y, mass, ox, oy, cmb)
         self._mcoup = []     # (i, j, m_ij) off-diagonal mass entries
         self._bias = []      # constant generalised force per DOF
+        self._load = (-1, 0.0)   # (DOF whose inertia holds J_load, J_load)
 
     @property
     def n_dof(self) -> int:
@@ -210,7 +222,7 @@ class ModelBuilder:
     def element(self, name: str, terms, curve: Curve, *, backlash: float = 0.0,
                 damping: float = 0.0, offset: float = 0.0, efficiency: float = 1.0,
                 phase=None, ripple=(), te=(), deflection_scale: float | None = None,
-                loss_force_eps: float = 1.0, loss_speed_eps: float = 1e-3) -> int:
+                loss_force_eps: float = 1.0, loss_speed_eps: float = 1e-3, damping_inertia=None) -> int:
         """Add a force element.
 
         terms: [(dof, coef, drives)] -- deflection = sum(coef*q) + offset + TE;
@@ -225,6 +237,9 @@ class ModelBuilder:
             a*sin(order*value + ph) to the deflection (static transmission error).
         deflection_scale: elastic deflection that counts as "large" for error
             control (default: the curve's first break, or 1e-3 of the unit).
+        damping_inertia: (a, b, c, d) where ``damping`` was set from a damping
+            ratio against an inertia that holds J_load, (a + b J) / (c + d J)
+            (:meth:`mark_load_inertia`): a native FMU rescales it with J_load.
         """
         check_range(f"{name}.backlash", backlash, 0.0, INF)
         check_range(f"{name}.damping", damping, 0.0, INF)
@@ -252,10 +267,13 @@ class ModelBuilder:
         for ref, order, amp, ph in te:
             cmb = self.combination(ref) if isinstance(ref, (list, tuple)) else int(ref)
             self._te.append((idx, cmb, float(order), float(amp), float(ph)))
+        ds_break = deflection_scale is None and curve.s[0] < INF
         if deflection_scale is None:
             deflection_scale = curve.s[0] if curve.s[0] < INF else 1e-3
+        ds = float(deflection_scale)
         deflection_scale = max(deflection_scale, backlash / 2.0)
         self._els.append(dict(name=name, terms=terms, curve=curve, gap=0.5 * float(backlash),
+                              ds=ds, dsk=int(ds_break), gs=1, dlaw=_inertia_law(damping_inertia),
                               damp=float(damping), e0=float(offset), eta=float(efficiency),
                               feps=float(loss_force_eps), veps=float(loss_speed_eps),
                               phase=-1 if phase is None else int(phase),
@@ -285,6 +303,7 @@ class ModelBuilder:
             deflection_scale = max(clearance, 1e-6)
         fcmb = -1 if frame is None else self.combination(frame)
         self._els.append(dict(name=name, terms=xt, curve=Curve.linear(stiffness), gap=float(clearance),
+                              ds=float(deflection_scale), dsk=0, gs=0, dlaw=None,
                               damp=float(damping), e0=float(offset[0]), eta=1.0, feps=1.0, veps=1e-3, phase=-1,
                               scale=float(max(deflection_scale, clearance)), ycmb=ycmb, kind=KIND_RADIAL,
                               par=(0.0, 0.0, 0.0), ref=(fcmb, -1, -1)))
@@ -310,7 +329,7 @@ class ModelBuilder:
 
     def orbit_mesh(self, name: str, terms, ring_x, ring_y, reference, base_radii, centre_distance: float,
                    curve: Curve, *, backlash: float = 0.0, damping: float = 0.0, phase=None, order: float = 0.0,
-                   ripple=(), te=(), deflection_scale: float | None = None) -> int:
+                   ripple=(), te=(), deflection_scale: float | None = None, damping_inertia=None) -> int:
         """An internal involute gear pair whose ring centre orbits the pinion
         centre (a ring-plate's internal gear on a translating plate).
 
@@ -340,7 +359,7 @@ class ModelBuilder:
         alpha = math.acos(c_b / centre_distance)
         idx = self.element(name, [(d, c, False) for d, c in terms], curve, backlash=backlash, damping=damping,
                            offset=-c_b * beta0, phase=phase, ripple=ripple, te=te,
-                           deflection_scale=deflection_scale)
+                           deflection_scale=deflection_scale, damping_inertia=damping_inertia)
         self._els[idx].update(kind=KIND_ORBIT_MESH, par=(c_b, math.tan(alpha) - alpha, float(order)),
                               ref=(cx, cy, ref))
         return idx
@@ -363,7 +382,7 @@ class ModelBuilder:
             self.add_mass(cx, mass)
             self.add_mass(cy, mass)
         self._els.append(dict(name=name, terms=[], curve=Curve((0.0, 0.0, 0.0), (INF, INF)), gap=0.0,
-                              damp=0.0, e0=0.0, eta=1.0, feps=1.0, veps=1e-3, phase=-1, scale=1.0,
+                              ds=1.0, dsk=0, gs=0, dlaw=None, damp=0.0, e0=0.0, eta=1.0, feps=1.0, veps=1e-3, phase=-1, scale=1.0,
                               ycmb=-1, kind=KIND_UNBALANCE, par=(float(mass * radius), float(phase), 0.0),
                               ref=(int(shaft), cx, cy)))
         return len(self._els) - 1
@@ -378,6 +397,14 @@ class ModelBuilder:
         """Add ``mass`` [kg or kg m^2] to an existing DOF's diagonal mass."""
         name, m, presc = self._dofs[dof]
         self._dofs[dof] = (name, m + float(mass), presc)
+
+    def mark_load_inertia(self, dof: int, j_load: float) -> None:
+        """Declare that DOF ``dof``'s diagonal inertia holds the contract's
+        J_load (``j_load`` [kg*m^2], already included by the caller): a native
+        FMU's J_load then changes it, with the mass matrix and what follows."""
+        if self._load[0] >= 0:
+            raise ValueError(f"J_load is already held by DOF {self._dofs[self._load[0]][0]!r}")
+        self._load = (int(dof), float(j_load))
 
     def friction(self, terms, viscous: float = 0.0, coulomb: float = 0.0,
                  speed_eps: float = 1e-3) -> int:
@@ -478,6 +505,14 @@ class ModelBuilder:
             el_ref=np.array([e["ref"] for e in self._els], dtype=np.int64).reshape(ne, 3),
             bias=f64(self._bias + [0.0] * (n - len(self._bias))),
             **_minv_pattern(mfull, prescribed),
+            tn_built=f64([self.scales.stiffness, self.scales.backlash, self.scales.te, self._load[1]]),
+            el_gs=i64([e["gs"] for e in self._els]), el_ds=f64([e["ds"] for e in self._els]),
+            el_dsk=i64([e["dsk"] for e in self._els]),
+            ps_ptr=np.zeros(n + 1, dtype=np.int64), ps_el=i64([]), ps_g=f64([]),
+            cg_ptr=np.zeros(ne + 1, dtype=np.int64), cg_idx=i64([]), cg_val=f64([]),
+            dl_el=i64([k for k, e in enumerate(self._els) if e["dlaw"] is not None]),
+            dl_par=f64([e["dlaw"] for e in self._els if e["dlaw"] is not None], (-1, 4)),
+            ld_dof=i64([self._load[0]]), kx_ff=f64([]), kx_diag=f64([]),
         )
         return A
 
@@ -514,16 +549,23 @@ class ModelBuilder:
         K = elements.stiffness_matrix(A, use_max=True)
         omega_max = highest_frequency(K[np.ix_(free, free)], M[np.ix_(free, free)]) if free.any() else 0.0
         implicit = integrator != "dopri5"
+        cg = [[] for _ in self._els]     # each element's lin_C per unit damping
         if implicit:
             lin_K, lin_C = elements.stiffness_matrix(A), elements.damping_matrix(A)
+            for e in range(len(self._els)):
+                if A.el_damp[e] != 0.0:
+                    G = sum((np.outer(g, g) for g in elements.gradients(A, e, np.zeros(n))), np.zeros((n, n)))
+                    cg[e] = [(int(i), float(G.flat[i])) for i in np.flatnonzero(G)]
         else:
             lin_K = lin_C = np.zeros((0, n))
 
         pos_scale = np.full(n, np.inf)
+        ps = [[] for _ in range(n)]      # per DOF: (element, |g|)
         for e, el in enumerate(self._els):
             for g in elements.gradients(A, e, np.zeros(n)):
                 for d in np.flatnonzero(g):
                     pos_scale[d] = min(pos_scale[d], el["scale"] / abs(g[d]))
+                    ps[d].append((e, abs(float(g[d]))))
         pos_scale[~np.isfinite(pos_scale)] = 1.0
         if implicit:
             # the implicit steps are far longer than the fastest period, so the
@@ -536,7 +578,14 @@ class ModelBuilder:
         else:
             vel_scale = pos_scale * max(omega_max, 1.0)
 
-        A = A._replace(lin_K=lin_K, lin_C=lin_C, pos_scale=pos_scale, vel_scale=vel_scale)
+        A = A._replace(lin_K=lin_K, lin_C=lin_C, pos_scale=pos_scale, vel_scale=vel_scale,
+                       ps_ptr=np.cumsum([0] + [len(r) for r in ps]).astype(np.int64),
+                       ps_el=np.array([e for r in ps for e, _ in r], dtype=np.int64),
+                       ps_g=np.array([g for r in ps for _, g in r], dtype=np.float64),
+                       cg_ptr=np.cumsum([0] + [len(r) for r in cg]).astype(np.int64),
+                       cg_idx=np.array([i for r in cg for i, _ in r], dtype=np.int64),
+                       cg_val=np.array([v for r in cg for _, v in r], dtype=np.float64),
+                       kx_ff=np.ascontiguousarray(K[np.ix_(free, free)]), kx_diag=np.diag(K).copy())
         for a in A:
             a.setflags(write=False)
         kin = np.zeros(n) if kinematics is None else np.array(kinematics, dtype=float)

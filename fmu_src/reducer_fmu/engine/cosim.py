@@ -49,6 +49,7 @@ def lib():
             "rcs_initialized": ([vp], i),
             "rcs_y": ([vp], vp), "rcs_u": ([vp], vp), "rcs_Q": ([vp], vp), "rcs_el": ([vp], vp),
             "rcs_n_dof": ([vp], ctypes.c_int64), "rcs_n_el": ([vp], ctypes.c_int64),
+            "rcs_buffer": ([vp, ctypes.POINTER(ctypes.c_int64)], vp),
             "rcs_state_size": ([vp], sz),
             "rcs_state_save": ([vp, ctypes.c_char_p, sz], i),
             "rcs_state_load": ([vp, ctypes.c_char_p, sz], i),
@@ -166,6 +167,15 @@ class Cosim:
         self.u = view(L.rcs_u(self.ptr), (n,))
         self.Q = view(L.rcs_Q(self.ptr), (n,))
         self.el = view(L.rcs_el(self.ptr), (ne, N_EL_OUT))
+
+    def buffer(self) -> np.ndarray:
+        """A copy of the current variant's float buffer at the instance's
+        tunables (the packed layout of engine/layout.py)."""
+        n = ctypes.c_int64()
+        ptr = lib().rcs_buffer(self.ptr, ctypes.byref(n))
+        if not ptr:
+            raise RuntimeError("the instance is not initialised")
+        return np.ctypeslib.as_array(ctypes.cast(ptr, ctypes.POINTER(ctypes.c_double)), shape=(n.value,)).copy()
 
     def save(self) -> bytes:
         """Everything the next steps depend on (rcs_state_save)."""

@@ -116,6 +116,23 @@ class ModelArrays(NamedTuple):
     minv_ptr: np.ndarray      # [n + 1] CSR row pointers (each free DOF: the free DOFs inertially
                               #   coupled to it, directly or through others), else [0]
     minv_col: np.ndarray      # their columns, ascending within each row
+    # the tunables and what the layer recomputes from them (engine/csrc/reducer_cosim.c
+    # apply_tunables; docs/fmu-contract.md, "Native FMUs")
+    tn_built: np.ndarray      # [4] stiffness_scale, backlash_scale, te_scale, J_load the arrays hold
+    el_gs: np.ndarray         # [n_el] 1 where backlash_scale scales the gap (dead zones, orbit meshes)
+    el_ds: np.ndarray         # [n_el] the element's deflection scale before the max with its gap
+    el_dsk: np.ndarray        # [n_el] 1 where el_ds is a curve break (it scales 1/stiffness_scale)
+    ps_ptr: np.ndarray        # [n + 1] per DOF, the (element, |gradient|) pairs of pos_scale:
+    ps_el: np.ndarray         #   pos_scale[d] = min over them of scale_e / |g| (1 if none)
+    ps_g: np.ndarray
+    cg_ptr: np.ndarray        # [n_el + 1] each element's lin_C per unit damping coefficient
+    cg_idx: np.ndarray        #   (flat n x n indices and values; implicit models, else empty)
+    cg_val: np.ndarray
+    dl_el: np.ndarray         # [n_dl] damping coefficients set from a ratio against an inertia that
+    dl_par: np.ndarray        #   holds J_load: (a, b, c, d) of that inertia (a + b J) / (c + d J)
+    ld_dof: np.ndarray        # [1] the DOF whose diagonal inertia holds J_load, -1 if none
+    kx_ff: np.ndarray         # [nf, nf] stiffness at every element's largest slope and ripple peak,
+    kx_diag: np.ndarray       #   free block and full diagonal (step limit, velocity scales)
 
 
 @dataclass(frozen=True)

@@ -122,6 +122,8 @@ def build(values: dict | None = None):
     j_out = p["J_out"] + (p["J_load"] if (rigid and lm1) else 0.0)
     i_out = b.body("output", j_out, prescribed=rigid and not lm1)
     i_fl = i_out if rigid else b.body("flange", p["J_load"], prescribed=not lm1)
+    if lm1:
+        b.mark_load_inertia(i_fl, p["J_load"])
 
     j_motor = p["J_in"] * N * N
     d_mesh = 2.0 * p["zeta"] * math.sqrt(curve.k_initial * j_motor)
@@ -137,6 +139,7 @@ def build(values: dict | None = None):
         j_red = p["J_out"] * p["J_load"] / (p["J_out"] + p["J_load"]) if lm1 else p["J_out"]
         b.element("out_shaft", [(i_out, 1.0, True), (i_fl, -1.0, False)], Curve.linear(p["k_out_shaft"]),
                   damping=2.0 * p["zeta"] * math.sqrt(p["k_out_shaft"] * j_red),
+                  damping_inertia=(0.0, p["J_out"], p["J_out"], 1.0) if lm1 else None,
                   deflection_scale=curve.s[0] if curve.s[0] < math.inf else 1e-3)
     kin = [0.0] * b.n_dof
     kin[i_in] = N

@@ -186,6 +186,8 @@ def build(values: dict | None = None, *, integrator: str = "radau"):
     lay["1"] = g1 = body3d(b, "gear1", m1, I1 + p["J_in_extra"], "z", prescribed=p["drive_mode"] == 1)
     lay["5"] = g5 = body3d(b, "gear5", m5, I5, "z")
     lay["8"] = g8 = body3d(b, "gear8", m8, I8 + (p["J_load"] if lm1 else 0.0), "z", prescribed=not lm1)
+    if lm1:
+        b.mark_load_inertia(g8.th, p["J_load"])
     lay["26"] = p26 = body3d(b, "planet26", m_pl, I_pl, "x")
     lay["37"] = p37 = body3d(b, "planet37", m_pl, I_pl, "-x")
     # the carrier carries both planets round: their orbit m X^2 and their transverse inertia (thin discs: I/2)

@@ -316,10 +316,14 @@ def build(values: dict | None = None, *, integrator: str = "radau"):
                   damping=2.0 * p["zeta_mount"] * math.sqrt(p["k_mount_tors"] * I_h))
     d1 = add_stage(b, "stage1", s1, housing_th)
     d2 = add_stage(b, "stage2", s2, housing_th)
+    if lm1:
+        b.mark_load_inertia(d2.carrier[2], p["J_load"])
     # inertia the coupling carries: the stage-2 sun plus the output side reflected through stage 2
     I_carried = s2.I_s + s2.I_c / i2 ** 2
+    I_c0 = s2.I_c - (p["J_load"] if lm1 else 0.0)
     b.element("coupling", [(d1.carrier[2], 1.0, True), (d2.sun[2], -1.0, False)], Curve.linear(p["k_coupling"]),
-              damping=2 * p["zeta_coupling"] * math.sqrt(p["k_coupling"] * I_carried))
+              damping=2 * p["zeta_coupling"] * math.sqrt(p["k_coupling"] * I_carried),
+              damping_inertia=(s2.I_s + I_c0 / i2 ** 2, 1.0 / i2 ** 2, 1.0, 0.0) if lm1 else None)
     # bench losses against the housing: they load the gears at 0 N*m too
     if p["drag_in"] > 0:
         b.friction([(d1.sun[2], 1.0)], coulomb=p["drag_in"], speed_eps=0.1)

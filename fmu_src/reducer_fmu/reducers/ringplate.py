@@ -229,6 +229,8 @@ def build(values: dict | None = None, *, integrator: str = "dopri5"):
         plates.append(tuple(b.body(f"plate{k}.{c}", mm) for c, mm in (("x", m_pl), ("y", m_pl), ("g", J_pl))))
     J_fl = p["J_out"] + (p["J_load"] if lm1 else 0.0)
     th_o, st_o = _shaft(b, "output", p["m_out"], p["J_out_tilt"], p["L_out"], J_fl, prescribed=not lm1)
+    if lm1:
+        b.mark_load_inertia(th_o, p["J_load"])
     lay.update(input=th_in, support=th_s, output=th_o, stations={"input": st_in, "support": st_s,
                                                                   "output": st_o}, plates=plates)
     zb = p["zeta_bearing"]
@@ -255,6 +257,8 @@ def build(values: dict | None = None, *, integrator: str = "dopri5"):
     lay["ecc"] = ecc
     k_mean = p["k_mesh"]
     m_e = 1.0 / (1.0 / m_pl + rb1 ** 2 / J_fl)
+    # m_e = m_pl J_fl / (J_fl + rb1^2 m_pl) with J_fl = J_out + J_load
+    m_e_law = (m_pl * p["J_out"], m_pl, p["J_out"] + rb1 ** 2 * m_pl, 1.0) if lm1 else None
     meshes = []
     for k, ((X, Y, gam), ph, z) in enumerate(zip(plates, phi, z_pl), start=1):
         ox, oy = _at(st_o, z, p["L_out"])
@@ -267,7 +271,7 @@ def build(values: dict | None = None, *, integrator: str = "dopri5"):
             ([(Y, 1.0)] + [(d, -c) for d, c in oy], e * math.sin(ph)),
             ([(th_in, 1.0)], ph), (rb1, rb2), e, Curve.linear(k_mean),
             backlash=gp.backlash(e) + p["backlash_extra"], damping=2 * p["zeta_mesh"] * math.sqrt(k_mean * m_e),
-            phase=phase_terms, order=float(p["z2"]), ripple=ripple, te=te, deflection_scale=1e-6))
+            damping_inertia=m_e_law, phase=phase_terms, order=float(p["z2"]), ripple=ripple, te=te, deflection_scale=1e-6))
     lay["meshes"] = tuple(meshes)
     cws, cw_stations = [], []
     for cw in counterweight_set(p) if p["counterweights"] else ():

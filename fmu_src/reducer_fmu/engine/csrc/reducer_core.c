@@ -44,6 +44,32 @@ int rc_unpack(const double *F, int64_t nF, const int64_t *I, int64_t nI, rc_mode
         return -1;
     if (len[RC_F_el_k] != 3 * A->n_el || len[RC_F_el_par] != 3 * A->n_el || len[RC_F_el_ref] != 3 * A->n_el)
         return -1;
+    /* the tunables' fields (what the co-simulation layer recomputes from) */
+    int64_t ne = A->n_el, n = A->n, nf = 0;
+    for (int64_t i = 0; i < n; i++)
+        nf += !A->prescribed[i];
+    if (len[RC_F_tn_built] != 4 || len[RC_F_el_gs] != ne || len[RC_F_el_ds] != ne || len[RC_F_el_dsk] != ne
+        || len[RC_F_ps_ptr] != n + 1 || len[RC_F_cg_ptr] != ne + 1 || len[RC_F_ld_dof] != 1
+        || len[RC_F_dl_par] != 4 * len[RC_F_dl_el] || len[RC_F_kx_diag] != n || len[RC_F_kx_ff] != nf * nf
+        || len[RC_F_ps_el] != len[RC_F_ps_g] || A->ps_ptr[0] != 0 || A->ps_ptr[n] != len[RC_F_ps_el]
+        || len[RC_F_cg_idx] != len[RC_F_cg_val] || A->cg_ptr[0] != 0 || A->cg_ptr[ne] != len[RC_F_cg_idx]
+        || A->ld_dof[0] < -1 || A->ld_dof[0] >= n)
+        return -1;
+    for (int64_t i = 0; i < n; i++)
+        if (A->ps_ptr[i + 1] < A->ps_ptr[i])
+            return -1;
+    for (int64_t e = 0; e < ne; e++)
+        if (A->cg_ptr[e + 1] < A->cg_ptr[e])
+            return -1;
+    for (int64_t k = 0; k < len[RC_F_ps_el]; k++)
+        if (A->ps_el[k] < 0 || A->ps_el[k] >= ne)
+            return -1;
+    for (int64_t k = 0; k < len[RC_F_cg_idx]; k++)
+        if (A->cg_idx[k] < 0 || A->cg_idx[k] >= len[RC_F_lin_C])
+            return -1;
+    for (int64_t k = 0; k < len[RC_F_dl_el]; k++)
+        if (A->dl_el[k] < 0 || A->dl_el[k] >= ne)
+            return -1;
     if (A->coupled) {        /* minv's pattern: row pointers from 0 to the column count, columns in range */
         if (len[RC_F_minv_ptr] != A->n + 1 || A->minv_ptr[0] != 0 || A->minv_ptr[A->n] != len[RC_F_minv_col])
             return -1;

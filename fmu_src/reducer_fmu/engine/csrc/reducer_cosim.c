@@ -25,7 +25,6 @@ struct rcs_inst {
     double *F;                /* the current variant at the instance's scales and J_load */
     rc_model A;
     double h_max, calc[N_CALC];
-    double *K_work;
     rc_work *work;            /* DOPRI5 / ROS2 scratch, or */
     rc_radau *radau;          /* Radau IIA's workspace carried between steps */
     double *y, *u, *Q, *el, *dy, *ysave, *Qs, *els;
@@ -51,8 +50,8 @@ static void release_variant(rcs_inst *c)
 {
     rc_work_free(c->work);
     rc_radau_free(c->radau);
-    free(c->F); free(c->K_work); free(c->el); free(c->els);
-    c->work = NULL; c->radau = NULL; c->F = c->K_work = c->el = c->els = NULL;
+    free(c->F); free(c->el); free(c->els);
+    c->work = NULL; c->radau = NULL; c->F = c->el = c->els = NULL;
     c->cur = NULL;
 }
 
@@ -123,6 +122,12 @@ const double *rcs_Q(const rcs_inst *c) { return c->Q; }
 const double *rcs_el(const rcs_inst *c) { return c->el; }
 int64_t rcs_n_dof(const rcs_inst *c) { return c->cur ? c->cur->n : 0; }
 int64_t rcs_n_el(const rcs_inst *c) { return c->cur ? c->cur->n_el : 0; }
+
+const double *rcs_buffer(const rcs_inst *c, int64_t *nF)
+{
+    *nF = c->cur ? c->cur->nF : 0;
+    return c->cur ? c->F : NULL;
+}
 
 /* ---- engine helpers (the rigid assembly and rigid move) -------------------- */
 
@@ -232,10 +237,24 @@ static void apply_inputs(rcs_inst *c)
         c->u[m->i_fl] += c->s.in[IN_TAU_LINK];
 }
 
+/* A float field of the instance's buffer, of the built one, an int field
+ * (of the variant's I) and a field's length. */
+static double *fld(rcs_inst *c, int k) { return c->F + c->cur->I[3 * k]; }
+static const double *fld0(const variant_t *m, int k) { return m->F0 + m->I[3 * k]; }
+static const int64_t *ifld(const variant_t *m, int k) { return m->I + m->I[3 * k]; }
+static int64_t flen(const variant_t *m, int k) { return m->I[3 * k + 1]; }
+
 /* The current variant's buffer, step limit and calculated parameters at the
- * instance's study scales and J_load: the built ones where all are as built.
- * Nonzero if the mass matrix with that J_load is not positive definite. */
-static int apply_study(rcs_inst *c)
+ * instance's study scales and J_load: the built ones where all are as built,
+ * else recomputed from the model's tunable fields (reducer_fields.h) as the
+ * builder lays them out: slopes x s, curve breaks / s, damping x sqrt(s)
+ * (those set from a damping ratio against an inertia that holds J_load also
+ * x sqrt of its change), dead-zone gaps x b, TE amplitudes x te, lin_K x s,
+ * lin_C by each element's damping change, J_load on its DOF's inertia, the
+ * deflection scales, then minv, the velocity scales and the step limit from
+ * the mass matrix (rc_mass_derived). Nonzero if the mass matrix with that
+ * J_load is not positive definite or an inertia is not positive. */
+static int apply_tunables(rcs_inst *c)
 {
     const variant_t *m = c->cur;
     const rcs_model *M = c->M;
@@ -248,44 +267,81 @@ static int apply_study(rcs_inst *c)
     memcpy(c->F, m->F0, (size_t)m->nF * sizeof(double));
     c->h_max = m->h_max0;
     memcpy(c->calc, m->calc0, sizeof c->calc);
-    double dJ = m->n_jrule >= 0 ? c->s.J_load - M->J_built : 0.0;
+    double J0 = M->J_built, dJ = M->has_jload ? c->s.J_load - J0 : 0.0, J = J0 + dJ;
     if (same && dJ == 0.0)
         return 0;
-    for (int64_t j = 0; j < m->n_rule; j++)
-        c->F[m->rule[2 * j]] *= pow(r[m->rule[2 * j + 1]], m->rule_exp[j]);
-    for (int k = 0; k < N_STUDY; k++) {
-        c->h_max *= pow(r[k], m->sexp[0][k]);
-        for (int i = 0; i < N_CALC; i++)
-            c->calc[i] *= pow(r[k], m->sexp[i + 1][k]);
-    }
-    if (dJ == 0.0)
-        return 0;
-    for (int64_t j = 0; j < m->n_jrule; j++)
-        c->F[m->jrule[j]] += dJ * m->jslope[j];
-    const int64_t *g = m->dg_idx;
-    const double *gv = m->dg_val;
-    for (int64_t j = 0; j < m->n_drule; j++) {
-        int64_t i = m->drule[2 * j], ng = m->drule[2 * j + 1];
-        double q = (1.0 + m->drule_bd[2 * j] * dJ) / (1.0 + m->drule_bd[2 * j + 1] * dJ);
-        if (!(q > 0.0))
+    int64_t n = m->n, ne = m->n_el;
+    double rs = r[0], rb = r[1], rt = r[2], sq = sqrt(rs);
+    double *k = fld(c, RC_F_el_k), *sb = fld(c, RC_F_el_s), *damp = fld(c, RC_F_el_damp);
+    double *gap = fld(c, RC_F_el_gap), *te = fld(c, RC_F_te_amp);
+    const double *damp0 = fld0(m, RC_F_el_damp);
+    for (int64_t i = 0; i < 3 * ne; i++)
+        k[i] *= rs;
+    for (int64_t i = 0; i < 2 * ne; i++)
+        sb[i] /= rs;
+    for (int64_t e = 0; e < ne; e++)
+        damp[e] *= sq;
+    const int64_t *dl = ifld(m, RC_F_dl_el);
+    const double *dp = fld0(m, RC_F_dl_par);
+    for (int64_t j = 0; j < flen(m, RC_F_dl_el); j++) {
+        const double *q = dp + 4 * j;
+        double i0 = (q[0] + q[1] * J0) / (q[2] + q[3] * J0), i1 = (q[0] + q[1] * J) / (q[2] + q[3] * J);
+        if (!(i0 > 0.0 && i1 > 0.0))
             return 1;
-        double cj = c->F[i] * sqrt(q);
-        for (int64_t k = 0; k < ng; k++)
-            c->F[g[k]] += (cj - c->F[i]) * gv[k];
-        c->F[i] = cj;
-        g += ng;
-        gv += ng;
+        damp[dl[j]] *= sqrt(i1 / i0);
     }
-    for (int i = 0; i < N_CALC; i++)
-        c->calc[i] += dJ * m->cjslope[i];
-    double *Kf = c->K_work, *Kd = c->K_work + m->nf * m->nf, w;
+    const int64_t *gs = ifld(m, RC_F_el_gs);
+    for (int64_t e = 0; e < ne; e++)
+        if (gs[e])
+            gap[e] *= rb;
+    for (int64_t i = 0; i < flen(m, RC_F_te_amp); i++)
+        te[i] *= rt;
+    double *lk = fld(c, RC_F_lin_K), *lc = fld(c, RC_F_lin_C);
+    for (int64_t i = 0; i < flen(m, RC_F_lin_K); i++)
+        lk[i] *= rs;
+    if (flen(m, RC_F_lin_C) > 0) {
+        const int64_t *cp = ifld(m, RC_F_cg_ptr), *ci = ifld(m, RC_F_cg_idx);
+        const double *cv = fld0(m, RC_F_cg_val);
+        for (int64_t e = 0; e < ne; e++)
+            for (int64_t j = cp[e]; j < cp[e + 1]; j++)
+                lc[ci[j]] += (damp[e] - damp0[e]) * cv[j];
+    }
+    int64_t ld = ifld(m, RC_F_ld_dof)[0];
+    if (ld >= 0 && dJ != 0.0) {
+        fld(c, RC_F_mass)[ld] += dJ;
+        if (c->A.coupled)
+            fld(c, RC_F_mfull)[ld * n + ld] += dJ;
+        if (ld == m->i_fl)
+            c->calc[2] += dJ;                /* the flange inertia */
+    }
+    const int64_t *pp = ifld(m, RC_F_ps_ptr), *pe = ifld(m, RC_F_ps_el), *dsk = ifld(m, RC_F_el_dsk);
+    const double *pg = fld0(m, RC_F_ps_g), *ds = fld0(m, RC_F_el_ds);
+    double *pos = fld(c, RC_F_pos_scale);
+    for (int64_t d = 0; d < n; d++) {
+        double best = INFINITY;
+        for (int64_t j = pp[d]; j < pp[d + 1]; j++) {
+            int64_t e = pe[j];
+            double de = dsk[e] ? ds[e] / rs : ds[e];
+            best = fmin(best, fmax(de, gap[e]) / pg[j]);
+        }
+        pos[d] = isfinite(best) ? best : 1.0;
+    }
+    double *tn = fld(c, RC_F_tn_built);      /* the values the buffer now holds */
+    for (int k = 0; k < N_STUDY; k++)
+        tn[k] *= r[k];
+    if (ld >= 0)
+        tn[3] = J;
+    c->calc[0] *= rs;                        /* output stiffness */
+    c->calc[3] *= rb;                        /* lost motion: the backlash alone */
+    double *dsn = fld(c, RC_F_el_ds), *Kf = fld(c, RC_F_kx_ff), *Kd = fld(c, RC_F_kx_diag), w;
+    for (int64_t e = 0; e < ne; e++)
+        if (dsk[e])
+            dsn[e] = ds[e] / rs;
     for (int64_t i = 0; i < m->nf * m->nf; i++)
-        Kf[i] = m->K_ff[i] * r[0];          /* r[0]: stiffness_scale / built */
-    for (int64_t i = 0; i < m->n; i++)
-        Kd[i] = m->K_diag[i] * r[0];
-    /* minv and vel_scale are fields of the instance's own buffer F */
-    double *minv = c->F + m->I[3 * RC_F_minv], *vel = c->F + m->I[3 * RC_F_vel_scale];
-    return rc_mass_derived(&c->A, Kf, Kd, minv, vel, &w, &c->h_max);
+        Kf[i] *= rs;
+    for (int64_t i = 0; i < n; i++)
+        Kd[i] *= rs;
+    return rc_mass_derived(&c->A, Kf, Kd, fld(c, RC_F_minv), fld(c, RC_F_vel_scale), &w, &c->h_max);
 }
 
 /* Index of the variable with this role and index (0 if none): where an
@@ -309,10 +365,9 @@ static int select_variant(rcs_inst *c)
                 release_variant(c);
                 c->cur = m;
                 c->F = rcs_alloc(m->nF, sizeof(double));
-                c->K_work = rcs_alloc(m->nf * m->nf + m->n, sizeof(double));
                 c->el = calloc((size_t)(m->n_el * RC_N_EL_OUT + 1), sizeof(double));
                 c->els = calloc((size_t)(m->n_el * RC_N_EL_OUT + 1), sizeof(double));
-                if (!c->F || !c->K_work || !c->el || !c->els)
+                if (!c->F || !c->el || !c->els)
                     return -1;
                 memcpy(c->F, m->F0, (size_t)m->nF * sizeof(double));
                 if (rc_unpack(c->F, m->nF, m->I, m->nI, &c->A) != 0)
@@ -324,7 +379,7 @@ static int select_variant(rcs_inst *c)
                 if (!(c->work || c->radau))
                     return -1;
             }
-            if (apply_study(c) != 0)
+            if (apply_tunables(c) != 0)
                 return -2;
             if (c->radau)       /* a fresh start: no carried Jacobian */
                 rc_radau_reset(c->radau);
@@ -414,7 +469,7 @@ static double link_torque(rcs_inst *c)
         rc_rhs(&c->A, c->y, c->u, c->dy, c->Qs, c->els);
         acc = c->dy[n + m->i_fl];
     }
-    return (m->n_jrule >= 0 ? c->s.J_load : m->J_load) * acc - c->s.in[IN_TAU_LINK];
+    return (c->M->has_jload ? c->s.J_load : m->J_load) * acc - c->s.in[IN_TAU_LINK];
 }
 
 static double tau_motor(rcs_inst *c)

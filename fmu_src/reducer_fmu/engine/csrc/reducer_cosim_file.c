@@ -27,9 +27,7 @@ void rcs_model_free(rcs_model *M)
     for (int k = 0; M->variants && k < M->n_variants; k++) {
         variant_t *m = &M->variants[k];
         free(m->kin); free(m->orb); free(m->F0); free(m->I); free(m->out_hdr); free(m->out_i);
-        free(m->out_r); free(m->rule);
-        free(m->rule_exp); free(m->jrule); free(m->jslope); free(m->K_ff); free(m->K_diag);
-        free(m->drule); free(m->drule_bd); free(m->dg_idx); free(m->dg_val);
+        free(m->out_r);
     }
     free(M->variants);
     free(M->vars);
@@ -78,62 +76,20 @@ static int read_variant(reader_t *f, variant_t *m, const double *coef)
         ok = read_i(f, oi, 3) && read_d(f, od, 2);
         m->orb[o] = (rc_orbit){oi[0], oi[1], oi[2], od[0], od[1]};
     }
-    rc_model A;
+    rc_model *A = &m->A0;
     ok = ok && read_d(f, m->F0, (size_t)m->nF) && read_i(f, m->I, (size_t)m->nI)
-        && rc_unpack(m->F0, m->nF, m->I, m->nI, &A) == 0 && A.n == m->n;
-    ok = ok && read_i(f, &m->n_rule, 1) && m->n_rule >= 0 && m->n_rule <= N_STUDY * m->nF;
+        && rc_unpack(m->F0, m->nF, m->I, m->nI, A) == 0 && A->n == m->n;
     if (ok) {
-        m->n_el = A.n_el;
-        m->rule = rcs_alloc(2 * m->n_rule, sizeof(int64_t));
-        m->rule_exp = rcs_alloc(m->n_rule, sizeof(double));
-        ok = m->rule && m->rule_exp && read_i(f, m->rule, (size_t)(2 * m->n_rule))
-            && read_d(f, m->rule_exp, (size_t)m->n_rule) && read_d(f, &m->sexp[0][0], N_SCALAR * N_STUDY);
-    }
-    for (int64_t r = 0; ok && r < m->n_rule; r++)
-        ok = m->rule[2 * r] >= 0 && m->rule[2 * r] < m->nF && m->rule[2 * r + 1] >= 0
-            && m->rule[2 * r + 1] < N_STUDY;
-    ok = ok && read_i(f, &m->n_jrule, 1) && m->n_jrule >= -1 && m->n_jrule <= m->nF;
-    if (ok && m->n_jrule >= 0) {
-        m->jrule = rcs_alloc(m->n_jrule, sizeof(int64_t));
-        m->jslope = rcs_alloc(m->n_jrule, sizeof(double));
-        ok = m->jrule && m->jslope && read_i(f, m->jrule, (size_t)m->n_jrule)
-            && read_d(f, m->jslope, (size_t)m->n_jrule) && read_d(f, m->cjslope, N_CALC)
-            && read_i(f, &m->nf, 1) && m->nf >= 0 && m->nf <= m->n;
-        if (ok) {
-            m->K_ff = rcs_alloc(m->nf * m->nf, sizeof(double));
-            m->K_diag = rcs_alloc(m->n, sizeof(double));
-            ok = m->K_ff && m->K_diag && read_d(f, m->K_ff, (size_t)(m->nf * m->nf))
-                && read_d(f, m->K_diag, (size_t)m->n);
-        }
-        for (int64_t j = 0; ok && j < m->n_jrule; j++)
-            ok = m->jrule[j] >= 0 && m->jrule[j] < m->nF;
-        ok = ok && read_i(f, &m->n_drule, 1) && m->n_drule >= 0 && m->n_drule <= m->nF;
-        int64_t ng = 0;
-        if (ok) {
-            m->drule = rcs_alloc(2 * m->n_drule, sizeof(int64_t));
-            m->drule_bd = rcs_alloc(2 * m->n_drule, sizeof(double));
-            ok = m->drule && m->drule_bd && read_i(f, m->drule, (size_t)(2 * m->n_drule))
-                && read_d(f, m->drule_bd, (size_t)(2 * m->n_drule));
-        }
-        for (int64_t j = 0; ok && j < m->n_drule; j++) {
-            ok = m->drule[2 * j] >= 0 && m->drule[2 * j] < m->nF && m->drule[2 * j + 1] >= 0
-                && m->drule[2 * j + 1] <= m->nF;
-            ng += ok ? m->drule[2 * j + 1] : 0;
-        }
-        if (ok) {
-            m->dg_idx = rcs_alloc(ng, sizeof(int64_t));
-            m->dg_val = rcs_alloc(ng, sizeof(double));
-            ok = m->dg_idx && m->dg_val && read_i(f, m->dg_idx, (size_t)ng) && read_d(f, m->dg_val, (size_t)ng);
-        }
-        for (int64_t g = 0; ok && g < ng; g++)
-            ok = m->dg_idx[g] >= 0 && m->dg_idx[g] < m->nF;
+        m->n_el = A->n_el;
+        for (int64_t i = 0; i < m->n; i++)
+            m->nf += !A->prescribed[i];
     }
     for (int64_t k = 0; ok && k < m->n_extra; k++) {
         const int64_t *o = m->out_hdr + 5 * k;
-        ok = rcs_output_fits(&A, o[0], m->out_i + o[1], o[2], o[4]);
+        ok = rcs_output_fits(A, o[0], m->out_i + o[1], o[2], o[4]);
     }
     if (ok && m->radau) {
-        rc_radau *w = rc_radau_new(&A, coef);
+        rc_radau *w = rc_radau_new(A, coef);
         ok = w != NULL;
         m->carry = ok ? rc_radau_carry_size(w) : 0;
         rc_radau_free(w);
@@ -171,7 +127,10 @@ rcs_model *rcs_model_parse(const void *buf, size_t size, char *err, size_t errn)
         if (strcmp(v->name, "rated_torque") == 0) M->rated_torque = v->start;
         if (strcmp(v->name, "peak_torque") == 0) M->peak_torque = v->start;
         if (v->role == RCS_ROLE_STUDY) M->study_built[v->index] = v->start;
-        if (v->role == RCS_ROLE_JLOAD) M->J_built = v->start;
+        if (v->role == RCS_ROLE_JLOAD) {
+            M->J_built = v->start;
+            M->has_jload = 1;
+        }
     }
     ok = ok && M->peak_torque > 0.0 && M->rated_torque > 0.0;
     int64_t nvar;

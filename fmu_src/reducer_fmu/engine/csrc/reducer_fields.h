@@ -18,7 +18,10 @@
     X(fr_dof, int64_t) X(fr_coef, double) X(fr_cv, double) X(fr_tc, double) X(fr_ueps, double) \
     X(fm_x, int64_t) X(fm_y, int64_t) X(fm_mass, double) X(fm_ox, double) X(fm_oy, double) \
     X(fm_cmb, int64_t) X(el_kind, int64_t) X(el_par, double) X(el_ref, int64_t) X(bias, double) \
-    X(minv_ptr, int64_t) X(minv_col, int64_t)
+    X(minv_ptr, int64_t) X(minv_col, int64_t) \
+    X(tn_built, double) X(el_gs, int64_t) X(el_ds, double) X(el_dsk, int64_t) X(ps_ptr, int64_t) \
+    X(ps_el, int64_t) X(ps_g, double) X(cg_ptr, int64_t) X(cg_idx, int64_t) X(cg_val, double) \
+    X(dl_el, int64_t) X(dl_par, double) X(ld_dof, int64_t) X(kx_ff, double) X(kx_diag, double)
 
 /* RC_F_<name>: the field's index in the layout; RC_N_FIELDS: their count */
 #define RC_FIELD_INDEX(name, type) RC_F_##name,
