@@ -80,18 +80,23 @@ def test_the_layers_outputs_are_the_engines_quantities():
 @pytest.mark.parametrize("name", ["compact", "planetary", "ddr", "ringplate"])
 @pytest.mark.parametrize("factor", [0.3, 3.0])
 def test_the_tunables_recompute_the_model_the_builder_lays_out(name, factor):
-    """The study scales and J_load set on the layer (the model's declared
-    tunable fields, engine/csrc/reducer_cosim.c apply_tunables) give the
+    """The study scales, J_load and the declared law parameters set on the
+    layer (the model's tunable fields, engine/csrc/reducer_cosim.c
+    apply_tunables) give the
     float buffer the Python builder lays out at those values, field by field
     (to 1e-9 of each field's largest entry: the inverse mass matrix and the
     velocity scales come from the layer's own Cholesky and eigenvalue code)."""
     from reducer_fmu.engine.ccore import MODEL_FIELDS
     spec = reducers.get(name)
-    bench = {"drive_mode": 1, "load_mode": 1}
+    bench = {"drive_mode": 1, "load_mode": 1, "bench_damping": 5.0}     # with a friction element
     built = spec.build(bench)
     p = built.params
     tuned = {"stiffness_scale": factor, "backlash_scale": factor, "te_scale": factor,
              "J_load": factor * p["J_load"]}
+    for law in built.tunables:         # the declared law parameters: efficiencies, friction
+        v = p[law]
+        tuned[law] = 1.0 - (1.0 - v) * factor if law == "efficiency" else (v * factor if v > 0 else 0.1 * factor)
+    assert "bench_damping" in built.tunables
     c = cosim.Cosim(cosim.CosimModel(built_model_bytes(spec, built, SOLVER)))
     for k, v in tuned.items():
         assert c.set(c.model.index[k], v) == cosim.OK

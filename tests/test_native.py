@@ -221,6 +221,42 @@ def test_j_load_is_tunable_and_follows_the_python_fmu(both, factor):
             x.close()
 
 
+def test_law_parameters_are_tunable_and_follow_the_python_fmu(both):
+    """The law parameters a reducer declares (mesh efficiencies, friction
+    coefficients: ModelBuilder.tunable) are parameters of its native FMU,
+    not constants; changed, a bench run gives the Python FMU's (which
+    rebuilds the model) within the Python FMU's own integration error. A
+    reducer that declares none keeps them constants."""
+    spec, nat, nat_dir = both[:3]
+    m = spec.build({"drive_mode": 1, "load_mode": 1})
+    i = Instance(nat, nat_dir)
+    try:
+        causality = {n: i.md.modelVariables[i.vr[n]].causality for n in m.tunables}
+    finally:
+        i.close()
+    assert all(c == "parameter" for c in causality.values()), causality
+    if not m.tunables:
+        pytest.skip(f"{spec.name} declares no law parameter at its defaults")
+    p = m.params
+    laws = {n: (1.0 - (1.0 - p[n]) * 3.0 if n == "efficiency" and p[n] < 1.0 else
+                0.9 if n == "efficiency" else (3.0 * p[n] if p[n] > 0 else 0.1)) for n in m.tunables}
+    params = {"drive_mode": 1, "load_mode": 1, **laws}
+    a, b = _pair(both, **params)
+    ref = Instance(nat, nat_dir)
+    ref.init(drive_mode=1, load_mode=1)
+    try:
+        assert b.get(*laws) == list(laws.values())
+        ra = run(a, 60, 1e-4, lambda t: bench_inputs(spec))
+        rb = run(b, 60, 1e-4, lambda t: bench_inputs(spec))
+        assert_within_integration_error(ra, rb, _fine_run(both, 60, params))
+        r0 = run(ref, 60, 1e-4, lambda t: bench_inputs(spec))
+        e_loss = BENCH_OUT.index("E_loss")
+        assert rb[-1, e_loss] > 1.1 * r0[-1, e_loss]     # more loss: the change took effect
+    finally:
+        for x in (a, b, ref):
+            x.close()
+
+
 def host_binary(tmp_path_factory):
     """tests/c_host/fmi2_host.c built with gcc (with AddressSanitizer when the
     toolchain has it: heap misuse inside the FMU then aborts the host)."""

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import elements
+from .ccore import MODEL_FIELDS
 from .checks import check_range
 from .elements import KIND_ECCENTRIC, KIND_LINEAR, KIND_ORBIT_MESH, KIND_RADIAL, KIND_UNBALANCE
 from .laws import curve_force
@@ -198,6 +199,8 @@ class ModelBuilder:
         self._mcoup = []     # (i, j, m_ij) off-diagonal mass entries
         self._bias = []      # constant generalised force per DOF
         self._load = (-1, 0.0)   # (DOF whose inertia holds J_load, J_load)
+        self._tp = []            # (parameter name, field, entry, factor) of law parameters
+        self._tp_values = {}     # parameter name -> value
 
     @property
     def n_dof(self) -> int:
@@ -406,6 +409,19 @@ class ModelBuilder:
             raise ValueError(f"J_load is already held by DOF {self._dofs[self._load[0]][0]!r}")
         self._load = (int(dof), float(j_load))
 
+    TUNABLE_FIELDS = ("el_eta", "fr_cv", "fr_tc")
+
+    def tunable(self, name: str, value: float, field: str, index: int, coef: float = 1.0) -> None:
+        """Declare that entry ``index`` of ``field`` (an element's efficiency
+        ``el_eta``, a friction's viscous ``fr_cv`` or Coulomb ``fr_tc``
+        coefficient) is ``coef`` x the parameter ``name`` (value ``value``):
+        a native FMU keeps that parameter tunable."""
+        if field not in self.TUNABLE_FIELDS:
+            raise ValueError(f"{field!r}: a law parameter is one of {', '.join(self.TUNABLE_FIELDS)}")
+        if self._tp_values.setdefault(name, float(value)) != float(value):
+            raise ValueError(f"{name}: declared with two values")
+        self._tp.append((name, field, int(index), float(coef)))
+
     def friction(self, terms, viscous: float = 0.0, coulomb: float = 0.0,
                  speed_eps: float = 1e-3) -> int:
         """Friction on the speed sum(coef*v[dof]): tau = viscous*w + coulomb*tanh(w/speed_eps)."""
@@ -513,7 +529,16 @@ class ModelBuilder:
             dl_el=i64([k for k, e in enumerate(self._els) if e["dlaw"] is not None]),
             dl_par=f64([e["dlaw"] for e in self._els if e["dlaw"] is not None], (-1, 4)),
             ld_dof=i64([self._load[0]]), kx_ff=f64([]), kx_diag=f64([]),
+            tp_par=i64([list(self._tp_values).index(t[0]) for t in self._tp]),
+            tp_fld=i64([[f for f, _ in MODEL_FIELDS].index(t[1]) for t in self._tp]),
+            tp_idx=i64([t[2] for t in self._tp]), tp_coef=f64([t[3] for t in self._tp]),
+            tp_built=f64(list(self._tp_values.values())),
+            fg_ptr=np.zeros(len(self._fric) + 1, dtype=np.int64), fg_idx=i64([]), fg_val=f64([]),
         )
+        for name, field, i, coef in self._tp:
+            if getattr(A, field)[i] != coef * self._tp_values[name]:
+                raise ValueError(f"tunable {name}: {field}[{i}] = {getattr(A, field)[i]!r} is not "
+                                 f"{coef!r} x {self._tp_values[name]!r}")
         return A
 
     def compile(self, ports: dict, ratio: float, *, kinematics=None, excitations=(),
@@ -558,6 +583,14 @@ class ModelBuilder:
                     cg[e] = [(int(i), float(G.flat[i])) for i in np.flatnonzero(G)]
         else:
             lin_K = lin_C = np.zeros((0, n))
+        fg = [[] for _ in self._fric]    # each friction's lin_C per unit viscous coefficient
+        if implicit:
+            for r, (terms, *_rest) in enumerate(self._fric):
+                g = np.zeros(n)
+                for d, c in terms:
+                    g[d] += c
+                G = np.outer(g, g)
+                fg[r] = [(int(i), float(G.flat[i])) for i in np.flatnonzero(G)]
 
         pos_scale = np.full(n, np.inf)
         ps = [[] for _ in range(n)]      # per DOF: (element, |g|)
@@ -585,7 +618,10 @@ class ModelBuilder:
                        cg_ptr=np.cumsum([0] + [len(r) for r in cg]).astype(np.int64),
                        cg_idx=np.array([i for r in cg for i, _ in r], dtype=np.int64),
                        cg_val=np.array([v for r in cg for _, v in r], dtype=np.float64),
-                       kx_ff=np.ascontiguousarray(K[np.ix_(free, free)]), kx_diag=np.diag(K).copy())
+                       kx_ff=np.ascontiguousarray(K[np.ix_(free, free)]), kx_diag=np.diag(K).copy(),
+                       fg_ptr=np.cumsum([0] + [len(r) for r in fg]).astype(np.int64),
+                       fg_idx=np.array([i for r in fg for i, _ in r], dtype=np.int64),
+                       fg_val=np.array([v for r in fg for _, v in r], dtype=np.float64))
         for a in A:
             a.setflags(write=False)
         kin = np.zeros(n) if kinematics is None else np.array(kinematics, dtype=float)
@@ -597,7 +633,7 @@ class ModelBuilder:
                      ratio=float(ratio), omega_max=omega_max,
                      kinematics=kin, excitations=tuple(excitations), params=dict(params or {}),
                      layout=layout, packed=pack(A),
-                     method=integrator, orbits=tuple(orbits))
+                     method=integrator, orbits=tuple(orbits), tunables=tuple(self._tp_values))
 
 
 def highest_frequency(K: np.ndarray, M: np.ndarray) -> float:

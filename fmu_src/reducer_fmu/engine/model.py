@@ -133,6 +133,14 @@ class ModelArrays(NamedTuple):
     ld_dof: np.ndarray        # [1] the DOF whose diagonal inertia holds J_load, -1 if none
     kx_ff: np.ndarray         # [nf, nf] stiffness at every element's largest slope and ripple peak,
     kx_diag: np.ndarray       #   free block and full diagonal (step limit, velocity scales)
+    tp_par: np.ndarray        # [n_tp] law parameters that are one model entry each: the parameter
+    tp_fld: np.ndarray        #   (index in Model.tunables), the field (RC_MODEL_FIELDS index, el_eta,
+    tp_idx: np.ndarray        #   fr_cv or fr_tc), the entry and its factor: F = coef x value
+    tp_coef: np.ndarray
+    tp_built: np.ndarray      # [len(Model.tunables)] their values as built
+    fg_ptr: np.ndarray        # [n_fr + 1] each friction's lin_C per unit viscous coefficient
+    fg_idx: np.ndarray        #   (flat n x n indices and values; implicit models, else empty)
+    fg_val: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -194,6 +202,7 @@ class Model:
     packed: tuple = ()                # (F, I) buffers of ``arrays`` for the C core (layout.py)
     method: str = "dopri5"            # integrator: "dopri5" | "ros2" | "radau" (builder.compile)
     orbits: tuple = ()                # Orbit, ...: pairs moving on a crank's circle (rigid)
+    tunables: tuple = ()              # names of the law parameters in arrays.tp_* (ModelBuilder.tunable)
 
     @property
     def excitation_orders(self) -> dict:

@@ -25,6 +25,8 @@ damping, gaps, TE amplitudes, the integrators' matrices, the masses, the
 deflection and velocity scales, the inverse mass matrix and the step limit;
 engine/csrc/reducer_cosim.c ``apply_tunables``), and uses the built buffer
 unchanged at the built values. A study scale built at 0 stays a constant.
+The law parameters a builder declares (``ModelBuilder.tunable``: mesh
+efficiencies, friction coefficients) are tunable the same way.
 
 Every extra output of the reducer (``ReducerSpec.outputs``) is data (a
 ``StateOutput``: kind and parameters) that the co-simulation layer computes,
@@ -50,8 +52,9 @@ NATIVE_DIR = Path(__file__).resolve().parent / "csrc"
 WRAPPER = NATIVE_DIR / "fmi2_reducer.c"
 MAGIC = 0x52434D4F44454C31        # "RCMODEL1"
 (ROLE_INPUT, ROLE_OUTPUT, ROLE_SOLVER, ROLE_MODE, ROLE_FIXED_REAL, ROLE_FIXED_INT, ROLE_CALC,
- ROLE_EXTRA_REAL, ROLE_EXTRA_INT, ROLE_STUDY, ROLE_JLOAD) = range(11)
-FORMAT = 7
+ ROLE_EXTRA_REAL, ROLE_EXTRA_INT, ROLE_STUDY, ROLE_JLOAD, ROLE_LAW) = range(12)
+MAX_LAW = 16                            # RCS_MAX_LAW (engine/csrc/reducer_cosim.h)
+FORMAT = 8
 MODES = ("drive_mode", "load_mode", "start_loaded")
 SOLVER = ("tolerance", "max_step")
 STUDY = ("stiffness_scale", "backlash_scale", "te_scale")
@@ -71,11 +74,15 @@ def native_outputs(spec) -> tuple:
     return tuple(spec.outputs)
 
 
-def native_variables(spec, built: dict):
+def native_variables(spec, built: dict, laws=()):
     """(Var, role, index) for each FMI variable in value-reference order.
-    ``built``: the resolved parameters of the model; a study scale built at 0
-    stays a constant (a scale of nothing cannot leave 0), the others and
-    J_load are tunable."""
+    ``built``: the resolved parameters of the model; ``laws``: the law
+    parameters its variants declare tunable (Model.tunables). A study scale
+    built at 0 stays a constant (a scale of nothing cannot leave 0); the
+    other scales, J_load and the law parameters are tunable."""
+    laws = list(dict.fromkeys(laws))
+    if len(laws) > MAX_LAW:
+        raise ValueError(f"{spec.fmu_name}: {len(laws)} tunable law parameters, the layer takes {MAX_LAW}")
     rows = [(v, ROLE_INPUT, k) for k, v in enumerate(INPUTS)]
     rows += [(v, ROLE_OUTPUT, k) for k, v in enumerate(OUTPUTS)]
     rows += [(Var(o.name, "output", o.unit, o.description, display=o.display, integer=o.integer),
@@ -91,6 +98,8 @@ def native_variables(spec, built: dict):
             rows.append((v, ROLE_STUDY, STUDY.index(p.name)))
         elif p.name == "J_load":
             rows.append((v, ROLE_JLOAD, 0))
+        elif p.name in laws:
+            rows.append((v, ROLE_LAW, laws.index(p.name)))
         else:
             rows.append((v, ROLE_FIXED_INT if v.integer else ROLE_FIXED_REAL, 0))
     rows += [(v, ROLE_CALC, k) for k, v in enumerate(CALCULATED)]
@@ -163,6 +172,8 @@ def model_bytes(spec, resolved: dict, rows, variants, scalars) -> bytes:
             chunks += [np.array([o.x, o.y, o.crank], dtype="<i8").tobytes(),
                        np.array([o.radius, o.phase], dtype="<f8").tobytes()]
         chunks += [F.astype("<f8").tobytes(), I.astype("<i8").tobytes()]
+        vr = {v.name: k for k, (v, _, _) in enumerate(rows)}
+        chunks.append(np.array([len(m.tunables), *[vr[n] for n in m.tunables]], dtype="<i8").tobytes())
     return b"".join(chunks)
 
 
@@ -171,7 +182,7 @@ def built_model_bytes(spec, model, solver: dict) -> bytes:
     built (the Python FMU's, rebuilt at each initialisation): its variant
     only (its tunables stay at their built values); the calculated parameters
     are left to the caller (NaN)."""
-    rows = native_variables(spec, model.params)
+    rows = native_variables(spec, model.params, model.tunables)
     p = model.params
     scalars = [np.array([model.h_max, *[np.nan] * 4])]
     return model_bytes(spec, {**p, **solver}, rows, [(p["drive_mode"], p["load_mode"], model)], scalars)
@@ -261,7 +272,7 @@ def build_native(spec, dest_dir, values: dict | None = None, name: str | None = 
     except Exception as e:           # the FMU must not carry a made-up number
         raise RuntimeError(f"{spec.fmu_name}: lost_motion could not be computed: {e}") from e
     scalars = [_scalars(m, lm) for _, _, m in variants]
-    rows = native_variables(spec, variants[0][2].params)
+    rows = native_variables(spec, variants[0][2].params, [n for _, _, m in variants for n in m.tunables])
     with tempfile.TemporaryDirectory(prefix="reducer_fmu_native_") as tmp:
         work = Path(tmp)
         (work / "resources").mkdir()

@@ -86,7 +86,8 @@ def add_bench_damping(b, p: dict, input_dof: int, flange_dof: int, ratio: float)
     ratio, whose reaction the speed source holding the input takes; only in
     the test bench (drive_mode 1, load_mode 1)."""
     if p["bench_damping"] > 0 and p["drive_mode"] == 1 and p["load_mode"] == 1:
-        b.friction([(flange_dof, 1.0), (input_dof, -1.0 / ratio)], viscous=p["bench_damping"])
+        fr = b.friction([(flange_dof, 1.0), (input_dof, -1.0 / ratio)], viscous=p["bench_damping"])
+        b.tunable("bench_damping", p["bench_damping"], "fr_cv", fr)
 
 
 def flange_free(p: dict) -> bool:

@@ -131,10 +131,11 @@ def build(values: dict | None = None):
     te = [(refs[p[f"te{k}_ref"]], p[f"te{k}_order"], p[f"te{k}_amp"], p[f"te{k}_phase"])
           for k in (1, 2) if p[f"te{k}_amp"] > 0.0]
     ripple = [(p["ripple_order"], p["ripple"], p["ripple_phase"])] if p["ripple"] > 0.0 else []
-    b.element("mesh", [(i_in, 1.0 / N, True), (i_out, -1.0, False)], curve,
+    mesh = b.element("mesh", [(i_in, 1.0 / N, True), (i_out, -1.0, False)], curve,
               backlash=p["backlash"], damping=d_mesh, efficiency=p["efficiency"],
               phase=[(i_in, 1.0)], ripple=ripple, te=te,
               loss_force_eps=1e-3 * p["T1"], loss_speed_eps=1e-3)
+    b.tunable("efficiency", p["efficiency"], "el_eta", mesh)
     if not rigid:
         j_red = p["J_out"] * p["J_load"] / (p["J_out"] + p["J_load"]) if lm1 else p["J_out"]
         b.element("out_shaft", [(i_out, 1.0, True), (i_fl, -1.0, False)], Curve.linear(p["k_out_shaft"]),
@@ -145,7 +146,9 @@ def build(values: dict | None = None):
     kin[i_in] = N
     kin[i_out] = kin[i_fl] = 1.0
     if p["tau_coulomb"] > 0.0 or p["c_viscous"] > 0.0:
-        b.friction([(i_in, 1.0)], viscous=p["c_viscous"], coulomb=p["tau_coulomb"], speed_eps=p["w_eps"])
+        fr = b.friction([(i_in, 1.0)], viscous=p["c_viscous"], coulomb=p["tau_coulomb"], speed_eps=p["w_eps"])
+        b.tunable("c_viscous", p["c_viscous"], "fr_cv", fr)
+        b.tunable("tau_coulomb", p["tau_coulomb"], "fr_tc", fr)
     per_input_rev = {0: 1.0, 1: 1.0 / abs(N)}
     orders = [Excitation("input rotation", 1.0), Excitation("output rotation", 1.0 / abs(N))]
     if ripple:

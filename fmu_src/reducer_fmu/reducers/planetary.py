@@ -326,11 +326,16 @@ def build(values: dict | None = None, *, integrator: str = "radau"):
               damping_inertia=(s2.I_s + I_c0 / i2 ** 2, 1.0 / i2 ** 2, 1.0, 0.0) if lm1 else None)
     # bench losses against the housing: they load the gears at 0 N*m too
     if p["drag_in"] > 0:
-        b.friction([(d1.sun[2], 1.0)], coulomb=p["drag_in"], speed_eps=0.1)
+        b.tunable("drag_in", p["drag_in"], "fr_tc", b.friction([(d1.sun[2], 1.0)], coulomb=p["drag_in"],
+                                                                 speed_eps=0.1))
     if p["drag_out"] > 0:
-        b.friction([(d2.carrier[2], 1.0)], coulomb=p["drag_out"], speed_eps=0.1)
+        b.tunable("drag_out", p["drag_out"], "fr_tc", b.friction([(d2.carrier[2], 1.0)], coulomb=p["drag_out"],
+                                                                   speed_eps=0.1))
     if p["churning"] > 0:
-        b.friction([(d1.carrier[2], 1.0)], viscous=p["churning"])
+        b.tunable("churning", p["churning"], "fr_cv", b.friction([(d1.carrier[2], 1.0)], viscous=p["churning"]))
+    for d in (d1, d2):
+        for e in (*d.meshes_sp, *d.meshes_rp):
+            b.tunable("efficiency", p["efficiency"], "el_eta", e)
     add_bench_damping(b, p, d1.sun[2], d2.carrier[2], ratio)
     return b.compile(ports={"input": d1.sun[2], "flange": d2.carrier[2]}, ratio=ratio,
                      integrator=integrator, kinematics=_kinematics(b, s1, s2, d1, d2, ratio),

@@ -53,8 +53,24 @@ int rc_unpack(const double *F, int64_t nF, const int64_t *I, int64_t nI, rc_mode
         || len[RC_F_dl_par] != 4 * len[RC_F_dl_el] || len[RC_F_kx_diag] != n || len[RC_F_kx_ff] != nf * nf
         || len[RC_F_ps_el] != len[RC_F_ps_g] || A->ps_ptr[0] != 0 || A->ps_ptr[n] != len[RC_F_ps_el]
         || len[RC_F_cg_idx] != len[RC_F_cg_val] || A->cg_ptr[0] != 0 || A->cg_ptr[ne] != len[RC_F_cg_idx]
-        || A->ld_dof[0] < -1 || A->ld_dof[0] >= n)
+        || A->ld_dof[0] < -1 || A->ld_dof[0] >= n
+        || len[RC_F_tp_fld] != len[RC_F_tp_par] || len[RC_F_tp_idx] != len[RC_F_tp_par]
+        || len[RC_F_tp_coef] != len[RC_F_tp_par] || len[RC_F_fg_ptr] != A->n_fr + 1 || A->fg_ptr[0] != 0
+        || A->fg_ptr[A->n_fr] != len[RC_F_fg_idx] || len[RC_F_fg_val] != len[RC_F_fg_idx])
         return -1;
+    for (int64_t k = 0; k < len[RC_F_tp_par]; k++) {
+        int64_t f = A->tp_fld[k];
+        if (A->tp_par[k] < 0 || A->tp_par[k] >= len[RC_F_tp_built]
+            || !(f == RC_F_el_eta || f == RC_F_fr_cv || f == RC_F_fr_tc) || A->tp_idx[k] < 0
+            || A->tp_idx[k] >= len[f])
+            return -1;
+    }
+    for (int64_t r = 0; r < A->n_fr; r++)
+        if (A->fg_ptr[r + 1] < A->fg_ptr[r])
+            return -1;
+    for (int64_t k = 0; k < len[RC_F_fg_idx]; k++)
+        if (A->fg_idx[k] < 0 || A->fg_idx[k] >= len[RC_F_lin_C])
+            return -1;
     for (int64_t i = 0; i < n; i++)
         if (A->ps_ptr[i + 1] < A->ps_ptr[i])
             return -1;

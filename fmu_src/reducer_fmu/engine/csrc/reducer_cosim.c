@@ -9,11 +9,12 @@
 
 #include "reducer_cosim_model.h"
 
-#define STATE_MAGIC "RCSTATE2"
+#define STATE_MAGIC "RCSTATE3"
 
 /* what a saved state holds besides the arrays: everything the step depends on */
 typedef struct {
-    double t, h, t_start, tol, fmi_tol, w0, rate_h, solver[2], in[N_IN], study[N_STUDY], J_load;
+    double t, h, t_start, tol, fmi_tol, w0, rate_h, solver[2], in[N_IN], study[N_STUDY], J_load,
+        law[RCS_MAX_LAW];
     int64_t mode[3], initialized, has_fmi_tol, n_state, overload;
 } snap_t;
 
@@ -76,6 +77,7 @@ void rcs_reset(rcs_inst *c)
         if (v->role == RCS_ROLE_MODE) c->s.mode[v->index] = (int64_t)v->start;
         if (v->role == RCS_ROLE_STUDY) c->s.study[v->index] = v->start;
         if (v->role == RCS_ROLE_JLOAD) c->s.J_load = v->start;
+        if (v->role == RCS_ROLE_LAW) c->s.law[v->index] = v->start;
         c->errors[(size_t)k * MSG] = 0;
     }
 }
@@ -268,6 +270,9 @@ static int apply_tunables(rcs_inst *c)
     c->h_max = m->h_max0;
     memcpy(c->calc, m->calc0, sizeof c->calc);
     double J0 = M->J_built, dJ = M->has_jload ? c->s.J_load - J0 : 0.0, J = J0 + dJ;
+    const double *law0 = fld0(m, RC_F_tp_built);
+    for (int64_t j = 0; j < m->n_law; j++)
+        same = same && c->s.law[M->vars[m->law_var[j]].index] == law0[j];
     if (same && dJ == 0.0)
         return 0;
     int64_t n = m->n, ne = m->n_el;
@@ -296,6 +301,13 @@ static int apply_tunables(rcs_inst *c)
             gap[e] *= rb;
     for (int64_t i = 0; i < flen(m, RC_F_te_amp); i++)
         te[i] *= rt;
+    /* law parameters: each declared entry is coef x its parameter's value */
+    const int64_t *tpp = ifld(m, RC_F_tp_par), *tpf = ifld(m, RC_F_tp_fld), *tpi = ifld(m, RC_F_tp_idx);
+    const double *tpc = fld0(m, RC_F_tp_coef);
+    for (int64_t t = 0; t < flen(m, RC_F_tp_par); t++)
+        fld(c, (int)tpf[t])[tpi[t]] = tpc[t] * c->s.law[M->vars[m->law_var[tpp[t]]].index];
+    for (int64_t j = 0; j < m->n_law; j++)  /* the values the buffer now holds */
+        fld(c, RC_F_tp_built)[j] = c->s.law[M->vars[m->law_var[j]].index];
     double *lk = fld(c, RC_F_lin_K), *lc = fld(c, RC_F_lin_C);
     for (int64_t i = 0; i < flen(m, RC_F_lin_K); i++)
         lk[i] *= rs;
@@ -305,6 +317,15 @@ static int apply_tunables(rcs_inst *c)
         for (int64_t e = 0; e < ne; e++)
             for (int64_t j = cp[e]; j < cp[e + 1]; j++)
                 lc[ci[j]] += (damp[e] - damp0[e]) * cv[j];
+        /* friction, linearised at standstill as the builder assembles it: cv + tc / ueps */
+        const int64_t *fp = ifld(m, RC_F_fg_ptr), *fi = ifld(m, RC_F_fg_idx);
+        const double *fv = fld0(m, RC_F_fg_val), *cv0 = fld0(m, RC_F_fr_cv), *tc0 = fld0(m, RC_F_fr_tc);
+        const double *cvn = fld(c, RC_F_fr_cv), *tcn = fld(c, RC_F_fr_tc), *ue = fld0(m, RC_F_fr_ueps);
+        for (int64_t r = 0; r < c->A.n_fr; r++) {
+            double dc = (cvn[r] - cv0[r]) + (tcn[r] - tc0[r]) / ue[r];
+            for (int64_t j = fp[r]; dc != 0.0 && j < fp[r + 1]; j++)
+                lc[fi[j]] += dc * fv[j];
+        }
     }
     int64_t ld = ifld(m, RC_F_ld_dof)[0];
     if (ld >= 0 && dJ != 0.0) {
@@ -547,6 +568,7 @@ int rcs_get(rcs_inst *c, int k, double *x)
     case RCS_ROLE_SOLVER: *x = c->s.solver[v->index]; break;
     case RCS_ROLE_STUDY: *x = c->s.study[v->index]; break;
     case RCS_ROLE_JLOAD: *x = c->s.J_load; break;
+    case RCS_ROLE_LAW: *x = c->s.law[v->index]; break;
     case RCS_ROLE_FIXED_REAL: case RCS_ROLE_FIXED_INT: *x = v->start; break;
     case RCS_ROLE_CALC: *x = c->s.initialized ? c->calc[v->index] : 0.0; break;
     case RCS_ROLE_EXTRA_REAL: case RCS_ROLE_EXTRA_INT: *x = extra_output(c, v->index); break;
@@ -604,6 +626,8 @@ int rcs_set(rcs_inst *c, int k, double x)
             c->s.study[v->index] = x;
         else if (v->role == RCS_ROLE_JLOAD)
             c->s.J_load = x;
+        else if (v->role == RCS_ROLE_LAW)
+            c->s.law[v->index] = x;
         else
             c->s.mode[v->index] = (int64_t)x;
     }

@@ -29,7 +29,9 @@ enum { RCS_OK, RCS_WARNING, RCS_DISCARD, RCS_ERROR, RCS_FATAL };
 /* variable roles (fmu/native.py ROLE_*) */
 enum { RCS_ROLE_INPUT, RCS_ROLE_OUTPUT, RCS_ROLE_SOLVER, RCS_ROLE_MODE, RCS_ROLE_FIXED_REAL,
        RCS_ROLE_FIXED_INT, RCS_ROLE_CALC, RCS_ROLE_EXTRA_REAL, RCS_ROLE_EXTRA_INT, RCS_ROLE_STUDY,
-       RCS_ROLE_JLOAD };
+       RCS_ROLE_JLOAD, RCS_ROLE_LAW };
+/* law parameters (efficiencies, friction coefficients) an instance can tune */
+#define RCS_MAX_LAW 16
 
 /* Kinds of the reducer outputs computed from the state (a model carries
  * each as kind, integer and real parameters; reducers/outputs.py builds them):

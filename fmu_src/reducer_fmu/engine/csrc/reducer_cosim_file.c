@@ -27,7 +27,7 @@ void rcs_model_free(rcs_model *M)
     for (int k = 0; M->variants && k < M->n_variants; k++) {
         variant_t *m = &M->variants[k];
         free(m->kin); free(m->orb); free(m->F0); free(m->I); free(m->out_hdr); free(m->out_i);
-        free(m->out_r);
+        free(m->out_r); free(m->law_var);
     }
     free(M->variants);
     free(M->vars);
@@ -84,6 +84,10 @@ static int read_variant(reader_t *f, variant_t *m, const double *coef)
         for (int64_t i = 0; i < m->n; i++)
             m->nf += !A->prescribed[i];
     }
+    /* the law parameters' variables, one per entry of tp_built */
+    ok = ok && read_i(f, &m->n_law, 1) && m->n_law == m->I[3 * RC_F_tp_built + 1] && m->n_law <= RCS_MAX_LAW;
+    m->law_var = ok ? rcs_alloc(m->n_law, sizeof(int64_t)) : NULL;
+    ok = ok && m->law_var && read_i(f, m->law_var, (size_t)m->n_law);
     for (int64_t k = 0; ok && k < m->n_extra; k++) {
         const int64_t *o = m->out_hdr + 5 * k;
         ok = rcs_output_fits(A, o[0], m->out_i + o[1], o[2], o[4]);
@@ -150,6 +154,12 @@ rcs_model *rcs_model_parse(const void *buf, size_t size, char *err, size_t errn)
         if (m->n_extra > M->n_extra_max)
             M->n_extra_max = m->n_extra;
     }
+    for (int k = 0; ok && k < M->n_variants; k++)
+        for (int64_t j = 0; ok && j < M->variants[k].n_law; j++) {
+            int64_t v = M->variants[k].law_var[j];
+            ok = v >= 0 && v < M->n_var && M->vars[v].role == RCS_ROLE_LAW && M->vars[v].index >= 0
+                && M->vars[v].index < RCS_MAX_LAW;
+        }
     if (!ok) {
         snprintf(err, errn, "the model is damaged or from another version of reducer-fmu");
         rcs_model_free(M);

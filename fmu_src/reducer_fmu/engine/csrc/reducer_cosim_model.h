@@ -12,7 +12,7 @@
 #include "reducer_cosim.h"
 
 #define MAGIC 0x52434d4f44454c31LL    /* "RCMODEL1" */
-#define FORMAT 7
+#define FORMAT 8
 #define N_STUDY 3           /* stiffness_scale, backlash_scale, te_scale */
 #define N_CALC 4            /* output_stiffness, input_inertia, flange_inertia, lost_motion */
 enum { IN_TAU_IN, IN_PHI_OUT, IN_W_OUT, IN_W_IN_REF, IN_TAU_LOAD, IN_TAU_LINK, N_IN };
@@ -42,6 +42,7 @@ typedef struct {
     int64_t *out_i;
     double *out_r;
     rc_orbit *orb;
+    int64_t n_law, *law_var;    /* per entry of the model's tunables list (tp_par): its variable */
     rc_model A0;            /* the model as built (pointers into F0, I) */
     int64_t n_el;
     size_t carry;           /* Radau's carried workspace [bytes] */
