@@ -32,26 +32,50 @@ def outputs(c, names=("tau_out", "te", "w_in", "w_load", "tau_motor", "E_loss"))
     return [c.get(c.model.index[n]) for n in names]
 
 
+def run(c, k0, k1, H=1e-4):
+    """Steps k0 .. k1 - 1 of H; the outputs after each."""
+    rows = []
+    for k in range(k0, k1):
+        assert c.step(k * H, H) == cosim.OK
+        rows.append(outputs(c))
+    return rows
+
+
 @pytest.mark.parametrize("integrator", ["dopri5", "ros2", "radau"])
 def test_a_saved_state_repeats_the_uninterrupted_run_on_every_integrator(integrator):
     _, a, _ = instance("planetary", integrator)
     _, ref, _ = instance("planetary", integrator)
-    H = 1e-4
     for c in (a, ref):
-        for k in range(50):
-            assert c.step(k * H, H) == cosim.OK
+        run(c, 0, 50)
     saved = a.save()
-    uninterrupted = []
-    for k in range(50, 150):
-        ref.step(k * H, H)
-        uninterrupted.append(outputs(ref))
+    uninterrupted = run(ref, 50, 150)
     for _ in range(2):
         assert a.load(saved) == cosim.OK
-        run = []
-        for k in range(50, 150):
-            a.step(k * H, H)
-            run.append(outputs(a))
-        assert run == uninterrupted
+        assert run(a, 50, 150) == uninterrupted
+
+
+def test_a_restore_with_tuned_values_continues_the_tuned_model():
+    """With J_load and a study scale tuned, a state restored into the same
+    instance (whose tuned buffer is current) and into one initialised with
+    the built values (which recomputes it) both repeat the uninterrupted run
+    bit for bit."""
+    tuned = {"J_load": 0.2, "stiffness_scale": 1.7}
+    a, ref, fresh = (instance("planetary", None)[1] for _ in range(3))
+    spec = reducers.get("planetary")
+    for c in (a, ref):        # re-initialised with the tuned values
+        cosim.lib().rcs_reset(c.ptr)
+        c.set(c.model.index["w_in_ref"], spec.default_speed_rpm * 2 * math.pi / 60)
+        c.set(c.model.index["tau_load"], spec.default_load_nm)
+        for k, v in tuned.items():
+            assert c.set(c.model.index[k], v) == cosim.OK
+        assert c.init() == cosim.OK
+    for c in (a, ref):
+        run(c, 0, 30)
+    saved = a.save()
+    uninterrupted = run(ref, 30, 80)
+    for c in (a, a, fresh):
+        assert c.load(saved) == cosim.OK
+        assert run(c, 30, 80) == uninterrupted
 
 
 def test_a_state_of_another_model_is_refused():

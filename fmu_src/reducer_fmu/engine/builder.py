@@ -585,10 +585,8 @@ class ModelBuilder:
             lin_K = lin_C = np.zeros((0, n))
         fg = [[] for _ in self._fric]    # each friction's lin_C per unit viscous coefficient
         if implicit:
-            for r, (terms, *_rest) in enumerate(self._fric):
-                g = np.zeros(n)
-                for d, c in terms:
-                    g[d] += c
+            for r in range(len(self._fric)):
+                g = elements.friction_gradient(A, r)
                 G = np.outer(g, g)
                 fg[r] = [(int(i), float(G.flat[i])) for i in np.flatnonzero(G)]
 

@@ -114,11 +114,17 @@ def damping_matrix(A, q=None, *, coulomb: bool = True) -> np.ndarray:
         for g in gradients(A, e, q):
             C += A.el_damp[e] * np.outer(g, g)
     for r in range(A.fr_cv.shape[0]):
-        g = np.zeros(n)
-        for j in range(A.fr_ptr[r], A.fr_ptr[r + 1]):
-            g[A.fr_dof[j]] += A.fr_coef[j]
+        g = friction_gradient(A, r)
         C += (A.fr_cv[r] + (A.fr_tc[r] / A.fr_ueps[r] if coulomb else 0.0)) * np.outer(g, g)
     return C
+
+
+def friction_gradient(A, r: int) -> np.ndarray:
+    """The speed combination of friction element ``r``: its coefficient on each DOF."""
+    g = np.zeros(A.mass.shape[0])
+    for j in range(A.fr_ptr[r], A.fr_ptr[r + 1]):
+        g[A.fr_dof[j]] += A.fr_coef[j]
+    return g
 
 
 def static_stiffness(model, at: int, hold) -> float:

@@ -30,6 +30,8 @@ struct rcs_inst {
     rc_radau *radau;          /* Radau IIA's workspace carried between steps */
     double *y, *u, *Q, *el, *dy, *ysave, *Qs, *els;
     double *rate_start;       /* rate outputs: their rate_of at the last step's start */
+    double applied[N_STUDY + 1 + RCS_MAX_LAW];   /* the tunables F was computed for, */
+    int applied_ok;                              /*   if F is current for them */
     snap_t s;
     char *errors;   /* MSG bytes per variable; "" = no error */
 };
@@ -54,6 +56,7 @@ static void release_variant(rcs_inst *c)
     free(c->F); free(c->el); free(c->els);
     c->work = NULL; c->radau = NULL; c->F = c->el = c->els = NULL;
     c->cur = NULL;
+    c->applied_ok = 0;
 }
 
 void rcs_free(rcs_inst *c)
@@ -271,8 +274,11 @@ static int apply_tunables(rcs_inst *c)
     memcpy(c->calc, m->calc0, sizeof c->calc);
     double J0 = M->J_built, dJ = M->has_jload ? c->s.J_load - J0 : 0.0, J = J0 + dJ;
     const double *law0 = fld0(m, RC_F_tp_built);
-    for (int64_t j = 0; j < m->n_law; j++)
-        same = same && c->s.law[M->vars[m->law_var[j]].index] == law0[j];
+    double law[RCS_MAX_LAW];                 /* the model's law parameters, in tp_built order */
+    for (int64_t j = 0; j < m->n_law; j++) {
+        law[j] = c->s.law[M->vars[m->law_var[j]].index];
+        same = same && law[j] == law0[j];
+    }
     if (same && dJ == 0.0)
         return 0;
     int64_t n = m->n, ne = m->n_el;
@@ -305,9 +311,8 @@ static int apply_tunables(rcs_inst *c)
     const int64_t *tpp = ifld(m, RC_F_tp_par), *tpf = ifld(m, RC_F_tp_fld), *tpi = ifld(m, RC_F_tp_idx);
     const double *tpc = fld0(m, RC_F_tp_coef);
     for (int64_t t = 0; t < flen(m, RC_F_tp_par); t++)
-        fld(c, (int)tpf[t])[tpi[t]] = tpc[t] * c->s.law[M->vars[m->law_var[tpp[t]]].index];
-    for (int64_t j = 0; j < m->n_law; j++)  /* the values the buffer now holds */
-        fld(c, RC_F_tp_built)[j] = c->s.law[M->vars[m->law_var[j]].index];
+        fld(c, (int)tpf[t])[tpi[t]] = tpc[t] * law[tpp[t]];
+    memcpy(fld(c, RC_F_tp_built), law, (size_t)m->n_law * sizeof(double));   /* the values it now holds */
     double *lk = fld(c, RC_F_lin_K), *lc = fld(c, RC_F_lin_C);
     for (int64_t i = 0; i < flen(m, RC_F_lin_K); i++)
         lk[i] *= rs;
@@ -335,16 +340,18 @@ static int apply_tunables(rcs_inst *c)
         if (ld == m->i_fl)
             c->calc[2] += dJ;                /* the flange inertia */
     }
+    /* each element's own deflection scale (a curve break / s), then per DOF
+     * the smallest of (that scale against the gap) / |gradient| */
     const int64_t *pp = ifld(m, RC_F_ps_ptr), *pe = ifld(m, RC_F_ps_el), *dsk = ifld(m, RC_F_el_dsk);
-    const double *pg = fld0(m, RC_F_ps_g), *ds = fld0(m, RC_F_el_ds);
-    double *pos = fld(c, RC_F_pos_scale);
+    const double *pg = fld0(m, RC_F_ps_g);
+    double *ds = fld(c, RC_F_el_ds), *pos = fld(c, RC_F_pos_scale);
+    for (int64_t e = 0; e < ne; e++)
+        if (dsk[e])
+            ds[e] /= rs;
     for (int64_t d = 0; d < n; d++) {
         double best = INFINITY;
-        for (int64_t j = pp[d]; j < pp[d + 1]; j++) {
-            int64_t e = pe[j];
-            double de = dsk[e] ? ds[e] / rs : ds[e];
-            best = fmin(best, fmax(de, gap[e]) / pg[j]);
-        }
+        for (int64_t j = pp[d]; j < pp[d + 1]; j++)
+            best = fmin(best, fmax(ds[pe[j]], gap[pe[j]]) / pg[j]);
         pos[d] = isfinite(best) ? best : 1.0;
     }
     double *tn = fld(c, RC_F_tn_built);      /* the values the buffer now holds */
@@ -354,10 +361,7 @@ static int apply_tunables(rcs_inst *c)
         tn[3] = J;
     c->calc[0] *= rs;                        /* output stiffness */
     c->calc[3] *= rb;                        /* lost motion: the backlash alone */
-    double *dsn = fld(c, RC_F_el_ds), *Kf = fld(c, RC_F_kx_ff), *Kd = fld(c, RC_F_kx_diag), w;
-    for (int64_t e = 0; e < ne; e++)
-        if (dsk[e])
-            dsn[e] = ds[e] / rs;
+    double *Kf = fld(c, RC_F_kx_ff), *Kd = fld(c, RC_F_kx_diag), w;
     for (int64_t i = 0; i < m->nf * m->nf; i++)
         Kf[i] *= rs;
     for (int64_t i = 0; i < n; i++)
@@ -400,8 +404,19 @@ static int select_variant(rcs_inst *c)
                 if (!(c->work || c->radau))
                     return -1;
             }
-            if (apply_tunables(c) != 0)
-                return -2;
+            /* F is recomputed only when the tunables differ from those it holds
+             * (a restored state of this instance finds it current) */
+            double key[N_STUDY + 1 + RCS_MAX_LAW];
+            memcpy(key, c->s.study, sizeof c->s.study);
+            key[N_STUDY] = c->s.J_load;
+            memcpy(key + N_STUDY + 1, c->s.law, sizeof c->s.law);
+            if (!(c->applied_ok && memcmp(key, c->applied, sizeof key) == 0)) {
+                c->applied_ok = 0;
+                if (apply_tunables(c) != 0)
+                    return -2;
+                memcpy(c->applied, key, sizeof key);
+                c->applied_ok = 1;
+            }
             if (c->radau)       /* a fresh start: no carried Jacobian */
                 rc_radau_reset(c->radau);
             return 1;
