@@ -117,6 +117,18 @@ def _inertia_law(law):
     return (a, b, c, d)
 
 
+def _csr(rows, width):
+    """Row pointers and ``width`` column lists of ``rows`` of ``width``-tuples."""
+    ptr = np.zeros(len(rows) + 1, dtype=np.int64)
+    cols = [[] for _ in range(width)]
+    for r, terms in enumerate(rows):
+        ptr[r + 1] = ptr[r] + len(terms)
+        for t in terms:
+            for w in range(width):
+                cols[w].append(t[w])
+    return ptr, cols
+
+
 def _min_stiffness_factor(ripple) -> float:
     """Lowest value of 1 + sum(a cos(n psi + ph)): sampled over one period when
     all orders are whole numbers, else the bound 1 - sum|a|."""
@@ -461,20 +473,9 @@ class ModelBuilder:
         """The flat arrays of everything laid out (integrator matrices and
         error scales as placeholders: :meth:`compile` fills them)."""
         n = len(self._dofs)
-
-        def csr(rows, width):
-            ptr = np.zeros(len(rows) + 1, dtype=np.int64)
-            cols = [[] for _ in range(width)]
-            for r, terms in enumerate(rows):
-                ptr[r + 1] = ptr[r] + len(terms)
-                for t in terms:
-                    for w in range(width):
-                        cols[w].append(t[w])
-            return ptr, cols
-
-        cmb_ptr, (cmb_dof, cmb_coef) = csr([c[0] for c in self._cmbs], 2)
-        el_ptr, (el_dof, el_coef, el_drive) = csr([e["terms"] for e in self._els], 3)
-        fr_ptr, (fr_dof, fr_coef) = csr([f[0] for f in self._fric], 2)
+        cmb_ptr, (cmb_dof, cmb_coef) = _csr([c[0] for c in self._cmbs], 2)
+        el_ptr, (el_dof, el_coef, el_drive) = _csr([e["terms"] for e in self._els], 3)
+        fr_ptr, (fr_dof, fr_coef) = _csr([f[0] for f in self._fric], 2)
 
         def f64(x, shape=None):
             a = np.array(x, dtype=np.float64)
@@ -609,17 +610,15 @@ class ModelBuilder:
         else:
             vel_scale = pos_scale * max(omega_max, 1.0)
 
+        ps_ptr, (ps_el, ps_g) = _csr(ps, 2)
+        cg_ptr, (cg_idx, cg_val) = _csr(cg, 2)
+        fg_ptr, (fg_idx, fg_val) = _csr(fg, 2)
+        i64, f64 = (lambda x: np.array(x, dtype=np.int64)), (lambda x: np.array(x, dtype=np.float64))
         A = A._replace(lin_K=lin_K, lin_C=lin_C, pos_scale=pos_scale, vel_scale=vel_scale,
-                       ps_ptr=np.cumsum([0] + [len(r) for r in ps]).astype(np.int64),
-                       ps_el=np.array([e for r in ps for e, _ in r], dtype=np.int64),
-                       ps_g=np.array([g for r in ps for _, g in r], dtype=np.float64),
-                       cg_ptr=np.cumsum([0] + [len(r) for r in cg]).astype(np.int64),
-                       cg_idx=np.array([i for r in cg for i, _ in r], dtype=np.int64),
-                       cg_val=np.array([v for r in cg for _, v in r], dtype=np.float64),
-                       kx_ff=np.ascontiguousarray(K[np.ix_(free, free)]), kx_diag=np.diag(K).copy(),
-                       fg_ptr=np.cumsum([0] + [len(r) for r in fg]).astype(np.int64),
-                       fg_idx=np.array([i for r in fg for i, _ in r], dtype=np.int64),
-                       fg_val=np.array([v for r in fg for _, v in r], dtype=np.float64))
+                       ps_ptr=ps_ptr, ps_el=i64(ps_el), ps_g=f64(ps_g),
+                       cg_ptr=cg_ptr, cg_idx=i64(cg_idx), cg_val=f64(cg_val),
+                       fg_ptr=fg_ptr, fg_idx=i64(fg_idx), fg_val=f64(fg_val),
+                       kx_ff=np.ascontiguousarray(K[np.ix_(free, free)]), kx_diag=np.diag(K).copy())
         for a in A:
             a.setflags(write=False)
         kin = np.zeros(n) if kinematics is None else np.array(kinematics, dtype=float)
