@@ -104,8 +104,6 @@ def lib():
                             ("rc_loss_factor", 5), ("rc_friction_force", 4)):
             getattr(L, name).argtypes = [ctypes.c_double] * nargs
             getattr(L, name).restype = ctypes.c_double
-        L.rc_mass_derived.argtypes = [mp, _dp, _dp, ctypes.c_void_p, ctypes.c_void_p, _dp, _dp]
-        L.rc_mass_derived.restype = ctypes.c_int
         L.rc_static_equilibrium.argtypes = [mp, _dp, _dp, ctypes.c_int64, ctypes.c_void_p, ctypes.c_int64,
                                             ctypes.c_double, _ip, _dp]
         L.rc_static_equilibrium.restype = ctypes.c_int
@@ -179,20 +177,6 @@ class CoreModel:
     def elastic_stiffness(self, y, el_out, K):
         """The elastic Jacobian K = -dQ/dq from el_out's local stiffnesses."""
         lib().rc_elastic_stiffness(self.ref, _d(y), _d(el_out), _d(K))
-
-    def mass_derived(self, K_ff, K_diag):
-        """rc_mass_derived into this model's own float buffer (which must be
-        writable): rewrites minv's free block and vel_scale there;
-        (status, omega_max, h_max)."""
-        if not self.F.flags.writeable:
-            raise ValueError(f"{self.name}: mass_derived rewrites the model's buffer, which is read-only")
-        names = [name for name, _ in MODEL_FIELDS]
-        minv, vel = (self.F.ctypes.data + 8 * int(self.I[3 * names.index(f)]) for f in ("minv", "vel_scale"))
-        w, h = ctypes.c_double(), ctypes.c_double()
-        st = lib().rc_mass_derived(self.ref, _d(np.ascontiguousarray(K_ff, dtype=float)),
-                                   _d(np.ascontiguousarray(K_diag, dtype=float)), minv, vel, ctypes.byref(w),
-                                   ctypes.byref(h))
-        return int(st), float(w.value), float(h.value)
 
     def static_equilibrium(self, y, u, max_iter: int, rtol: float, orbits=()):
         """rc_static_equilibrium on ``y`` (in place when it converges), the

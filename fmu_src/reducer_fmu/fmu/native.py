@@ -158,6 +158,7 @@ def model_bytes(spec, resolved: dict, rows, variants, scalars) -> bytes:
                    np.array([start, v.lo, v.hi], dtype="<f8").tobytes(),
                    np.array([len(name)], dtype="<i8").tobytes(), name]
     chunks.append(np.array([len(variants)], dtype="<i8").tobytes())
+    vr = {v.name: k for k, (v, _, _) in enumerate(rows)}
     for (dm, lm_, m), sc in zip(variants, scalars):
         F, I = m.packed
         chunks.append(np.array([dm, lm_, m.n_dof, m.ports["input"], m.ports["flange"], F.size, I.size,
@@ -172,7 +173,6 @@ def model_bytes(spec, resolved: dict, rows, variants, scalars) -> bytes:
             chunks += [np.array([o.x, o.y, o.crank], dtype="<i8").tobytes(),
                        np.array([o.radius, o.phase], dtype="<f8").tobytes()]
         chunks += [F.astype("<f8").tobytes(), I.astype("<i8").tobytes()]
-        vr = {v.name: k for k, (v, _, _) in enumerate(rows)}
         chunks.append(np.array([len(m.tunables), *[vr[n] for n in m.tunables]], dtype="<i8").tobytes())
     return b"".join(chunks)
 
