@@ -322,63 +322,67 @@ def test_implicit_integrator_with_a_speed_driven_dof(stiff):
     np.testing.assert_allclose(lag_im, lag_ex, atol=1e-6 * 1e-6)
 
 
-def test_radau_through_backlash_impacts_matches_dopri5_and_conserves_energy():
-    """Two inertias rattling through a backlash gap (lossless, stiff contact
-    under a soft spring): Radau IIA with event location at every contact
-    follows DOPRI5, its error falls with the tolerance, and energy is kept."""
-    from reducer_fmu import State, simulate
-
-    def model(integ):
-        b = ModelBuilder("rattle")
-        i, j = b.body("a", 1e-3), b.body("b", 1e-3)
-        b.element("soft", [(i, 1.0, True)], Curve.linear(10.0), deflection_scale=1e-3)
-        b.element("mesh", [(i, 1.0, True), (j, -1.0, False)], Curve.linear(1e6), backlash=2e-3,
-                  deflection_scale=1e-5)
-        return b.compile(ports={"input": i, "flange": j}, ratio=1.0, integrator=integ)
-
-    def run(integ, tol):
-        m = model(integ)
-        st = State.initial(m)
-        st.y[m.n_dof] = 1.0          # a flies into b
-        return simulate(m, 0.2, 1e-3, state=st, tol=tol)
-
-    ref = run("dopri5", 1e-10)
-    assert np.sum(np.abs(np.diff(ref.side[:, 1])) > 0) >= 6      # several impacts
-    errs, drifts = [], []
-    for tol in (1e-5, 1e-7):
-        r = run("radau", tol)
-        errs.append(np.max(np.abs(r.q - ref.q)))
-        drifts.append(np.max(np.abs(r.energy - r.energy[0])) / r.energy[0])
-    # a Jacobian left on the pre-contact branch lost 1-13 % per impact (fixed)
-    assert drifts[1] < 2e-5 and drifts[1] < drifts[0] / 30
-    assert errs[1] < errs[0] / 10
-    assert errs[1] < 1e-2 * 2e-3            # below 1 % of the gap after ~10 impacts
-
-
-def test_radau_workspace_carried_between_steps_changes_nothing_but_cost():
-    """Radau keeps its Jacobian, factorisations and last stages in
-    ``state.work`` between calls; stepping with it and with it cleared before
-    every call gives the same trajectory within the tolerance, and a copied
-    state starts without it."""
-    from reducer_fmu import State, step
-
+def _rattle(integrator):
+    """Two inertias, a stiff lossless contact with a 2e-3 rad gap between
+    them, the first under a soft spring."""
     b = ModelBuilder("rattle")
     i, j = b.body("a", 1e-3), b.body("b", 1e-3)
     b.element("soft", [(i, 1.0, True)], Curve.linear(10.0), deflection_scale=1e-3)
     b.element("mesh", [(i, 1.0, True), (j, -1.0, False)], Curve.linear(1e6), backlash=2e-3,
               deflection_scale=1e-5)
-    m = b.compile(ports={"input": i, "flange": j}, ratio=1.0, integrator="radau")
+    return b.compile(ports={"input": i, "flange": j}, ratio=1.0, integrator=integrator)
+
+
+def test_radau_through_backlash_impacts_matches_dopri5_and_conserves_energy():
+    """Two inertias rattling through a backlash gap (lossless, stiff contact
+    under a soft spring): Radau IIA, which leaves the contact switches to its
+    error control, follows DOPRI5 (which locates them), its position and
+    energy errors fall with the tolerance, and at the default tolerance each
+    impact loses or gains far less energy than any damped mesh dissipates:
+    a contact with zeta = 0.02 loses 1 - exp(-2 pi zeta) = 12 % per impact."""
+    from reducer_fmu import State, simulate
+
+    def run(integ, tol):
+        m = _rattle(integ)
+        st = State.initial(m)
+        st.y[m.n_dof] = 1.0          # a flies into b
+        return simulate(m, 0.2, 1e-3, state=st, tol=tol)
+
+    ref = run("dopri5", 1e-10)
+    impacts = np.sum(np.abs(np.diff(ref.side[:, 1])) > 0) // 2
+    assert impacts >= 3
+    errs, drifts = [], []
+    for tol in (1e-5, 1e-7):
+        r = run("radau", tol)
+        errs.append(np.max(np.abs(r.q - ref.q)))
+        drifts.append(np.max(np.abs(r.energy - r.energy[0])) / r.energy[0])
+    assert drifts[1] < drifts[0] / 30 and errs[1] < errs[0] / 30     # 100x tighter tolerance
+    assert errs[1] < 1e-2 * 2e-3            # below 1 % of the gap after the impacts
+    assert drifts[0] / impacts < 0.1 * (1.0 - math.exp(-2.0 * math.pi * 0.02))
+
+
+def test_radau_workspace_carried_between_steps_changes_nothing_but_cost():
+    """Radau keeps its Jacobian, factorisations and last stages in
+    ``state.work`` between calls; stepping with it and with it cleared before
+    every call (a fresh Jacobian and Newton start each time) both follow a
+    tight DOPRI5 reference through the impacts to 1e-4 of the gap (measured
+    2e-6 and 8e-6 of it), and a copied state starts without it."""
+    from reducer_fmu import State, step
+
     runs = []
-    for keep in (True, False):
+    for integ, tol, keep in (("dopri5", 1e-12, True), ("radau", 1e-8, True), ("radau", 1e-8, False)):
+        m = _rattle(integ)
         st = State.initial(m)
         st.y[m.n_dof] = 1.0
         for _ in range(200):
             if not keep:
                 st.work.clear()
-            assert step(m, st, 1e-4, tol=1e-8) == 0
+            assert step(m, st, 1e-4, tol=tol) == 0
         runs.append(st)
-    assert "core" in runs[0].work and not runs[0].copy().work
-    np.testing.assert_allclose(runs[0].y[:2], runs[1].y[:2], atol=1e-6 * 2e-3)
+    ref, kept, cleared = runs
+    assert "core" in kept.work and not kept.copy().work
+    for st in (kept, cleared):
+        np.testing.assert_allclose(st.y[:2], ref.y[:2], atol=1e-4 * 2e-3)
 
 
 def test_static_equilibrium_far_from_the_origin_converges_at_floating_point_resolution():

@@ -271,11 +271,9 @@ def test_every_reducer_returns_early_at_contacts_and_continues_exactly(spec, fmi
     """Every reducer's bench settled under its load, then the load reversed:
     with earlyReturnAllowed the 10 ms doStep returns at contacts changing
     side (the explicit, Rosenbrock and Radau integrators alike), and
-    continuing to the step's end gives the uninterrupted run's outputs: bit
-    for bit with DOPRI5 and ROS2; with Radau IIA, whose Newton iteration
-    restarts at the return, within the integration error (at most three
-    times the uninterrupted run's own distance from a run at 1/100 of the
-    tolerance). modelDescription declares mightReturnEarlyFromDoStep."""
+    continuing to the step's end gives the uninterrupted run's outputs bit
+    for bit: a call that continues the last one takes the uninterrupted
+    run's steps. modelDescription declares mightReturnEarlyFromDoStep."""
     path = fmi3_fmus[spec.name]
     with zipfile.ZipFile(path) as zf:
         root = ET.fromstring(zf.read("modelDescription.xml"))
@@ -301,17 +299,7 @@ def test_every_reducer_returns_early_at_contacts_and_continues_exactly(spec, fmi
             early += e
         assert early >= 1
         got, ref = (np.array(s.getFloat64([vr[n] for n in names])) for s in (a, b))
-        if spec.build({}).method != "radau":
-            assert list(got) == list(ref)
-        else:
-            fine, _ = _bench_instance(path, d, False, load, tolerance=spec.default_tol / 100.0)
-            for k in range(20):
-                fine.doStep(k * 1e-3, 1e-3)
-            fine.setFloat64([vr["tau_load"]], [-load])
-            fine.doStep(0.02, 0.01)
-            best = np.array(fine.getFloat64([vr[n] for n in names]))
-            fine.freeInstance()
-            assert np.all(np.abs(got - ref) <= 3.0 * np.abs(ref - best) + 1e-12 * np.abs(ref)), (got, ref, best)
+        assert list(got) == list(ref)
     finally:
         a.freeInstance()
         b.freeInstance()

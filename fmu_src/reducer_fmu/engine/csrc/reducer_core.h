@@ -150,15 +150,6 @@ void rc_regions(const rc_model *A, const double *y, const int64_t *elements, int
 int rc_clip_step(double t, double t1, double *h, double h_max, double *h_prop, int *last);
 int rc_trial_step(int64_t n_steps, int64_t max_steps, double *t, double t1, double *h, double h_max,
                   double *h_prop, int *last);
-int64_t rc_changed_elements(const rc_model *A, const double *el_out, const int64_t *reg0, int64_t *reg1,
-                            int64_t *changed);
-void rc_colloc_weights(double th, double *l1, double *l2, double *l3);
-void rc_interpolate(int kind, double th, double h, const double *a0, const double *a1,
-                    const double *a2, const double *a3, double *out, int64_t k_end);
-double rc_locate_switch(const rc_model *A, int kind, double h, const double *a0, const double *a1,
-                        const double *a2, const double *a3, const int64_t *reg0,
-                        const int64_t *changed, int64_t n_changed, double *yh, int64_t *reg1,
-                        double *Qs, double *els);
 
 /* ---- periodic steady state (reducer_periodic.c) ---- */
 enum { RC_PER_OK, RC_PER_NOT_CONVERGED, RC_PER_DIVERGED, RC_PER_NO_MEMORY, RC_PER_BAD_INPUT };
@@ -205,7 +196,8 @@ void rc_radau_reset(rc_radau *w);
 size_t rc_radau_carry_size(const rc_radau *w);
 void rc_radau_carry_save(const rc_radau *w, void *buf);
 void rc_radau_carry_load(rc_radau *w, const void *buf);
-/* As rc_work_stop_at_contact, for rc_radau_advance. */
+/* As rc_work_stop_at_contact, for rc_radau_advance; Radau does not locate
+ * the switch, so that step ends where its error control put it. */
 void rc_radau_stop_at_contact(rc_radau *w, int on);
 /* As rc_advance, with Radau IIA and the carried workspace w. */
 int rc_radau_advance(const rc_model *A, rc_radau *w, double *y, const double *u, double t0, double t1,

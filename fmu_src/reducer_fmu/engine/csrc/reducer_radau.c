@@ -11,8 +11,10 @@
  * - Error estimate: RADAU5's embedded order-3 solution filtered by
  *   (u1/h I - J)^-1 (L-stable: its stiff residue is damped, not reported),
  *   with the deflection and velocity scales of reducer_step.c.
- * - Law-branch switches are located on the collocation polynomial and the
- *   step is redone up to the switch, as in reducer_step.c.
+ * - Law-branch switches (contact side, damper branch, curve segment) are
+ *   kinks of the force, not jumps: they are left to the error control, and a
+ *   step that ends on another branch re-takes the Jacobian there and starts
+ *   the next Newton iteration from the tangent (docs/engine.md, "Events").
  * The complex product and quotient are CPython's formulas, and float ** int is
  * by squaring (the engine's results were first established with them). */
 #include "reducer_core.h"
@@ -76,8 +78,8 @@ struct rc_radau {
     cx *S2;
     int64_t *p1, *p2, *kreg;
     /* scratch */
-    int64_t *free_idx, *reg0, *reg1, *changed;
-    double *b1, *work, *sc, *Qs, *els, *el_out0, *vr;
+    int64_t *free_idx, *reg0;
+    double *b1, *work, *sc, *el_out0, *vr;
     cx *b2, *rc, *dc, *vc;
     int64_t *sv_ptr, *sv_col;   /* the solves' row terms, set with each factorisation (solve_pattern) */
 };
@@ -89,8 +91,8 @@ void rc_radau_free(rc_radau *w)
     if (!w)
         return;
     free(w->Kc); free(w->S1); free(w->Zp); free(w->y_end); free(w->u_end); free(w->S2);
-    free(w->p1); free(w->p2); free(w->kreg); free(w->free_idx); free(w->reg0); free(w->reg1);
-    free(w->changed); free(w->b1); free(w->work); free(w->sc); free(w->Qs); free(w->els);
+    free(w->p1); free(w->p2); free(w->kreg); free(w->free_idx); free(w->reg0);
+    free(w->b1); free(w->work); free(w->sc);
     free(w->el_out0); free(w->b2); free(w->rc); free(w->dc); free(w->vr); free(w->vc);
     free(w->sv_ptr); free(w->sv_col);
     free(w);
@@ -181,24 +183,20 @@ rc_radau *rc_radau_new(const rc_model *A, const double *coef)
     w->kreg = calloc(E + 1, sizeof(int64_t));
     w->free_idx = calloc(F + 1, sizeof(int64_t));
     w->reg0 = calloc(E + 1, sizeof(int64_t));
-    w->reg1 = calloc(E + 1, sizeof(int64_t));
-    w->changed = calloc(E + 1, sizeof(int64_t));
     w->b1 = calloc(F + 1, sizeof(double));
     w->b2 = calloc(F + 1, sizeof(cx));
-    w->work = calloc(16 * M, sizeof(double));
+    w->work = calloc(15 * M, sizeof(double));
     w->rc = calloc(M, sizeof(cx));
     w->dc = calloc(M, sizeof(cx));
     w->sc = calloc(M, sizeof(double));
-    w->Qs = calloc(N + 1, sizeof(double));
-    w->els = calloc(E * RC_N_EL_OUT + 1, sizeof(double));
     w->el_out0 = calloc(E * RC_N_EL_OUT + 1, sizeof(double));
     w->vr = calloc(N + 1, sizeof(double));
     w->vc = calloc(N + 1, sizeof(cx));
     w->sv_ptr = calloc(F + 1, sizeof(int64_t));
     w->sv_col = calloc(F * N + 1, sizeof(int64_t));
     if (!w->Kc || !w->S1 || !w->S2 || !w->Zp || !w->y_end || !w->u_end || !w->p1 || !w->p2 || !w->kreg
-        || !w->vr || !w->vc || !w->sv_ptr || !w->sv_col || !w->free_idx || !w->reg0 || !w->reg1
-        || !w->changed || !w->b1 || !w->b2 || !w->work || !w->rc || !w->dc || !w->sc || !w->Qs || !w->els
+        || !w->vr || !w->vc || !w->sv_ptr || !w->sv_col || !w->free_idx || !w->reg0
+        || !w->b1 || !w->b2 || !w->work || !w->rc || !w->dc || !w->sc
         || !w->el_out0) {
         rc_radau_free(w);
         return NULL;
@@ -452,6 +450,17 @@ static void solve_cx(const rc_model *A, cx lam, const cx *S, const int64_t *piv,
     }
 }
 
+/* Weights of the Radau IIA stages in the collocation polynomial at fraction
+ * th of the step. */
+static void colloc_weights(double th, double *l1, double *l2, double *l3)
+{
+    double c1 = (4.0 - sqrt(6.0)) / 10.0;
+    double c2 = (4.0 + sqrt(6.0)) / 10.0;
+    *l1 = th * (th - c2) * (th - 1.0) / (c1 * (c1 - c2) * (c1 - 1.0));
+    *l2 = th * (th - c1) * (th - 1.0) / (c2 * (c2 - c1) * (c2 - 1.0));
+    *l3 = th * (th - c1) * (th - c2) / ((1.0 - c1) * (1.0 - c2));
+}
+
 static double rms(const double *e, const double *sc, int64_t nc)
 {
     double acc = 0.0;
@@ -476,12 +485,12 @@ int rc_radau_advance(const rc_model *A, rc_radau *w, double *y, const double *u,
     int64_t n = A->n, m = w->m, nc = 2 * n, ne = A->n_el;
     double *meta = w->carry, *Kc = w->Kc, *S1 = w->S1;
     cx *S2 = w->S2, *rc = w->rc, *dc = w->dc;
-    int64_t *kreg = w->kreg, *reg0 = w->reg0, *reg1 = w->reg1;
+    int64_t *kreg = w->kreg, *reg0 = w->reg0;
     double *wk = w->work;
     double *f0 = wk, *P1 = wk + m, *P2 = wk + 2 * m, *P3 = wk + 3 * m, *W1 = wk + 4 * m,
            *W2 = wk + 5 * m, *W3 = wk + 6 * m, *F1 = wk + 7 * m, *F2 = wk + 8 * m, *F3 = wk + 9 * m,
            *yt = wk + 10 * m, *r1 = wk + 11 * m, *d1 = wk + 12 * m, *yn = wk + 13 * m,
-           *yh = wk + 14 * m, *ev = wk + 15 * m;
+           *ev = wk + 14 * m;
     double *Z1 = w->Zp, *Z2 = w->Zp + m, *Z3 = w->Zp + 2 * m;
     size_t mb = (size_t)m * sizeof(double), elb = (size_t)(ne * RC_N_EL_OUT) * sizeof(double);
     int status = RC_OK;
@@ -504,12 +513,7 @@ int rc_radau_advance(const rc_model *A, rc_radau *w, double *y, const double *u,
     double *sc = w->sc;
     for (int64_t i = 0; i < m; i++)
         sc[i] = i < n ? tol * A->pos_scale[i] : (i < 2 * n ? tol * A->vel_scale[i - n] : INFINITY);
-    double eps = 2.2e-16, w_top = 1.0;
-    for (int64_t i = 0; i < n; i++)
-        if (!A->prescribed[i] && A->pos_scale[i] > 0.0)
-            w_top = fmax(w_top, A->vel_scale[i] / A->pos_scale[i]);
-    double h_restart = 0.5 / w_top;
-    int jac_switched = 0;
+    double eps = 2.2e-16;
     double rtoll = 0.1 * pow(tol, 2.0 / 3.0);
     double fnewt = fmax(10.0 * eps / rtoll, fmin(0.03, sqrt(rtoll)));
     if (h <= 0.0)
@@ -517,8 +521,8 @@ int rc_radau_advance(const rc_model *A, rc_radau *w, double *y, const double *u,
     double t = t0;
     int64_t acc = 0, rej = 0;
     double h_next = h;
-    int retry_event = 0, fresh = 1;
-    double h_resume = 0.0, h_fact, faccon;
+    int fresh = 1, first = !(continues && same), rejected = 0;
+    double h_fact, faccon;
     rc_rhs(A, y, u, f0, Q, el_out);
     memcpy(w->el_out0, el_out, elb);
     int same_branches = 1;
@@ -561,7 +565,7 @@ int rc_radau_advance(const rc_model *A, rc_radau *w, double *y, const double *u,
             double q = h / h_prev;
             for (int j = 0; j < 3; j++) {
                 double l1, l2, l3;
-                rc_colloc_weights(1.0 + (j == 0 ? C1 : (j == 1 ? C2 : 1.0)) * q, &l1, &l2, &l3);
+                colloc_weights(1.0 + (j == 0 ? C1 : (j == 1 ? C2 : 1.0)) * q, &l1, &l2, &l3);
                 double *row = j == 0 ? P1 : (j == 1 ? P2 : P3);
                 for (int64_t i = 0; i < m; i++)
                     row[i] = l1 * Z1[i] + l2 * Z2[i] + (l3 - 1.0) * Z3[i];
@@ -656,7 +660,7 @@ int rc_radau_advance(const rc_model *A, rc_radau *w, double *y, const double *u,
             h *= 0.5;
             faccon = 1.0;
             rej++;
-            retry_event = 0;
+            rejected = 1;
             fresh = 0;
             continue;
         }
@@ -666,7 +670,10 @@ int rc_radau_advance(const rc_model *A, rc_radau *w, double *y, const double *u,
         double err = rms(ev, sc, nc);
         for (int64_t i = 0; i < m; i++)
             yn[i] = y[i] + Z3[i];
-        if (err >= 1.0 && (acc == 0 || rej > 0)) {
+        /* RADAU5's second estimate, on the first step of an integration or
+         * after a rejection (a call that continues the last one is not a new
+         * integration: its steps are the uninterrupted run's) */
+        if (err >= 1.0 && (first || rejected)) {
             for (int64_t i = 0; i < m; i++)
                 yt[i] = y[i] + ev[i];
             rc_rhs(A, yt, u, F1, Q, el_out);
@@ -680,77 +687,38 @@ int rc_radau_advance(const rc_model *A, rc_radau *w, double *y, const double *u,
             have_prev = 0;
             h = h * fmax(0.2, fac * pow(err, -0.25));
             rej++;
-            retry_event = 0;
+            rejected = 1;
             fresh = 0;
             continue;
         }
         rc_rhs(A, yn, u, F1, Q, el_out);
-        int64_t n_changed = rc_changed_elements(A, el_out, reg0, reg1, w->changed);
-        if (n_changed > 0) {
-            double hi = rc_locate_switch(A, 1, h, y, Z1, Z2, Z3, reg0, w->changed, n_changed, yh, reg1,
-                                         w->Qs, w->els);
-            if (hi * h > 1e-12 && (1.0 - hi) * h > 1e-12) {
-                if (!retry_event)
-                    h_resume = h_prop;
-                retry_event = 1;
-                have_prev = 0;
-                h = hi * h;
-                rej++;
-                fresh = 0;
-                continue;
-            }
-            if (hi * h <= 1e-12 && !jac_switched) {
-                rc_interpolate(1, hi, h, y, Z1, Z2, Z3, yh, 2 * n);
-                for (int64_t i = 2 * n; i < m; i++)
-                    yh[i] = y[i];
-                double p[3];
-                rc_internal_forces(A, yh, w->Qs, w->els, p);
-                for (int64_t e = 0; e < ne; e++)
-                    reg0[e] = (int64_t)w->els[e * RC_N_EL_OUT + RC_EL_REGION];
-                rc_elastic_stiffness(A, yh, w->els, Kc);
-                memcpy(kreg, reg0, (size_t)ne * sizeof(int64_t));
-                h_fact = -1.0;
-                faccon = 1.0;
-                have_prev = 0;
-                jac_switched = 1;
-                rej++;
-                fresh = 0;
-                continue;
-            }
+        int changed = 0, contact = 0;   /* a law changed branch / a contact changed side */
+        for (int64_t e = 0; e < ne; e++) {
+            int64_t r = (int64_t)el_out[e * RC_N_EL_OUT + RC_EL_REGION];
+            changed |= r != reg0[e];
+            reg0[e] = r;
+            contact |= el_out[e * RC_N_EL_OUT + RC_EL_SIDE] != w->el_out0[e * RC_N_EL_OUT + RC_EL_SIDE];
         }
-        jac_switched = 0;
-        have_prev = n_changed == 0;
+        contact &= w->stop_at_contact;
+        have_prev = !changed;
         h_prev = h;
         t = last ? t1 : t + h;
         memcpy(y, yn, mb);
         memcpy(f0, F1, mb);
         acc++;
+        first = rejected = 0;
         fresh = 1;
-        int contact = 0;    /* a contact changed side in this step: it ends at the located switch */
-        for (int64_t e = 0; e < ne; e++) {
-            reg0[e] = (int64_t)el_out[e * RC_N_EL_OUT + RC_EL_REGION];
-            contact |= el_out[e * RC_N_EL_OUT + RC_EL_SIDE] != w->el_out0[e * RC_N_EL_OUT + RC_EL_SIDE];
-        }
-        contact &= w->stop_at_contact;
         memcpy(w->el_out0, el_out, elb);
-        if (n_changed > 0 || theta > THETA_JAC) {
+        if (changed || theta > THETA_JAC) {
             rc_elastic_stiffness(A, y, w->el_out0, Kc);
             memcpy(kreg, reg0, (size_t)ne * sizeof(int64_t));
             h_fact = -1.0;
-            if (n_changed > 0)
+            if (changed)
                 faccon = 1.0;
         }
         double hnew = h * fmin(5.0, fmax(0.2, fac * pow(err, -0.25)));
         if (h_fact > 0.0 && 1.0 <= hnew / h && hnew / h <= 1.2)
             hnew = h;
-        if (retry_event) {
-            retry_event = 0;
-            h = fmin(h_resume, h_restart);
-            h_next = h;
-            if (last || contact)
-                break;
-            continue;
-        }
         if (last) {
             h_next = fmax(h_prop, hnew);
             break;

@@ -234,7 +234,7 @@ int rc_trial_step(int64_t n_steps, int64_t max_steps, double *t, double t1, doub
 
 /* The branches reg1 of every element from el_out; the elements whose branch
  * differs from reg0 go to changed. Returns their count. */
-int64_t rc_changed_elements(const rc_model *A, const double *el_out, const int64_t *reg0, int64_t *reg1,
+static int64_t changed_elements(const rc_model *A, const double *el_out, const int64_t *reg0, int64_t *reg1,
                             int64_t *changed)
 {
     int64_t k = 0;
@@ -246,49 +246,31 @@ int64_t rc_changed_elements(const rc_model *A, const double *el_out, const int64
     return k;
 }
 
-/* Weights of the Radau IIA stages in the collocation polynomial at fraction
- * th of the step. */
-void rc_colloc_weights(double th, double *l1, double *l2, double *l3)
+/* The step's cubic Hermite interpolant (y0, f0, y1, f1) at fraction th, first
+ * k_end components. */
+static void interpolate(double th, double h, const double *y0, const double *f0, const double *y1,
+                        const double *f1, double *out, int64_t k_end)
 {
-    double c1 = (4.0 - sqrt(6.0)) / 10.0;
-    double c2 = (4.0 + sqrt(6.0)) / 10.0;
-    *l1 = th * (th - c2) * (th - 1.0) / (c1 * (c1 - c2) * (c1 - 1.0));
-    *l2 = th * (th - c1) * (th - 1.0) / (c2 * (c2 - c1) * (c2 - 1.0));
-    *l3 = th * (th - c1) * (th - c2) / ((1.0 - c1) * (1.0 - c2));
-}
-
-/* The step's interpolant at fraction th, first k_end components: kind 0 cubic
- * Hermite (y0, f(y0), y1, f(y1)), kind 1 the Radau collocation polynomial
- * (y0 and the stage increments Z1..Z3). */
-void rc_interpolate(int kind, double th, double h, const double *a0, const double *a1,
-                    const double *a2, const double *a3, double *out, int64_t k_end)
-{
-    if (kind == 0) {
-        double h00 = (1 + 2 * th) * ((1 - th) * (1 - th));
-        double h10 = th * ((1 - th) * (1 - th));
-        double h01 = th * th * (3 - 2 * th);
-        double h11 = th * th * (th - 1);
-        for (int64_t i = 0; i < k_end; i++)
-            out[i] = h00 * a0[i] + h10 * h * a1[i] + h01 * a2[i] + h11 * h * a3[i];
-        return;
-    }
-    double l1, l2, l3;
-    rc_colloc_weights(th, &l1, &l2, &l3);
+    double h00 = (1 + 2 * th) * ((1 - th) * (1 - th));
+    double h10 = th * ((1 - th) * (1 - th));
+    double h01 = th * th * (3 - 2 * th);
+    double h11 = th * th * (th - 1);
     for (int64_t i = 0; i < k_end; i++)
-        out[i] = a0[i] + l1 * a1[i] + l2 * a2[i] + l3 * a3[i];
+        out[i] = h00 * y0[i] + h10 * h * f0[i] + h01 * y1[i] + h11 * h * f1[i];
 }
 
 /* Fraction of the step at which the first of the changed elements leaves its
- * branch reg0, by bisection on the step's interpolant to 1e-12 of the step. */
-double rc_locate_switch(const rc_model *A, int kind, double h, const double *a0, const double *a1,
-                        const double *a2, const double *a3, const int64_t *reg0,
-                        const int64_t *changed, int64_t n_changed, double *yh, int64_t *reg1,
-                        double *Qs, double *els)
+ * branch reg0, by bisection on the step's cubic Hermite interpolant (y0, f0,
+ * y1, f1) to 1e-12 of the step. */
+static double locate_switch(const rc_model *A, double h, const double *y0, const double *f0,
+                            const double *y1, const double *f1, const int64_t *reg0,
+                            const int64_t *changed, int64_t n_changed, double *yh, int64_t *reg1,
+                            double *Qs, double *els)
 {
     double lo = 0.0, hi = 1.0;
     while (hi - lo > 1e-12) {
         double th = 0.5 * (lo + hi);
-        rc_interpolate(kind, th, h, a0, a1, a2, a3, yh, 2 * A->n);
+        interpolate(th, h, y0, f0, y1, f1, yh, 2 * A->n);
         rc_regions(A, yh, changed, n_changed, reg1, Qs, els);
         int same = 1;
         for (int64_t k = 0; k < n_changed; k++) {
@@ -372,10 +354,10 @@ int rc_advance(const rc_model *A, rc_work *w_in, double *y, const double *u, dou
             continue;
         }
         if (err <= 1.0) {
-            int64_t n_changed = rc_changed_elements(A, el_out, reg0, reg1, w->changed);
+            int64_t n_changed = changed_elements(A, el_out, reg0, reg1, w->changed);
             if (n_changed > 0) {
-                double hi = rc_locate_switch(A, 0, h, y, k1, yn, k7, reg0, w->changed, n_changed,
-                                             w->yh, reg1, w->Qs, w->els);
+                double hi = locate_switch(A, h, y, k1, yn, k7, reg0, w->changed, n_changed,
+                                          w->yh, reg1, w->Qs, w->els);
                 if (hi * h > 1e-12 && (1.0 - hi) * h > 1e-12) {
                     if (!retry_event)
                         h_resume = h_prop;
