@@ -140,3 +140,37 @@ def test_the_tunables_recompute_the_model_the_builder_lays_out(name, factor):
         assert np.abs(a[fin] - b[fin]).max(initial=0.0) <= 1e-9 * size, field
         changed += not np.array_equal(a, built.packed[0][off:off + n])
     assert changed >= 5          # the scales and J_load did change the model
+
+
+@pytest.mark.parametrize("name", [s.name for s in reducers.all_specs()])
+def test_a_loaded_start_in_the_interface_coupling_holds_the_flange_at_the_link(name):
+    """start_loaded = 1 with torque in and the link inside the FMU (drive_mode
+    0, load_mode 2: both ends free): the flange is held at phi_out for the
+    static equilibrium, so the start is the motion
+    coupling's (load_mode 0: flange prescribed) bit for bit, the reducer wound
+    up under the motor torque. With the link's torque balancing the lever
+    rule the output torque then stays within 1 % of the load over 10 ms,
+    where the unloaded start's load step swings it by tens of percent."""
+    spec = reducers.get(name)
+    T = 0.5 * spec.default_load_nm / abs(spec.build({}).ratio)
+    states, spans = {}, {}
+    for lm, sl in ((0, 1), (2, 1), (2, 0)):
+        m = spec.build({"drive_mode": 0, "load_mode": lm, "start_loaded": sl})
+        log = []
+        c = cosim.Cosim(cosim.CosimModel(built_model_bytes(spec, m, SOLVER)), lambda st, msg: log.append(msg))
+        k = c.model.index
+        c.set(k["tau_in"], T)
+        c.set(k["phi_out"], 0.3)
+        c.set(k["w_out"], 0.0)
+        if lm == 2:
+            c.set(k["tau_link"], -T * m.ratio)
+        assert c.init() == cosim.OK, log
+        states[lm, sl] = c.y[:2 * m.n_dof].copy()
+        if lm == 2:
+            tau = []
+            for i in range(100):
+                assert c.step(i * 1e-4, 1e-4) == cosim.OK, log
+                tau.append(c.get(k["tau_out"]))
+            spans[sl] = np.ptp(tau) / abs(T * m.ratio)
+    assert list(states[2, 1]) == list(states[0, 1])
+    assert spans[1] < 0.01 and spans[0] > 0.2

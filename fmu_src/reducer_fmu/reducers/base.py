@@ -35,7 +35,8 @@ CONTRACT_PARAMS = (
           lo=0, hi=2, integer=True),
     Param("start_loaded", 0, "", "0: start at the rigid assembly position (the load steps on at "
           "t = 0); 1: start from the static equilibrium under the inputs at the start "
-          "(meshes and bearings already deflected: no load-step transient); 2: start from the "
+          "(meshes and bearings already deflected: no load-step transient; with drive_mode 0 and "
+          "load_mode 2 the flange held at phi_out, the reducer wound up under tau_in); 2: start from the "
           "bench's periodic steady state at w_in_ref and tau_load (drive_mode 1, load_mode 1: "
           "shooting over one input revolution from the static equilibrium, docs/fmu-contract.md)",
           "FMU option", lo=0, hi=2, integer=True),

@@ -499,8 +499,22 @@ int rcs_init(rcs_inst *c)
     if (c->s.mode[MODE_START]) {    /* start from the static equilibrium under the inputs (1 and 2) */
         int64_t it;
         double worst;
-        int st = rc_static_equilibrium(&c->A, c->y, c->u, m->n_orb, m->orb, RC_EQ_MAX_ITER, RC_EQ_RTOL,
+        /* torque in, link inside (drive_mode 0, load_mode 2): both ends are
+         * free, a rigid-body mode; the flange is held at phi_out for the
+         * equilibrium, so the reducer starts wound up under tau_in */
+        rc_model B = c->A;
+        int64_t *held = NULL;
+        if (m->drive_mode == 0 && m->load_mode == 2) {
+            held = malloc((size_t)n * sizeof(int64_t));
+            if (!held)
+                return RCS_FATAL;
+            memcpy(held, c->A.prescribed, (size_t)n * sizeof(int64_t));
+            held[m->i_fl] = 1;
+            B.prescribed = held;
+        }
+        int st = rc_static_equilibrium(&B, c->y, c->u, m->n_orb, m->orb, RC_EQ_MAX_ITER, RC_EQ_RTOL,
                                        &it, &worst);
+        free(held);
         if (st != RC_EQ_OK) {
             int vr = var_of(c, RCS_ROLE_MODE, MODE_START);
             if (st == RC_EQ_SINGULAR)
