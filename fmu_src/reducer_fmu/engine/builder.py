@@ -552,6 +552,7 @@ class ModelBuilder:
             hy_el=i64([k for k, e in enumerate(self._els) if e.get("hys", 0.0) > 0.0]),
             hy_w=f64([e["hys"] for e in self._els if e.get("hys", 0.0) > 0.0]),
             fr_ts=f64([f[4] for f in self._fric]), fr_us=f64([f[5] for f in self._fric]),
+            rp_cph=np.cos(f64([r[3] for r in ripple])), rp_sph=np.sin(f64([r[3] for r in ripple])),
         )
         for name, field, i, coef in self._tp:
             if getattr(A, field)[i] != coef * self._tp_values[name]:

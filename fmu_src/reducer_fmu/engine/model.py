@@ -151,6 +151,9 @@ class ModelArrays(NamedTuple):
     # Stribeck breakaway of each friction: the Coulomb torque rises by fr_ts toward standstill
     fr_ts: np.ndarray         # [n_fr] breakaway torque above the Coulomb one [N*m or N]
     fr_us: np.ndarray         # [n_fr] Stribeck speed of that rise [rad/s or m/s]
+    # derived from rp_ph: the kernel forms cos(k x + ph) from cos(k x), sin(k x) by these
+    rp_cph: np.ndarray        # [n_rp] cos(rp_ph)
+    rp_sph: np.ndarray        # [n_rp] sin(rp_ph)
 
 
 @dataclass(frozen=True)

@@ -457,6 +457,46 @@ static orbit_geo orbit_geometry(const rc_model *A, int64_t e, const double *y, i
     return g;
 }
 
+/* The stiffness ripple of element e at phase psi (rate psid): kscale = 1 +
+ * sum amp cos(order psi + ph), kdot its rate. A term whose order is k times
+ * the element's first order (k = 1 .. RP_HARM) takes cos and sin of k x from
+ * those of x = first order x psi by the angle-sum recurrence, and the phase
+ * by the model's rp_cph, rp_sph: one sine and cosine per element instead of
+ * per harmonic; rounding grows as k x 1e-16. */
+#define RP_HARM 32
+static void ripple(const rc_model *A, int64_t e, double psi, double psid, double *kscale, double *kdot)
+{
+    int64_t r0 = A->el_rp_ptr[e], r1 = A->el_rp_ptr[e + 1];
+    double base = A->rp_order[r0], ck[RP_HARM + 1], sk[RP_HARM + 1];
+    int top = 0;
+    for (int64_t r = r0; r < r1; r++) {
+        double amp = A->rp_amp[r], order = A->rp_order[r];
+        if (amp == 0.0)
+            continue;
+        double q = base != 0.0 ? order / base : 0.0, c, sn;
+        if (q >= 1.0 && q <= RP_HARM && q == floor(q)) {
+            int k = (int)q;
+            if (top == 0) {
+                ck[1] = cos(base * psi);
+                sk[1] = sin(base * psi);
+                top = 1;
+            }
+            for (; top < k; top++) {
+                ck[top + 1] = ck[top] * ck[1] - sk[top] * sk[1];
+                sk[top + 1] = sk[top] * ck[1] + ck[top] * sk[1];
+            }
+            c = ck[k] * A->rp_cph[r] - sk[k] * A->rp_sph[r];
+            sn = sk[k] * A->rp_cph[r] + ck[k] * A->rp_sph[r];
+        } else {
+            double arg = order * psi + A->rp_ph[r];
+            c = cos(arg);
+            sn = sin(arg);
+        }
+        *kscale += amp * c;
+        *kdot -= amp * order * sn * psid;
+    }
+}
+
 static void orbit_mesh(const rc_model *A, int64_t e, const double *y, int64_t n, double *Q,
                        double *el_out, double *pd, double *pp)
 {
@@ -475,13 +515,7 @@ static void orbit_mesh(const rc_model *A, int64_t e, const double *y, int64_t n,
         double psi, psid;
         combination(A, A->el_phase[e], y, n, &psi, &psid);
         psi += zb * g.rel;
-        for (int64_t r = A->el_rp_ptr[e]; r < A->el_rp_ptr[e + 1]; r++) {
-            if (A->rp_amp[r] == 0.0)
-                continue;
-            double arg = A->rp_order[r] * psi + A->rp_ph[r];
-            kscale += A->rp_amp[r] * cos(arg);
-            kdot -= A->rp_amp[r] * A->rp_order[r] * sin(arg) * psid;
-        }
+        ripple(A, e, psi, psid, &kscale, &kdot);
     }
     double d = A->el_e0[e] + c_rb * g.beta;
     double dd = c_rb * g.bd;
@@ -551,18 +585,10 @@ static void linear_element(const rc_model *A, int64_t e, const double *y, int64_
                            double *el_out, double *pd, double *pp)
 {
     double kscale = 1.0, kdot = 0.0;
-    double psi = 0.0, psid = 0.0;
-    int have_phase = 0;
-    for (int64_t r = A->el_rp_ptr[e]; r < A->el_rp_ptr[e + 1]; r++) {
-        if (A->rp_amp[r] == 0.0)
-            continue;
-        if (!have_phase) {
-            combination(A, A->el_phase[e], y, n, &psi, &psid);
-            have_phase = 1;
-        }
-        double arg = A->rp_order[r] * psi + A->rp_ph[r];
-        kscale += A->rp_amp[r] * cos(arg);
-        kdot -= A->rp_amp[r] * A->rp_order[r] * sin(arg) * psid;
+    if (A->el_rp_ptr[e + 1] > A->el_rp_ptr[e]) {
+        double psi, psid;
+        combination(A, A->el_phase[e], y, n, &psi, &psid);
+        ripple(A, e, psi, psid, &kscale, &kdot);
     }
     double d = A->el_e0[e], dd = 0.0, unused = 0.0;
     double grad[TE_KEEP];
