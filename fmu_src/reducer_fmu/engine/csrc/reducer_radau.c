@@ -242,13 +242,15 @@ void rc_lu(double *S, int64_t n, int64_t *piv)
     }
 }
 
+/* Complex LU with partial pivoting, the pivot the largest |re| + |im| of the
+ * column (LAPACK's izamax measure: no modulus, so no hypot per entry). */
 static void lu_cx(cx *S, int64_t n, int64_t *piv)
 {
     for (int64_t k = 0; k < n; k++) {
         int64_t p = k;
-        double big = hypot(S[k * n + k].re, S[k * n + k].im);
+        double big = fabs(S[k * n + k].re) + fabs(S[k * n + k].im);
         for (int64_t i = k + 1; i < n; i++) {
-            double a = hypot(S[i * n + k].re, S[i * n + k].im);
+            double a = fabs(S[i * n + k].re) + fabs(S[i * n + k].im);
             if (a > big) {
                 big = a;
                 p = i;
