@@ -266,6 +266,36 @@ def test_early_return_at_the_backlash_impact_and_continuing_repeats_the_run(fmi3
         b.freeInstance()
 
 
+def test_a_deflection_crossing_zero_without_a_gap_is_no_early_return(fmi3_fmus, tmp_path):
+    """The compact reducer without backlash (backlash_scale 0: its mesh a
+    spring without a gap) under the same brake reversal: the mesh deflection
+    changes sign, but nothing can leave contact, so doStep never returns
+    early; with the backlash the same run returns twice (the test above)."""
+    from fmpy import read_model_description
+    from fmpy.fmi3 import FMU3Slave
+    path = fmi3_fmus["compact"]
+    d = extract(str(path), unzipdir=str(tmp_path))
+    md = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    s = FMU3Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="t")
+    s.instantiate(earlyReturnAllowed=True)
+    try:
+        s.setInt32([vr["drive_mode"], vr["load_mode"], vr["start_loaded"]], [1, 1, 1])
+        s.setFloat64([vr["w_in_ref"], vr["tau_load"], vr["backlash_scale"]], [10.0, 5.0, 0.0])
+        s.enterInitializationMode(startTime=0.0)
+        s.exitInitializationMode()
+        d0 = s.getFloat64([vr["mesh_deflection"]])[0]
+        s.setFloat64([vr["tau_load"]], [-5.0])
+        t, early = 0.0, 0
+        while t < 0.01:
+            _, _, e, t = s.doStep(t, 0.01 - t)
+            early += e
+        assert d0 > 0.0 > s.getFloat64([vr["mesh_deflection"]])[0]
+        assert early == 0
+    finally:
+        s.freeInstance()
+
+
 @pytest.mark.parametrize("spec", SPECS, ids=[s.name for s in SPECS])
 def test_every_reducer_returns_early_at_contacts_and_continues_exactly(spec, fmi3_fmus, tmp_path):
     """Every reducer's bench settled under its load, then the load reversed:

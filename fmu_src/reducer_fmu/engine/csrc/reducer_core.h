@@ -147,6 +147,13 @@ int rc_advance(const rc_model *A, rc_work *w, double *y, const double *u, double
 /* ---- shared by the step loops (reducer_step.c, reducer_radau.c) ---- */
 void rc_regions(const rc_model *A, const double *y, const int64_t *elements, int64_t n_elements,
                 int64_t *out, double *Q, double *el_out);
+/* 1 if element e can leave contact (a gap, a clearance or a flank): its
+ * RC_EL_SIDE changing is a contact event. A linear element without a gap
+ * reports the sign of its deflection there, which is not one. */
+static inline int rc_has_contact(const rc_model *A, int64_t e)
+{
+    return A->el_kind[e] != RC_KIND_LINEAR || A->el_gap[e] > 0.0;
+}
 int rc_clip_step(double t, double t1, double *h, double h_max, double *h_prop, int *last);
 int rc_trial_step(int64_t n_steps, int64_t max_steps, double *t, double t1, double *h, double h_max,
                   double *h_prop, int *last);

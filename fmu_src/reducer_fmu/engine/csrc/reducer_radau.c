@@ -699,7 +699,8 @@ int rc_radau_advance(const rc_model *A, rc_radau *w, double *y, const double *u,
             int64_t r = (int64_t)el_out[e * RC_N_EL_OUT + RC_EL_REGION];
             changed |= r != reg0[e];
             reg0[e] = r;
-            contact |= el_out[e * RC_N_EL_OUT + RC_EL_SIDE] != w->el_out0[e * RC_N_EL_OUT + RC_EL_SIDE];
+            contact |= el_out[e * RC_N_EL_OUT + RC_EL_SIDE] != w->el_out0[e * RC_N_EL_OUT + RC_EL_SIDE]
+                       && rc_has_contact(A, e);
         }
         contact &= w->stop_at_contact;
         have_prev = !changed;

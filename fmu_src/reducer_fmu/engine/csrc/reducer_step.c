@@ -379,7 +379,7 @@ int rc_advance(const rc_model *A, rc_work *w_in, double *y, const double *u, dou
             for (int64_t e = 0; e < ne; e++) {
                 reg0[e] = (int64_t)el_out[e * RC_N_EL_OUT + RC_EL_REGION];
                 double side = el_out[e * RC_N_EL_OUT + RC_EL_SIDE];
-                contact |= side != w->side0[e];
+                contact |= side != w->side0[e] && rc_has_contact(A, e);
                 w->side0[e] = side;
             }
             contact &= w->stop_at_contact;
