@@ -11,7 +11,6 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define RC_PI 3.141592653589793   /* math.pi */
 #define ELO(e, c) el_out[(e) * RC_N_EL_OUT + (c)]
 
 /* ---- packed buffers ---------------------------------------------------- */

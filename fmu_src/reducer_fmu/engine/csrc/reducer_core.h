@@ -19,6 +19,8 @@
 
 #include "reducer_fields.h"
 
+#define RC_PI 3.141592653589793   /* math.pi */
+
 #define RC_N_EL_OUT 11
 enum { RC_EL_DEFLECTION, RC_EL_FORCE, RC_EL_SIDE, RC_EL_KSCALE, RC_EL_RATE, RC_EL_STIFFNESS,
        RC_EL_REGION, RC_EL_FX, RC_EL_FY, RC_EL_DEPTH, RC_EL_STIFFNESS_NEG };

@@ -442,7 +442,7 @@ static int periodic_start(rcs_inst *c)
         logf_(c, RCS_ERROR, "%s", c->errors + (size_t)vr * MSG);
         return RCS_ERROR;
     }
-    double period = 2.0 * 3.14159265358979323846 / fabs(w_in), res;      /* one input revolution */
+    double period = 2.0 * RC_PI / fabs(w_in), res;      /* one input revolution */
     int64_t it;
     int st = rc_periodic_state(&c->A, c->work, c->radau, c->y, c->u, m->kin, w_in / m->ratio, period,
                                c->s.tol, c->h_max, RC_PER_MAX_ITER, RC_PER_RTOL, &res, &it);

@@ -10,8 +10,6 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define RC_PI_M 3.141592653589793   /* math.pi */
-
 int rc_cholesky(double *S, int64_t nf)
 {
     for (int64_t j = 0; j < nf; j++) {
@@ -144,7 +142,7 @@ int rc_mass_derived(const rc_model *A, const double *K_ff, const double *K_diag,
         }
     }
     *omega_max = nf > 0 ? w : 0.0;
-    *h_max = A->stiff ? 1e-4 : 2.0 * RC_PI_M / fmax(*omega_max, 1e-9) / 4.0;
+    *h_max = A->stiff ? 1e-4 : 2.0 * RC_PI / fmax(*omega_max, 1e-9) / 4.0;
 done:
     free(fr);
     free(L);

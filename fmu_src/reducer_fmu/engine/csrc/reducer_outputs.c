@@ -60,7 +60,7 @@ double rcs_output_eval(const rc_model *A, int64_t kind, const int64_t *ints, int
     }
     case RCS_OUT_ANGLE: {
         /* as Python's float %: the result in [0, 2 pi), +0 for a multiple */
-        double two_pi = 2.0 * 3.141592653589793, r = fmod(y[ints[0]] + reals[0], two_pi);
+        double two_pi = 2.0 * RC_PI, r = fmod(y[ints[0]] + reals[0], two_pi);
         return r == 0.0 ? 0.0 : r < 0.0 ? r + two_pi : r;
     }
     case RCS_OUT_POINT_ACC: {
