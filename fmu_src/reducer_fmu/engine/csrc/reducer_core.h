@@ -1,5 +1,5 @@
-/* reducer_core: the engine's C99 core (kernel, element laws, DOPRI5, ROS2 and
- * Radau IIA with event location, static equilibrium). No dependencies beyond
+/* reducer_core: the engine's C99 core (kernel, element laws, DOPRI5 and ROS2
+ * with event location, Radau IIA, static equilibrium). No dependencies beyond
  * libc and libm.
  *
  * A model is the pair of packed buffers written by engine/layout.py: F
