@@ -300,12 +300,20 @@ static double te_gradient(const rc_model *A, int64_t r, const double *y, int64_t
     return A->te_amp[r] * A->te_order[r] * cos(A->te_order[r] * (psi + shift) + A->te_ph[r]);
 }
 
+/* te_deflection is inlined into its two callers: a call per element and
+ * right-hand side cost the compact's DOPRI5 about 5 % (benchmarks/bench_limit.py) */
+#if defined(__GNUC__)
+#define RC_ALWAYS_INLINE static inline __attribute__((always_inline))
+#else
+#define RC_ALWAYS_INLINE static inline
+#endif
+
 /* The TE terms of element e at shifted phase psi + shift (rate psid +
  * shift_rate): adds te_amp sin(order (psi + shift) + ph) to *d, its rate to
  * *dd and w x each term's gradient to *wsum; keeps the first TE_KEEP
  * gradients in grad for the force pass. Zero-amplitude terms are skipped. */
-static void te_deflection(const rc_model *A, int64_t e, const double *y, int64_t n, double shift,
-                          double shift_rate, double w, double *d, double *dd, double *wsum, double *grad)
+RC_ALWAYS_INLINE void te_deflection(const rc_model *A, int64_t e, const double *y, int64_t n, double shift,
+                                     double shift_rate, double w, double *d, double *dd, double *wsum, double *grad)
 {
     int64_t te0 = A->el_te_ptr[e];
     for (int64_t r = te0; r < A->el_te_ptr[e + 1]; r++) {
@@ -324,7 +332,7 @@ static void te_deflection(const rc_model *A, int64_t e, const double *y, int64_t
 }
 
 static void radial_bearing(const rc_model *A, int64_t e, const double *y, int64_t n, double *Q,
-                           double *el_out, double *pd, double *pp)
+                           double *el_out, double *pd, double *pp, int full)
 {
     double dx = A->el_e0[e], dxd = 0.0, dy, dyd;
     for (int64_t j = A->el_ptr[e]; j < A->el_ptr[e + 1]; j++) {
@@ -368,7 +376,7 @@ static void radial_bearing(const rc_model *A, int64_t e, const double *y, int64_
         fx = side != 0 ? f * dx / r : 0.0;
         fy = side != 0 ? f * dy / r : 0.0;
         p_diss = (f - fc) * rd;
-        region = law_region(s, side, fc, fd, 1, INFINITY, INFINITY);
+        region = full ? law_region(s, side, fc, fd, 1, INFINITY, INFINITY) : 0;
     } else {
         side = 1;
         s = r;
@@ -396,8 +404,10 @@ static void radial_bearing(const rc_model *A, int64_t e, const double *y, int64_
     ELO(e, RC_EL_SIDE) = side;
     ELO(e, RC_EL_KSCALE) = 1.0;
     ELO(e, RC_EL_RATE) = rd;
-    ELO(e, RC_EL_STIFFNESS) = side == 0 ? 0.0 : k;
-    ELO(e, RC_EL_REGION) = region;
+    if (full) {
+        ELO(e, RC_EL_STIFFNESS) = side == 0 ? 0.0 : k;
+        ELO(e, RC_EL_REGION) = region;
+    }
     *pd = p_diss;
     *pp = 0.0;
 }
@@ -497,7 +507,7 @@ static void ripple(const rc_model *A, int64_t e, double psi, double psid, double
 }
 
 static void orbit_mesh(const rc_model *A, int64_t e, const double *y, int64_t n, double *Q,
-                       double *el_out, double *pd, double *pp)
+                       double *el_out, double *pd, double *pp, int full)
 {
     double c_rb = A->el_par[3 * e], zb = A->el_par[3 * e + 2];
     orbit_geo g = orbit_geometry(A, e, y, n);
@@ -571,17 +581,19 @@ static void orbit_mesh(const rc_model *A, int64_t e, const double *y, int64_t n,
     ELO(e, RC_EL_SIDE) = side_p != 0 ? side_p : side_m;
     ELO(e, RC_EL_KSCALE) = kscale;
     ELO(e, RC_EL_RATE) = dd;
-    ELO(e, RC_EL_STIFFNESS) = side_p != 0 ? curve_slope(sp, k1, k2, k3, s1, s2) : 0.0;
-    ELO(e, RC_EL_STIFFNESS_NEG) = side_m != 0 ? curve_slope(sm, k1, k2, k3, s1, s2) : 0.0;
     ELO(e, RC_EL_DEPTH) = w;
-    ELO(e, RC_EL_REGION) = 32 * law_region(sp, side_p, fcp, fdp, 1, s1, s2) +
-        law_region(sm, side_m, fcm, fdm, 1, s1, s2);
+    if (full) {
+        ELO(e, RC_EL_STIFFNESS) = side_p != 0 ? curve_slope(sp, k1, k2, k3, s1, s2) : 0.0;
+        ELO(e, RC_EL_STIFFNESS_NEG) = side_m != 0 ? curve_slope(sm, k1, k2, k3, s1, s2) : 0.0;
+        ELO(e, RC_EL_REGION) = 32 * law_region(sp, side_p, fcp, fdp, 1, s1, s2) +
+            law_region(sm, side_m, fcm, fdm, 1, s1, s2);
+    }
     ELO(e, RC_EL_FX) = frx;
     ELO(e, RC_EL_FY) = fry;
 }
 
 static void linear_element(const rc_model *A, int64_t e, const double *y, int64_t n, double *Q,
-                           double *el_out, double *pd, double *pp)
+                           double *el_out, double *pd, double *pp, int full)
 {
     double kscale = 1.0, kdot = 0.0;
     if (A->el_rp_ptr[e + 1] > A->el_rp_ptr[e]) {
@@ -643,29 +655,32 @@ static void linear_element(const rc_model *A, int64_t e, const double *y, int64_
     ELO(e, RC_EL_SIDE) = side;
     ELO(e, RC_EL_KSCALE) = kscale;
     ELO(e, RC_EL_RATE) = dd;
-    ELO(e, RC_EL_STIFFNESS) = (has_gap && side == 0) ? 0.0 : curve_slope(s, k1, k2, k3, s1, s2);
-    ELO(e, RC_EL_REGION) = law_region(s, side, fc, fd, has_gap, s1, s2);
+    if (full) {
+        ELO(e, RC_EL_STIFFNESS) = (has_gap && side == 0) ? 0.0 : curve_slope(s, k1, k2, k3, s1, s2);
+        ELO(e, RC_EL_REGION) = law_region(s, side, fc, fd, has_gap, s1, s2);
+    }
     ELO(e, RC_EL_FX) = f;
     ELO(e, RC_EL_FY) = 0.0;
 }
 
 static void force_element(const rc_model *A, int64_t e, const double *y, int64_t n, double *Q,
-                          double *el_out, double *pd, double *pp)
+                          double *el_out, double *pd, double *pp, int full)
 {
     int64_t kind = A->el_kind[e];
     if (kind == RC_KIND_RADIAL || kind == RC_KIND_ECCENTRIC)
-        radial_bearing(A, e, y, n, Q, el_out, pd, pp);
+        radial_bearing(A, e, y, n, Q, el_out, pd, pp, full);
     else if (kind == RC_KIND_UNBALANCE) {
         unbalance(A, e, y, n, Q, el_out, y, 0);
         *pd = 0.0;
         *pp = 0.0;
     } else if (kind == RC_KIND_ORBIT_MESH)
-        orbit_mesh(A, e, y, n, Q, el_out, pd, pp);
+        orbit_mesh(A, e, y, n, Q, el_out, pd, pp, full);
     else
-        linear_element(A, e, y, n, Q, el_out, pd, pp);
+        linear_element(A, e, y, n, Q, el_out, pd, pp, full);
 }
 
-void rc_internal_forces(const rc_model *A, const double *y, double *Q, double *el_out, double *p)
+static void internal_forces(const rc_model *A, const double *y, double *Q, double *el_out, double *p,
+                            int full)
 {
     int64_t n = A->n;
     for (int64_t i = 0; i < n; i++)
@@ -673,7 +688,7 @@ void rc_internal_forces(const rc_model *A, const double *y, double *Q, double *e
     double p_diss = 0.0, p_par = 0.0;
     for (int64_t e = 0; e < A->n_el; e++) {
         double pd, pp;
-        force_element(A, e, y, n, Q, el_out, &pd, &pp);
+        force_element(A, e, y, n, Q, el_out, &pd, &pp, full);
         p_diss += pd;
         p_par += pp;
     }
@@ -765,11 +780,17 @@ static void accelerations(const rc_model *A, const double *y, const double *u, c
     }
 }
 
-void rc_rhs(const rc_model *A, const double *y, const double *u, double *dy, double *Q, double *el_out)
+void rc_internal_forces(const rc_model *A, const double *y, double *Q, double *el_out, double *p)
+{
+    internal_forces(A, y, Q, el_out, p, 1);
+}
+
+static void rhs(const rc_model *A, const double *y, const double *u, double *dy, double *Q, double *el_out,
+                int full)
 {
     int64_t n = A->n;
     double p[3];
-    rc_internal_forces(A, y, Q, el_out, p);
+    internal_forces(A, y, Q, el_out, p, full);
     dy[3 * n] = p[0];
     dy[3 * n + 1] = p[1];
     dy[3 * n + 2] = p[2];
@@ -795,6 +816,16 @@ void rc_rhs(const rc_model *A, const double *y, const double *u, double *dy, dou
     }
     if (again)
         accelerations(A, y, u, Q, dy);
+}
+
+void rc_rhs(const rc_model *A, const double *y, const double *u, double *dy, double *Q, double *el_out)
+{
+    rhs(A, y, u, dy, Q, el_out, 1);
+}
+
+void rc_rhs_stage(const rc_model *A, const double *y, const double *u, double *dy, double *Q, double *el_out)
+{
+    rhs(A, y, u, dy, Q, el_out, 0);
 }
 
 double rc_energy(const rc_model *A, const double *y, double *Q, double *el_out)
@@ -938,7 +969,7 @@ void rc_regions(const rc_model *A, const double *y, const int64_t *elements, int
     for (int64_t k = 0; k < n_elements; k++) {
         int64_t e = elements[k];
         double pd, pp;
-        force_element(A, e, y, A->n, Q, el_out, &pd, &pp);
+        force_element(A, e, y, A->n, Q, el_out, &pd, &pp, 1);
         out[e] = (int64_t)ELO(e, RC_EL_REGION);
     }
 }

@@ -81,6 +81,10 @@ double rc_friction_force(double u, double cv, double tc, double ueps, double ts,
 void rc_internal_forces(const rc_model *A, const double *y, double *Q, double *el_out, double *p);
 /* dy = f(y) for external forces u [n]; Q and el_out are left at y. */
 void rc_rhs(const rc_model *A, const double *y, const double *u, double *dy, double *Q, double *el_out);
+/* rc_rhs for an integrator's stage evaluations: el_out's local stiffnesses
+ * (RC_EL_STIFFNESS, RC_EL_STIFFNESS_NEG) and branches (RC_EL_REGION) are
+ * left as they were; the rest of el_out, dy and Q are rc_rhs's. */
+void rc_rhs_stage(const rc_model *A, const double *y, const double *u, double *dy, double *Q, double *el_out);
 /* Kinetic plus potential energy [J]; Q [n] and el_out are scratch. */
 double rc_energy(const rc_model *A, const double *y, double *Q, double *el_out);
 /* Elastic Jacobian -dQ/dq [n][n] from the current local stiffnesses in el_out. */

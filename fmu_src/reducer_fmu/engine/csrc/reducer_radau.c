@@ -607,13 +607,13 @@ static int radau_run(const rc_model *A, rc_radau *w, double *y, const double *u,
         while (newt < NEWTON_MAX) {
             for (int64_t i = 0; i < m; i++)
                 yt[i] = y[i] + Z1[i];
-            rc_rhs(A, yt, u, F1, Q, el_out);
+            rc_rhs_stage(A, yt, u, F1, Q, el_out);
             for (int64_t i = 0; i < m; i++)
                 yt[i] = y[i] + Z2[i];
-            rc_rhs(A, yt, u, F2, Q, el_out);
+            rc_rhs_stage(A, yt, u, F2, Q, el_out);
             for (int64_t i = 0; i < m; i++)
                 yt[i] = y[i] + Z3[i];
-            rc_rhs(A, yt, u, F3, Q, el_out);
+            rc_rhs_stage(A, yt, u, F3, Q, el_out);
             for (int64_t i = 0; i < m; i++) {
                 double g1 = TI11 * F1[i] + TI12 * F2[i] + TI13 * F3[i];
                 double g2 = TI21 * F1[i] + TI22 * F2[i] + TI23 * F3[i];
@@ -689,7 +689,7 @@ static int radau_run(const rc_model *A, rc_radau *w, double *y, const double *u,
         if (err >= 1.0 && (first || rejected)) {
             for (int64_t i = 0; i < m; i++)
                 yt[i] = y[i] + ev[i];
-            rc_rhs(A, yt, u, F1, Q, el_out);
+            rc_rhs_stage(A, yt, u, F1, Q, el_out);
             for (int64_t i = 0; i < m; i++)
                 r1[i] = F1[i] + (DD1 * Z1[i] + DD2 * Z2[i] + DD3 * Z3[i]) / h;
             solve_real(A, lam1, S1, w->p1, Kc, r1, ev, w->b1, w);

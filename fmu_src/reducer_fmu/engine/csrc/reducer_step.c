@@ -90,19 +90,19 @@ static void dopri5_trial(const rc_model *A, const double *y, const double *u, do
            *k6 = w->k[5], *k7 = w->k[6], *yt = w->yt, *yn = w->yn;
     for (int64_t i = 0; i < m; i++)
         yt[i] = y[i] + h * A21 * k1[i];
-    rc_rhs(A, yt, u, k2, Q, el_out);
+    rc_rhs_stage(A, yt, u, k2, Q, el_out);
     for (int64_t i = 0; i < m; i++)
         yt[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i]);
-    rc_rhs(A, yt, u, k3, Q, el_out);
+    rc_rhs_stage(A, yt, u, k3, Q, el_out);
     for (int64_t i = 0; i < m; i++)
         yt[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
-    rc_rhs(A, yt, u, k4, Q, el_out);
+    rc_rhs_stage(A, yt, u, k4, Q, el_out);
     for (int64_t i = 0; i < m; i++)
         yt[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
-    rc_rhs(A, yt, u, k5, Q, el_out);
+    rc_rhs_stage(A, yt, u, k5, Q, el_out);
     for (int64_t i = 0; i < m; i++)
         yt[i] = y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
-    rc_rhs(A, yt, u, k6, Q, el_out);
+    rc_rhs_stage(A, yt, u, k6, Q, el_out);
     for (int64_t i = 0; i < m; i++)
         yn[i] = y[i] + h * (B1 * k1[i] + B3 * k3[i] + B4 * k4[i] + B5 * k5[i] + B6 * k6[i]);
     rc_rhs(A, yn, u, k7, Q, el_out);
@@ -187,7 +187,7 @@ static void ros2_trial(const rc_model *A, const double *y, const double *u, doub
     ros2_w_solve(A, w->L, w->Kc, h * ROS_G, k1, k2, w->wscr, m);
     for (int64_t i = 0; i < m; i++)
         yt[i] = y[i] + h * k2[i];
-    rc_rhs(A, yt, u, k3, Q, el_out);
+    rc_rhs_stage(A, yt, u, k3, Q, el_out);
     for (int64_t i = 0; i < m; i++)
         k3[i] -= 2.0 * k2[i];
     ros2_w_solve(A, w->L, w->Kc, h * ROS_G, k3, k4, w->wscr, m);
