@@ -412,13 +412,13 @@ static void radial_bearing(const rc_model *A, int64_t e, const double *y, int64_
     *pp = 0.0;
 }
 
+/* Unbalance e's forces at its angle's cosine ca and sine sa (the caller's:
+ * rc_rhs's second pass reuses them for the centrifugal terms it replaces). */
 static void unbalance(const rc_model *A, int64_t e, const double *y, int64_t n, double *Q,
-                      double *el_out, const double *acc, int with_acc)
+                      double *el_out, const double *acc, int with_acc, double ca, double sa)
 {
     int64_t th = A->el_ref[3 * e], cx = A->el_ref[3 * e + 1], cy = A->el_ref[3 * e + 2];
     double mr = A->el_par[3 * e];
-    double ang = y[th] + A->el_par[3 * e + 1];
-    double ca = cos(ang), sa = sin(ang);
     double w = y[n + th];
     double fx = mr * w * w * ca;
     double fy = mr * w * w * sa;
@@ -670,7 +670,8 @@ static void force_element(const rc_model *A, int64_t e, const double *y, int64_t
     if (kind == RC_KIND_RADIAL || kind == RC_KIND_ECCENTRIC)
         radial_bearing(A, e, y, n, Q, el_out, pd, pp, full);
     else if (kind == RC_KIND_UNBALANCE) {
-        unbalance(A, e, y, n, Q, el_out, y, 0);
+        double ang = y[A->el_ref[3 * e]] + A->el_par[3 * e + 1];
+        unbalance(A, e, y, n, Q, el_out, y, 0, cos(ang), sin(ang));
         *pd = 0.0;
         *pp = 0.0;
     } else if (kind == RC_KIND_ORBIT_MESH)
@@ -806,12 +807,13 @@ static void rhs(const rc_model *A, const double *y, const double *u, double *dy,
             continue;
         int64_t th = A->el_ref[3 * e], cx = A->el_ref[3 * e + 1], cy = A->el_ref[3 * e + 2];
         double mr = A->el_par[3 * e], ang = y[th] + A->el_par[3 * e + 1];
+        double ca = cos(ang), sa = sin(ang);
         if (cx >= 0) {
             double w = y[n + th];
-            Q[cx] -= mr * w * w * cos(ang);
-            Q[cy] -= mr * w * w * sin(ang);
+            Q[cx] -= mr * w * w * ca;
+            Q[cy] -= mr * w * w * sa;
         }
-        unbalance(A, e, y, n, Q, el_out, dy + n, 1);
+        unbalance(A, e, y, n, Q, el_out, dy + n, 1, ca, sa);
         again = again || cx >= 0;
     }
     if (again)
