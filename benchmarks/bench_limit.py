@@ -12,8 +12,8 @@ engine's error norm and step control, without event location and energy
 accumulators. The engine is timed the way an FMU calls it over one long step
 (one C-core call for the whole second), alternating with the limit (both
 through ctypes) so that a noisy machine loads both alike, and the way the
-Python API is used per 0.1 ms output step. Target (issue #12): the engine
-within 3x of the limit. Printed: best of ``--repeats`` for each, and the
+Python API is used per 0.1 ms output step. Target (issue #26): the engine
+within 2x of the limit. Printed: best of ``--repeats`` for each, and the
 spread of the paired ratios.
 
 Planetary (``--reducer planetary``, or ddr): the reducer's own
@@ -242,7 +242,7 @@ def main():
     print(f"  limit, hand-written C DOPRI5: {lim_steps} steps, {1e3 * lim:.3f} ms "
           f"({1e6 * lim / lim_steps:.2f} us/step)")
     print(f"  engine, one C-core call:      {eng_steps} steps, {1e3 * eng:.3f} ms "
-          f"({1e6 * eng / eng_steps:.2f} us/step) = {eng / lim:.2f}x the limit (target <= 3)")
+          f"({1e6 * eng / eng_steps:.2f} us/step) = {eng / lim:.2f}x the limit (target <= 2)")
     q10, q50, q90 = np.percentile(ratio, [10, 50, 90])
     print(f"  engine / limit of paired runs: median {q50:.2f}x, 10-90 % {q10:.2f}-{q90:.2f}x")
     print(f"  engine, step() per 0.1 ms:    {py_steps} steps, {1e3 * py_wall:.1f} ms "
