@@ -663,6 +663,9 @@ static void linear_element(const rc_model *A, int64_t e, const double *y, int64_
     ELO(e, RC_EL_FY) = 0.0;
 }
 
+/* Element e's forces into Q, its outputs into el_out, its dissipated and
+ * parametric powers into *pd, *pp; with full = 0 (rc_rhs_stage) its local
+ * stiffnesses and branch are not computed and el_out keeps the old ones. */
 static void force_element(const rc_model *A, int64_t e, const double *y, int64_t n, double *Q,
                           double *el_out, double *pd, double *pp, int full)
 {
