@@ -233,6 +233,31 @@ def _compile(spec, joints, mode, values, build_dir, servo=None):
     return spec.compile(), joints, {}, {}, {j: _fmu_path(str(v), build_dir) for j, v in joints.items()}
 
 
+def _started(xml, fix_base, timestep, joints, mode, values, build_dir, servo=None):
+    """(model, data at its first keyframe or qpos0 after mj_forward, joints,
+    plugin drives, contracts, FMU paths): the robot ``xml`` with the reducers
+    attached (_compile)."""
+    spec = robot_spec(xml, fix_base=fix_base)
+    if timestep is not None:
+        spec.option.timestep = float(timestep)
+    m, joints, found, contracts, paths = _compile(spec, joints, mode, values, Path(build_dir), servo)
+    d = mujoco.MjData(m)
+    if m.nkey:
+        mujoco.mj_resetDataKeyframe(m, d, 0)
+    mujoco.mj_forward(m, d)
+    return m, d, joints, found, contracts, paths
+
+
+def _controller(m, d, held, contracts, bandwidth, servo_rate=None):
+    """The PD law of the joints ``held`` (_Controller), each reducer joint's
+    inertias from its contract; sampled at the timestep, or with
+    ``servo_rate`` [Hz] the reducer joints at the drive loop's period."""
+    extra = {j: c["input_inertia"] + c["flange_inertia"] for j, c in contracts.items()}
+    sampling = {j: 1.0 / servo_rate for j in contracts} if servo_rate else None
+    return _Controller(m, d, held, {j: c["input_inertia"] for j, c in contracts.items()}, extra, bandwidth,
+                       float(m.opt.timestep), sampling)
+
+
 def _references(m, d):
     """(hinge and slide joints, their references: the pose in d, moved into
     the joint's range where it lies outside; the joints so moved)."""
@@ -274,16 +299,9 @@ def run_robot(xml, joints: dict, *, mode: str = "plugin", fix_base: bool = False
                          "actuators take drive_mode 2 and their gains in their MJCF config")
     servo_cfg = _servo_config(xml, fix_base, timestep, joints, mode, values, build_dir, bandwidth, servo_rate) \
         if servo else None        # before robot_spec, which changes a given MjSpec
-    spec = robot_spec(xml, fix_base=fix_base)
-    if timestep is not None:
-        spec.option.timestep = float(timestep)
-    m, joints, found, contracts, paths = _compile(spec, joints, mode, values, Path(build_dir),
-                                                  servo_cfg if mode == "plugin" else None)
+    m, d, joints, found, contracts, paths = _started(xml, fix_base, timestep, joints, mode, values, build_dir,
+                                                     servo_cfg if mode == "plugin" else None)
     H = float(m.opt.timestep)
-    d = mujoco.MjData(m)
-    if m.nkey:
-        mujoco.mj_resetDataKeyframe(m, d, 0)
-    mujoco.mj_forward(m, d)
     held, q0, moved = _references(m, d)
     qadr = {n: int(m.jnt_qposadr[m.joint(n).id]) for n in held}
     dadr = {n: int(m.jnt_dofadr[m.joint(n).id]) for n in held}
@@ -306,9 +324,7 @@ def run_robot(xml, joints: dict, *, mode: str = "plugin", fix_base: bool = False
                 drive[j] = PluginDrive(m, found[j])
                 drive[j].read(d)
         ratios = {j: contracts[j]["ratio"] for j in joints}
-        extra = {j: contracts[j]["input_inertia"] + contracts[j]["flange_inertia"] for j in joints}
-        ctl = _Controller(m, d, held, {j: contracts[j]["input_inertia"] for j in joints}, extra, bandwidth, H,
-                          {j: 1.0 / servo_rate for j in joints} if servo else None)
+        ctl = _controller(m, d, held, contracts, bandwidth, servo_rate if servo else None)
         n = int(round(duration / H))
         rec = {j: np.zeros((7, n + 1)) for j in joints}
         act = {j: _motor(m, j) for j in joints} if mode == "fmu" else {}
@@ -393,14 +409,8 @@ def _servo_config(xml, fix_base, timestep, joints, mode, values, build_dir, band
     """{joint: drive_mode 2 settings}: the PD law's gains (_Controller, at the
     loop's sample period) on the motor side, from the robot with the reducers
     attached as torque drives (their inertias and ratios)."""
-    spec = robot_spec(xml if not isinstance(xml, mujoco.MjSpec) else xml.copy(), fix_base=fix_base)
-    if timestep is not None:
-        spec.option.timestep = float(timestep)
-    m, joints, _, contracts, paths = _compile(spec, joints, mode, values, Path(build_dir))
-    d = mujoco.MjData(m)
-    if m.nkey:
-        mujoco.mj_resetDataKeyframe(m, d, 0)
-    mujoco.mj_forward(m, d)
+    m, d, joints, _, contracts, paths = _started(xml.copy() if isinstance(xml, mujoco.MjSpec) else xml, fix_base,
+                                                 timestep, joints, mode, values, build_dir)
     for j in paths:       # FMU mode: the contracts as the run's FMUs give them
         J = link_inertia(m, d, int(m.jnt_dofadr[m.joint(j).id]))
         f = ReducerFMU(paths[j], params=dict(values, load_mode=2, J_load=J), name=f"{j}_probe")
@@ -409,9 +419,7 @@ def _servo_config(xml, fix_base, timestep, joints, mode, values, build_dir, band
         finally:
             f.close()
     held, _, _ = _references(m, d)
-    extra = {j: contracts[j]["input_inertia"] + contracts[j]["flange_inertia"] for j in joints}
-    ctl = _Controller(m, d, held, {j: contracts[j]["input_inertia"] for j in joints}, extra, bandwidth,
-                      float(m.opt.timestep), {j: 1.0 / servo_rate for j in joints})
+    ctl = _controller(m, d, held, contracts, bandwidth, servo_rate)
     out = {}
     for j in joints:
         kp, kd = ctl.gain[j]
