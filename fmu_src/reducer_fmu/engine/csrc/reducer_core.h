@@ -107,6 +107,14 @@ typedef struct { int64_t x, y, crank; double radius, phase; } rc_orbit;
  * upper triangle zeroed; 0 if S is not positive definite (S then partly
  * factored). Also ROS2's factor of M + g h C + (g h)^2 K (reducer_step.c). */
 int rc_cholesky(double *S, int64_t n);
+/* Longest integrator step [s] of a model whose highest natural frequency is
+ * omega_max [rad/s]. Explicit (DOPRI5): a quarter of the fastest period,
+ * inside its stability limit (about 3.3/omega = 0.53 period) so the error
+ * estimate stays meaningful for modes that are barely excited. Implicit
+ * (stiff: Radau IIA, ROS2): 1e-3 s (chosen: longer than the steps their error
+ * control takes at every bench and rattle point measured, docs/engine.md, so
+ * that it, not the bound, sets the step). */
+double rc_step_limit(int stiff, double omega_max);
 /* With A's mass (or mfull) and pos_scale set: the free block of the inverse
  * mass matrix written into minv (n x n; coupled models) and the velocity
  * error scales into vel (n), buffers the caller owns (a model's own minv and
@@ -116,14 +124,6 @@ int rc_cholesky(double *S, int64_t n);
  * (nf x nf) of the stiffness at every element's largest slope and ripple
  * peak; K_diag: its full diagonal (n). Returns 0, 1 if M_ff is not positive
  * definite, -1 without memory. */
-/* Longest integrator step [s] of a model whose highest natural frequency is
- * omega_max [rad/s]. Explicit (DOPRI5): a quarter of the fastest period,
- * inside its stability limit (about 3.3/omega = 0.53 period) so the error
- * estimate stays meaningful for modes that are barely excited. Implicit
- * (stiff: Radau IIA, ROS2): 1e-3 s (chosen: longer than the steps their error
- * control takes at every bench and rattle point measured, docs/engine.md, so
- * that it, not the bound, sets the step). */
-double rc_step_limit(int stiff, double omega_max);
 int rc_mass_derived(const rc_model *A, const double *K_ff, const double *K_diag, double *minv, double *vel,
                     double *omega_max, double *h_max);
 
