@@ -13,6 +13,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
 from reducer_fmu import State, reducers, simulate
+from reducer_fmu.fmu.ports import INPUTS
 
 QUIET = {"ripple": 0.0, "te1_amp": 0.0, "te2_amp": 0.0}   # no parametric excitation
 LOSSLESS = {"efficiency": 1.0, "tau_coulomb": 0.0, "c_viscous": 0.0}
@@ -182,7 +183,7 @@ def set_rejected(inst, **kw):
 
 # The bad-input matrix every FMU shell (pythonfmu, native FMI 2.0, FMI 3.0)
 # runs: one list each, so the shells are held to the same cases.
-INPUT_NAMES = ["tau_in", "phi_out", "w_out", "w_in_ref", "tau_load", "tau_link"]
+INPUT_NAMES = [v.name for v in INPUTS]
 NON_FINITE = [float("nan"), float("inf"), -float("inf")]
 BAD_STEP_SIZES = [0.0, -1e-3, float("nan")]
 TUNABLES_OUT_OF_RANGE = [("tolerance", 0.0), ("tolerance", 0.5), ("max_step", -1.0), ("max_step", 2.0),

@@ -118,7 +118,7 @@ def test_bad_servo_settings_are_refused_by_name():
     with pytest.raises(ValueError, match="servo_rate"):
         run_robot(HUMANOID, {"left_knee": "compact"}, fix_base=True, duration=0.1, servo=True, servo_rate=0.0)
     with pytest.raises(ValueError, match="servo needs the reducer joints named"):
-        run_robot("docs/examples/reducer_pendulum.xml", {}, duration=0.1, servo=True)
+        run_robot(Path(__file__).parents[1] / "docs" / "examples" / "reducer_pendulum.xml", {}, duration=0.1, servo=True)
     with pytest.raises(ValueError, match="with servo the run sets"):
         run_robot(HUMANOID, {"left_knee": "compact"}, fix_base=True, duration=0.1, servo=True,
                   values={"kp_servo": 1.0})
