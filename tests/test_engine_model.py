@@ -393,33 +393,58 @@ def _oscillator(integrator):
     return b.compile(ports={"input": i, "flange": i}, ratio=1.0, integrator=integrator)
 
 
+def _dense_errors(integ, tol):
+    """trajectory() of the oscillator over 3 periods at 1000 outputs: (largest
+    error over the outputs, error at the last output, a step's end, in
+    amplitudes; steps taken)."""
+    from reducer_fmu import State, trajectory
+
+    m = _oscillator(integ)
+    t = np.linspace(0.0, 0.02, 1001)[1:]
+    st = State.initial(m)
+    st.y[0] = 1e-3
+    Y = trajectory(m, st, t, tol=tol)
+    assert st.t == t[-1]
+    e = np.maximum(np.abs(Y[:, 0] - 1e-3 * np.cos(1000.0 * t)) / 1e-3, np.abs(Y[:, 1] + np.sin(1000.0 * t)))
+    return float(e.max()), float(e[-1]), st.n_steps
+
+
 def test_radau_dense_output_follows_the_analytic_oscillation_within_the_tolerance():
     """trajectory() on Radau IIA takes its outputs from the collocation
     polynomial of the step that covers them (1000 outputs over 3 periods,
     about 100-300 steps): every output is within tol of the amplitude of
     q0 cos(w t), and the error falls with the tolerance (order 3 between the
     step points: at least 30x per 100x tolerance; measured 118x)."""
-    from reducer_fmu import State, trajectory
-
-    m = _oscillator("radau")
-    t = np.linspace(0.0, 0.02, 1001)[1:]
     errs = []
     for tol in (1e-5, 1e-7):
-        st = State.initial(m)
-        st.y[0] = 1e-3
-        Y = trajectory(m, st, t, tol=tol)
-        assert st.n_steps < len(t) / 2 and st.t == t[-1]
-        errs.append(max(np.abs(Y[:, 0] - 1e-3 * np.cos(1000.0 * t)).max() / 1e-3,
-                        np.abs(Y[:, 1] + np.sin(1000.0 * t)).max() / 1.0))
-        assert errs[-1] < tol
+        worst, _, n_steps = _dense_errors("radau", tol)
+        assert n_steps < 500 and worst < tol
+        errs.append(worst)
+    assert errs[1] < errs[0] / 30
+
+
+def test_dopri5_dense_output_is_as_accurate_as_its_steps():
+    """trajectory() on DOPRI5 takes its outputs from the continuous extension
+    of the step that covers them (order 4) instead of cutting the steps:
+    about 50-130 steps for 1000 outputs. The outputs between the step points
+    are no less accurate than the steps themselves: the largest error over
+    the outputs is within 2x the error at the last output (a step's end,
+    where the global error has grown longest), and it falls in proportion
+    to the tolerance (DOPRI5's error per unit step control: at least 30x per
+    100x tolerance; measured 105x)."""
+    errs = []
+    for tol in (1e-5, 1e-7):
+        worst, at_end, n_steps = _dense_errors("dopri5", tol)
+        assert n_steps < 200 and worst < 2.0 * at_end
+        errs.append(worst)
     assert errs[1] < errs[0] / 30
 
 
 @pytest.mark.parametrize("integ", ["radau", "dopri5"])
 def test_trajectory_outputs_do_not_change_the_steps(integ):
-    """Radau's dense output does not cut its steps: the end state with 500
+    """The dense outputs do not cut the steps: the end state with 500
     outputs is the one trajectory() and step() reach without them, bit for
-    bit. DOPRI5 ends a step on every output, as step() per output does."""
+    bit, through the rattle's contact events."""
     from reducer_fmu import State, step, trajectory
 
     m = _rattle(integ)
@@ -432,14 +457,8 @@ def test_trajectory_outputs_do_not_change_the_steps(integ):
 
     a, b, c = start(), start(), start()
     Y = trajectory(m, a, t)
-    if integ == "radau":
-        trajectory(m, b, t[-1:])
-        assert step(m, c, t[-1]) == 0
-    else:
-        for k, tk in enumerate(t):
-            assert step(m, b, tk - b.t) == 0
-            assert np.array_equal(Y[k], b.y)
-        c = b
+    trajectory(m, b, t[-1:])
+    assert step(m, c, t[-1]) == 0
     assert np.array_equal(Y[-1], a.y) and np.array_equal(a.y, b.y) and np.array_equal(a.y, c.y)
 
 

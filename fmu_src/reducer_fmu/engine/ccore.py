@@ -113,6 +113,8 @@ def lib():
         L.rc_radau_dense.argtypes = [mp, vp, vp, vp, ctypes.c_double, ctypes.c_int64, vp, vp, ctypes.c_double,
                                      ctypes.c_double, ctypes.c_double, ctypes.c_int64, vp, vp, vp, vp]
         L.rc_radau_dense.restype = ctypes.c_int
+        L.rc_advance_dense.argtypes = L.rc_radau_dense.argtypes
+        L.rc_advance_dense.restype = ctypes.c_int
         for name, nargs in (("rc_curve_force", 6), ("rc_curve_energy", 6), ("rc_curve_slope", 6),
                             ("rc_loss_factor", 5), ("rc_friction_force", 6), ("rc_hysteresis_rate", 4)):
             getattr(L, name).argtypes = [ctypes.c_double] * nargs
@@ -217,19 +219,20 @@ class CoreModel:
 
 
     def dense(self, ws: "Workspace", y, u, t0, t_out, y_out, tol, h, h_max, max_steps, Q, el_out):
-        """Radau IIA from t0 to t_out[-1] with the dense output: y at every
-        t_out (increasing, > t0) into the rows of y_out (len(t_out) x
-        n_state), the steps not cut at the outputs (rc_radau_dense). Returns
-        as :meth:`advance`."""
-        if self.method != "radau":
-            raise ValueError(f"{self.name}: the dense output is Radau IIA's; this model integrates with "
-                             f"{self.method}")
+        """Radau IIA or DOPRI5 from t0 to t_out[-1] with the dense output: y
+        at every t_out (increasing, > t0) into the rows of y_out (len(t_out)
+        x n_state), the steps not cut at the outputs (rc_radau_dense: the
+        collocation polynomial; rc_advance_dense: DOPRI5's continuous
+        extension). Returns as :meth:`advance`."""
+        if self.method not in ("radau", "dopri5"):
+            raise ValueError(f"{self.name}: a dense output is Radau IIA's or DOPRI5's; this model integrates "
+                             f"with {self.method}")
         for a in (t_out, y_out):
             _d(a)
+        fn = lib().rc_radau_dense if self.method == "radau" else lib().rc_advance_dense
         py, pu, pQ, pel = ws.pointers(y, u, Q, el_out)
-        status = lib().rc_radau_dense(self.ref, ws.ptr, py, pu, t0, t_out.size, t_out.ctypes.data,
-                                      y_out.ctypes.data, tol, h, h_max, int(max_steps), pQ, pel, ws.out_ptr,
-                                      ws.counts_ptr)
+        status = fn(self.ref, ws.ptr, py, pu, t0, t_out.size, t_out.ctypes.data, y_out.ctypes.data, tol, h,
+                    h_max, int(max_steps), pQ, pel, ws.out_ptr, ws.counts_ptr)
         if status < 0:
             raise ValueError("t_out must increase from t0")
         return (int(status), float(ws.out[0]), float(ws.out[1]), int(ws.counts[0]),

@@ -80,10 +80,11 @@ def trajectory(model: Model, state: State, times, *, tol: float = DEFAULT_TOL,
     at every time in ``times`` (increasing, after ``state.t``): an array
     ``(len(times), model.n_state)``, as ``solve_ivp``'s ``t_eval``.
 
-    Radau IIA steps over the output times and takes each output from the
-    collocation polynomial of the step that covers it (order 3 between the
-    step's points), so the output rate does not set its steps; DOPRI5 and
-    ROS2 end a step on every output time (as :func:`step` per time). ``tol``,
+    Radau IIA and DOPRI5 step over the output times and take each output
+    from the step that covers it (Radau: its collocation polynomial, order 3
+    between the step's points; DOPRI5: its continuous extension, order 4),
+    so the output rate does not set their steps; ROS2 ends a step on every
+    output time (as :func:`step` per time). ``tol``,
     ``max_steps``, ``h_max`` as for :func:`step`; raises
     :class:`SimulationDiverged` if the integrator fails.
 
@@ -101,7 +102,7 @@ def trajectory(model: Model, state: State, times, *, tol: float = DEFAULT_TOL,
     if not (0.0 < tol < 1.0):
         raise ValueError(f"tol = {tol!r} is outside the allowed range (0, 1)")
     out = np.zeros((times.size, model.n_state))
-    if model.method != "radau":
+    if model.method == "ros2":
         for k, t in enumerate(times):
             status = step(model, state, t - state.t, tol=tol, max_steps=max_steps, h_max=h_max)
             if status:

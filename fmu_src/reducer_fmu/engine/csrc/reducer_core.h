@@ -157,8 +157,20 @@ void rc_work_stop_at_contact(rc_work *w, int on);
 int rc_advance(const rc_model *A, rc_work *w, double *y, const double *u, double t0, double t1,
                double tol, double h, double h_max, int64_t max_steps, double *Q, double *el_out,
                double *out, int64_t *counts);
+/* As rc_advance with DOPRI5 to t1 = t_out[n_out - 1], the steps not cut at
+ * the earlier t_out: the state at each t_out[k] (increasing, > t0) from the
+ * continuous extension of the step that covers it (order 4; the step's own
+ * value at its end) into row k of y_out (n_out x rc_n_state). Contact stops
+ * are not taken. Returns -2 for a stiff (ROS2) model, -1 for a grid that
+ * does not increase from t0, else as rc_advance (rows past a failure are
+ * not written). */
+int rc_advance_dense(const rc_model *A, rc_work *w, double *y, const double *u, double t0, int64_t n_out,
+                     const double *t_out, double *y_out, double tol, double h, double h_max, int64_t max_steps,
+                     double *Q, double *el_out, double *out, int64_t *counts);
 
 /* ---- shared by the step loops (reducer_step.c, reducer_radau.c) ---- */
+/* 1 if an output grid t_out[0..n_out-1] is non-empty and increases from t0. */
+int rc_grid_ok(double t0, int64_t n_out, const double *t_out);
 void rc_regions(const rc_model *A, const double *y, const int64_t *elements, int64_t n_elements,
                 int64_t *out, double *Q, double *el_out);
 /* 1 if element e can leave contact (a gap, a clearance or a flank): its

@@ -806,11 +806,8 @@ int rc_radau_dense(const rc_model *A, rc_radau *w, double *y, const double *u, d
                    const double *t_out, double *y_out, double tol, double h, double h_max, int64_t max_steps,
                    double *Q, double *el_out, double *out, int64_t *counts)
 {
-    if (n_out < 1 || !(t_out[0] > t0))
+    if (!rc_grid_ok(t0, n_out, t_out))
         return -1;
-    for (int64_t k = 1; k < n_out; k++)
-        if (!(t_out[k] > t_out[k - 1]))
-            return -1;
     return radau_run(A, w, y, u, t0, t_out[n_out - 1], tol, h, h_max, max_steps, Q, el_out, out, counts,
                      n_out, t_out, y_out);
 }

@@ -7,7 +7,9 @@
  * and their rates, not on absolute angles and speeds (docs/engine.md,
  * "Integrator and error control"). Steps are limited to h_max and clipped to
  * end at t1; law-branch switches (contact, damper branch, curve segment) are
- * located on the step's cubic Hermite interpolant. */
+ * located on the step's cubic Hermite interpolant. rc_advance_dense fills an
+ * output grid from DOPRI5's continuous extension (Hairer, Norsett & Wanner,
+ * Solving ODEs I, II.6: order 4) without cutting the steps at it. */
 #include "reducer_core.h"
 
 #include <math.h>
@@ -18,7 +20,7 @@
 struct rc_work {
     int64_t n, m, ne;
     int stop_at_contact;      /* rc_advance returns at the first contact side change */
-    double *k[7], *yt, *yn, *yh, *L, *Kc, *wscr, *Qs, *els, *el_out0, *side0;
+    double *k[7], *yt, *yn, *yh, *kd, *L, *Kc, *wscr, *Qs, *els, *el_out0, *side0;
     int64_t *reg0, *reg1, *changed;
     double *block;
     int64_t *iblock;
@@ -31,7 +33,7 @@ rc_work *rc_work_new(const rc_model *A)
         return NULL;
     int64_t n = A->n, m = rc_n_state(A), ne = A->n_el;
     w->n = n; w->m = m; w->ne = ne;
-    size_t nd = 10 * (size_t)m + 2 * (size_t)(n * n) + 2 * (size_t)n + 2 * (size_t)(ne * RC_N_EL_OUT) +
+    size_t nd = 11 * (size_t)m + 2 * (size_t)(n * n) + 2 * (size_t)n + 2 * (size_t)(ne * RC_N_EL_OUT) +
                 (size_t)ne + 1;
     w->block = malloc(nd * sizeof(double));
     w->iblock = malloc((3 * (size_t)ne + 1) * sizeof(int64_t));
@@ -44,6 +46,7 @@ rc_work *rc_work_new(const rc_model *A)
     w->yt = p; p += m;
     w->yn = p; p += m;
     w->yh = p; p += m;
+    w->kd = p; p += m;
     w->L = p; p += n * n;
     w->Kc = p; p += n * n;
     w->wscr = p; p += n;
@@ -81,9 +84,13 @@ static const double B1 = 35.0 / 384.0, B3 = 500.0 / 1113.0, B4 = 125.0 / 192.0,
                     B5 = -2187.0 / 6784.0, B6 = 11.0 / 84.0;
 static const double E1 = 71.0 / 57600.0, E3 = -71.0 / 16695.0, E4 = 71.0 / 1920.0,
                     E5 = -17253.0 / 339200.0, E6 = 22.0 / 525.0, E7 = -1.0 / 40.0;
+/* the continuous extension's fifth coefficient (Hairer's DOPRI5 code, CONTD5) */
+static const double D1 = -12715105075.0 / 11282082432.0, D3 = 87487479700.0 / 32700410799.0,
+                    D4 = -10690763975.0 / 1880347072.0, D5 = 701980252875.0 / 199316789632.0,
+                    D6 = -1453857185.0 / 822651844.0, D7 = 69997945.0 / 29380423.0;
 
 static void dopri5_trial(const rc_model *A, const double *y, const double *u, double h, rc_work *w,
-                         double *Q, double *el_out, int64_t nc)
+                         double *Q, double *el_out, int64_t nc, int dense)
 {
     int64_t m = w->m;
     double *k1 = w->k[0], *k2 = w->k[1], *k3 = w->k[2], *k4 = w->k[3], *k5 = w->k[4],
@@ -106,6 +113,9 @@ static void dopri5_trial(const rc_model *A, const double *y, const double *u, do
     for (int64_t i = 0; i < m; i++)
         yn[i] = y[i] + h * (B1 * k1[i] + B3 * k3[i] + B4 * k4[i] + B5 * k5[i] + B6 * k6[i]);
     rc_rhs(A, yn, u, k7, Q, el_out);
+    if (dense)
+        for (int64_t i = 0; i < m; i++)
+            w->kd[i] = h * (D1 * k1[i] + D3 * k3[i] + D4 * k4[i] + D5 * k5[i] + D6 * k6[i] + D7 * k7[i]);
     for (int64_t i = 0; i < nc; i++)
         k6[i] = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
     for (int64_t i = 3 * A->n + 3; i < m; i++)     /* the hysteresis forces' error estimates */
@@ -216,6 +226,16 @@ int rc_clip_step(double t, double t1, double *h, double h_max, double *h_prop, i
     return 0;
 }
 
+int rc_grid_ok(double t0, int64_t n_out, const double *t_out)
+{
+    if (n_out < 1 || !(t_out[0] > t0))
+        return 0;
+    for (int64_t k = 1; k < n_out; k++)
+        if (!(t_out[k] > t_out[k - 1]))
+            return 0;
+    return 1;
+}
+
 /* Before each trial step of a loop: the step budget, then the step clipped
  * to end exactly at t1 (rc_clip_step). Returns 0 to take the trial step, -1
  * when the interval is done (t set to t1), or the failure status. */
@@ -286,9 +306,21 @@ static double locate_switch(const rc_model *A, double h, const double *y0, const
     return hi;
 }
 
-int rc_advance(const rc_model *A, rc_work *w_in, double *y, const double *u, double t0, double t1,
-               double tol, double h, double h_max, int64_t max_steps, double *Q, double *el_out,
-               double *out, int64_t *counts)
+/* The state at fraction th of an accepted DOPRI5 step from y0 (slope f0) to
+ * y1 (slope f1), kd its continuous extension's fifth term, into out. */
+static void dopri5_dense(double th, double h, const double *y0, const double *f0, const double *y1,
+                         const double *f1, const double *kd, double *out, int64_t m)
+{
+    double th1 = 1.0 - th;
+    for (int64_t i = 0; i < m; i++) {
+        double dy = y1[i] - y0[i], b = h * f0[i] - dy;
+        out[i] = y0[i] + th * (dy + th1 * (b + th * ((dy - h * f1[i] - b) + th1 * kd[i])));
+    }
+}
+
+static int explicit_run(const rc_model *A, rc_work *w_in, double *y, const double *u, double t0, double t1,
+                        double tol, double h, double h_max, int64_t max_steps, double *Q, double *el_out,
+                        double *out, int64_t *counts, int64_t n_out, const double *t_out, double *y_out)
 {
     rc_work *w = w_in ? w_in : rc_work_new(A);
     if (!w)
@@ -297,7 +329,7 @@ int rc_advance(const rc_model *A, rc_work *w_in, double *y, const double *u, dou
     int stiff = A->stiff;
     double expo = stiff ? 0.5 : 0.2;
     double *k1 = w->k[0], *k6 = w->k[5], *k7 = w->k[6], *yn = w->yn;
-    int64_t *reg0 = w->reg0, *reg1 = w->reg1;
+    int64_t *reg0 = w->reg0, *reg1 = w->reg1, k_out = 0;
     int retry_event = 0, fresh = 1, status = RC_OK;
     double h_resume = 0.0;
     if (h <= 0.0)
@@ -324,7 +356,7 @@ int rc_advance(const rc_model *A, rc_work *w_in, double *y, const double *u, dou
         if (stiff)
             ros2_trial(A, y, u, h, w, Q, el_out);
         else
-            dopri5_trial(A, y, u, h, w, Q, el_out, nc);
+            dopri5_trial(A, y, u, h, w, Q, el_out, nc, n_out > 0);
         double err = 0.0;
         int finite = 1;
         for (int64_t i = 0; i < nc; i++) {
@@ -370,7 +402,15 @@ int rc_advance(const rc_model *A, rc_work *w_in, double *y, const double *u, dou
             }
         }
         if (err <= 1.0) {
-            t = last ? t1 : t + h;
+            double t_new = last ? t1 : t + h;
+            for (; k_out < n_out && t_out[k_out] <= t_new; k_out++) {
+                double *row = y_out + k_out * m;
+                if (t_out[k_out] == t_new)
+                    memcpy(row, yn, (size_t)m * sizeof(double));
+                else
+                    dopri5_dense((t_out[k_out] - t) / h, h, y, k1, yn, k7, w->kd, row, m);
+            }
+            t = t_new;
             memcpy(y, yn, (size_t)m * sizeof(double));
             memcpy(k1, k7, (size_t)m * sizeof(double));
             acc++;
@@ -382,7 +422,7 @@ int rc_advance(const rc_model *A, rc_work *w_in, double *y, const double *u, dou
                 contact |= side != w->side0[e] && rc_has_contact(A, e);
                 w->side0[e] = side;
             }
-            contact &= w->stop_at_contact;
+            contact &= w->stop_at_contact && n_out == 0;
             if (stiff)
                 memcpy(w->el_out0, el_out, (size_t)(ne * RC_N_EL_OUT) * sizeof(double));
             double fac = err == 0.0 ? 5.0 : fmin(5.0, fmax(0.2, 0.9 * pow(err, -expo)));
@@ -420,4 +460,23 @@ int rc_advance(const rc_model *A, rc_work *w_in, double *y, const double *u, dou
     if (!w_in)
         rc_work_free(w);
     return status;
+}
+
+int rc_advance(const rc_model *A, rc_work *w, double *y, const double *u, double t0, double t1,
+               double tol, double h, double h_max, int64_t max_steps, double *Q, double *el_out,
+               double *out, int64_t *counts)
+{
+    return explicit_run(A, w, y, u, t0, t1, tol, h, h_max, max_steps, Q, el_out, out, counts, 0, NULL, NULL);
+}
+
+int rc_advance_dense(const rc_model *A, rc_work *w, double *y, const double *u, double t0, int64_t n_out,
+                     const double *t_out, double *y_out, double tol, double h, double h_max, int64_t max_steps,
+                     double *Q, double *el_out, double *out, int64_t *counts)
+{
+    if (A->stiff)
+        return -2;
+    if (!rc_grid_ok(t0, n_out, t_out))
+        return -1;
+    return explicit_run(A, w, y, u, t0, t_out[n_out - 1], tol, h, h_max, max_steps, Q, el_out, out, counts,
+                        n_out, t_out, y_out);
 }
