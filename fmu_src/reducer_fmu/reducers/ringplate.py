@@ -412,7 +412,11 @@ SPEC = ReducerSpec(
     bench_start_source="chosen: the periodic steady state; from the static equilibrium the plates' inertia "
                        "forces at speed ring for over 1 s and overload the reducer at its rated bench "
                        "(12.3 kN*m against a 12 kN*m peak)",
-    default_tol=1e-6,
-    default_tol_source="chosen: deflection errors ~1e-6 of the elastic scale (DOPRI5)",
+    default_tol=1e-5,
+    default_tol_source="measured (DOPRI5) against DOPRI5 at tol 1e-9 over the rated bench's second (1500 rpm, "
+                       "4 kN m) and at 300 rpm: TE and every output's p-p within 0.02 %, each output within "
+                       "0.2 % of its p-p at every 0.1 ms; at light load (400 N m) the plates rattle and no "
+                       "tolerance follows the trajectory (1e-6 and 1e-5 both 8-10 % off in TE p-p over "
+                       "0.5 s) (docs/performance.md)",
     balance=balance,
 )
