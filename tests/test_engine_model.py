@@ -333,6 +333,38 @@ def _rattle(integrator):
     return b.compile(ports={"input": i, "flange": j}, ratio=1.0, integrator=integrator)
 
 
+def test_dopri5_through_a_located_impact_follows_the_analytic_bounce():
+    """A free inertia at 1 rad/s into a lossless linear stop 1e-3 rad away
+    (k/J = 1e7 /s^2): free flight to t_c = 1 ms, a half sine of period 2 ms
+    in contact, then free flight back at -1 rad/s. DOPRI5 locates the
+    contact's onset and end and restarts its step there, so its error stays
+    within 10 tol over the whole bounce (a global error of a few local
+    tolerances, as on the smooth oscillator) and falls in proportion to
+    tol (at least 30x per 100x; measured 43x and 82x). A step that straddles
+    the kink and passes the error test is not accurate enough to end on:
+    taken as the start of the next, it is 200 tol off at tol 1e-6."""
+    from reducer_fmu import State, trajectory
+
+    b = ModelBuilder("bounce")
+    i = b.body("a", 1e-3)
+    b.element("stop", [(i, 1.0, True)], Curve.linear(1e4), backlash=2e-3, deflection_scale=1e-5)
+    m = b.compile(ports={"input": i, "flange": i}, ratio=1.0)
+    w, gap, v = math.sqrt(1e4 / 1e-3), 1e-3, 1.0
+    t_c = gap / v
+    t_e = t_c + math.pi / w
+    t = np.linspace(0.0, 2 * t_e, 2001)[1:]
+    x = np.where(t < t_c, v * t, np.where(t < t_e, gap + v / w * np.sin(w * (t - t_c)), gap - v * (t - t_e)))
+    xd = np.where(t < t_c, v, np.where(t < t_e, v * np.cos(w * (t - t_c)), -v))
+    errs = []
+    for tol in (1e-4, 1e-6, 1e-8):
+        st = State.initial(m)
+        st.y[m.n_dof] = v
+        Y = trajectory(m, st, t, tol=tol)
+        errs.append(max(np.abs(Y[:, 0] - x).max() / gap, np.abs(Y[:, 1] - xd).max() / v))
+        assert errs[-1] < 10 * tol, (tol, errs[-1])
+    assert errs[1] < errs[0] / 30 and errs[2] < errs[1] / 30
+
+
 def test_radau_through_backlash_impacts_matches_dopri5_and_conserves_energy():
     """Two inertias rattling through a backlash gap (lossless, stiff contact
     under a soft spring): Radau IIA, which leaves the contact switches to its
