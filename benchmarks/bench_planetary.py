@@ -21,8 +21,8 @@ brake (as the FMU's start_loaded = 1).
    are timed over the same ``--window`` of simulated time (default 20 ms) and
    the ratio of their wall times is the speed-up. Target: >= 50.
 2. One simulated second at the bench speed on the engine, outputs every
-   1e-4 s through trajectory() (Radau IIA: its dense output; DOPRI5, ROS2: a
-   step ending on each output): wall time at the default tolerance, with
+   1e-4 s through trajectory() (Radau IIA and DOPRI5: their dense output;
+   ROS2: a step ending on each output): wall time at the default tolerance, with
    Radau's steps also limited to the output spacing, at a looser tolerance,
    and with the other implicit method (ROS2; Radau for the ring-plate), each
    with its TE and housing peak-to-peak (the reducer's first housing output,
@@ -88,8 +88,8 @@ def te(m, q):
 
 
 def engine_run(m, st0, tol, t_end, dt=DT, h_max=None):
-    """The engine's trajectory() at every output point dt (Radau IIA: its
-    dense output; DOPRI5, ROS2: a step ending on each point): (wall_s, the
+    """The engine's trajectory() at every output point dt (Radau IIA and
+    DOPRI5: their dense output; ROS2: a step ending on each point): (wall_s, the
     state vectors at every point from t = 0, steps)."""
     st = st0.copy()
     n_out = int(round(t_end / dt))

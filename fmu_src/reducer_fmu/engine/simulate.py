@@ -3,7 +3,7 @@
 The FMU, the analysis tools and the co-simulation all advance a
 :class:`~reducer_fmu.engine.model.State` with :func:`step` and read it with
 :func:`probe`; :func:`trajectory` gives the states at many times with the
-inputs held (Radau IIA's dense output); :func:`simulate` is a convenience
+inputs held (Radau IIA's or DOPRI5's dense output); :func:`simulate` is a convenience
 loop over step and probe.
 """
 from __future__ import annotations
