@@ -525,3 +525,33 @@ def test_static_equilibrium_far_from_the_origin_converges_at_floating_point_reso
     its = static_equilibrium(model, st)
     assert its < 10
     assert st.y[a] - st.y[c] == pytest.approx(F / k_, abs=8 * np.spacing(1e6))
+
+
+def test_strain_energy_shares_of_a_two_mass_chain_are_the_analytic_ones():
+    """Ground - k - m - k - m: the modes' shapes are (1, phi) and (1, 1 - phi)
+    with phi the golden ratio, so the first mode keeps (5 + sqrt 5) / 10 of
+    its strain energy in the grounded spring and the second (5 - sqrt 5) / 10.
+    With dampers c_e = 2 zeta_e k_e / w_e each mode's damping ratio is
+    sum_e zeta_e s_e w / w_e, the relation the docstring states."""
+    from reducer_fmu.engine.modes import damping_ratios, strain_energy_shares
+
+    k, mass, zeta, w_e = 1e4, 1e-2, (0.03, 0.08), (2e3, 5e3)
+
+    def chain(dampers):
+        b = ModelBuilder("chain")
+        i, j = b.body("a", mass), b.body("b", mass)
+        b.element("ground", [(i, 1.0, True)], Curve.linear(k), damping=dampers[0], deflection_scale=1e-4)
+        b.element("link", [(i, 1.0, True), (j, -1.0, False)], Curve.linear(k), damping=dampers[1],
+                  deflection_scale=1e-4)
+        return b.compile(ports={"input": i, "flange": j}, ratio=1.0)
+
+    m = chain([2 * z * k / w for z, w in zip(zeta, w_e)])
+    md = modes(m)
+    w = 2 * np.pi * md.frequencies_hz
+    np.testing.assert_allclose(w ** 2, np.array([3 - math.sqrt(5), 3 + math.sqrt(5)]) / 2 * k / mass, rtol=1e-12)
+    s = strain_energy_shares(m, md)
+    a, b = (5 + math.sqrt(5)) / 10, (5 - math.sqrt(5)) / 10
+    np.testing.assert_allclose(s, [[a, b], [b, a]], rtol=1e-12)
+    np.testing.assert_allclose(s.sum(axis=0), 1.0, rtol=1e-14)
+    expected = [sum(z * s[e, kk] * w[kk] / w_e[e] for e, z in enumerate(zeta)) for kk in range(2)]
+    np.testing.assert_allclose(damping_ratios(m, md), expected, rtol=1e-12)

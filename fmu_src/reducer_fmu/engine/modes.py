@@ -59,3 +59,25 @@ def damping_ratios(model: Model, md: Modes) -> list:
     C = elements.damping_matrix(model.arrays, coulomb=False)
     return [float(md.shapes[:, k] @ C @ md.shapes[:, k] / (4 * np.pi * f)) if f > 0 else None
             for k, f in enumerate(md.frequencies_hz)]
+
+
+def strain_energy_shares(model: Model, md: Modes) -> np.ndarray:
+    """Each element's share of each mode's strain energy, K1_e (g . phi)^2
+    summed over the element's deflection gradients g at the assembly and
+    divided by phi^T K phi (the same stiffness as :func:`modes`): an array
+    (elements, modes) whose columns sum to 1, NaN for a rigid-body mode. The
+    elements holding a mode's strain energy are the ones whose damping
+    damps it: a mode gets sum_e zeta_e s_e w / w_e from element dampers
+    c_e = 2 zeta_e k_e / w_e, so a low mode whose energy sits in stiff
+    elements defined on their own high w_e is damped far below zeta_e."""
+    A = model.arrays
+    q = np.zeros(model.n_dof)
+    U = np.zeros((A.el_kind.shape[0], md.shapes.shape[1]))
+    for e in range(A.el_kind.shape[0]):
+        for g in elements.gradients(A, e, q):
+            U[e] += A.el_k[e, 0] * (g @ md.shapes) ** 2
+    total = U.sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        shares = U / total
+    shares[:, md.frequencies_hz <= 0.0] = np.nan
+    return shares
