@@ -81,7 +81,9 @@ struct rc_radau {
     int64_t *free_idx, *reg0;
     double *b1, *work, *sc, *el_out0, *vr;
     cx *b2, *rc, *dc, *vc;
-    int64_t *sv_ptr, *sv_col;   /* the solves' row terms, set with each factorisation (solve_pattern) */
+    int64_t *sv_ptr, *sv_col;   /* the solves' row terms, set with each factorisation (solve_pattern): */
+    double *sv_m, *sv_c;        /* their M and C entries, */
+    unsigned char *sv_pre;      /* 1 where the column's DOF is prescribed */
 };
 
 void rc_radau_stop_at_contact(rc_radau *w, int on) { w->stop_at_contact = on; }
@@ -94,7 +96,7 @@ void rc_radau_free(rc_radau *w)
     free(w->p1); free(w->p2); free(w->kreg); free(w->free_idx); free(w->reg0);
     free(w->b1); free(w->work); free(w->sc);
     free(w->el_out0); free(w->b2); free(w->rc); free(w->dc); free(w->vr); free(w->vc);
-    free(w->sv_ptr); free(w->sv_col);
+    free(w->sv_ptr); free(w->sv_col); free(w->sv_m); free(w->sv_c); free(w->sv_pre);
     free(w);
 }
 
@@ -195,8 +197,11 @@ rc_radau *rc_radau_new(const rc_model *A, const double *coef)
     w->vc = calloc(N + 1, sizeof(cx));
     w->sv_ptr = calloc(F + 1, sizeof(int64_t));
     w->sv_col = calloc(F * N + 1, sizeof(int64_t));
+    w->sv_m = calloc(F * N + 1, sizeof(double));
+    w->sv_c = calloc(F * N + 1, sizeof(double));
+    w->sv_pre = calloc(F * N + 1, 1);
     if (!w->Kc || !w->S1 || !w->S2 || !w->Zp || !w->y_end || !w->u_end || !w->p1 || !w->p2 || !w->kreg
-        || !w->vr || !w->vc || !w->sv_ptr || !w->sv_col || !w->free_idx || !w->reg0
+        || !w->vr || !w->vc || !w->sv_ptr || !w->sv_col || !w->sv_m || !w->sv_c || !w->sv_pre || !w->free_idx || !w->reg0
         || !w->b1 || !w->b2 || !w->work || !w->rc || !w->dc || !w->sc
         || !w->el_out0) {
         rc_radau_free(w);
@@ -369,8 +374,12 @@ static void solve_pattern(const rc_model *A, rc_radau *w)
         int64_t i = w->free_idx[a];
         w->sv_ptr[a] = k;
         for (int64_t j = 0; j < n; j++)
-            if (A->prescribed[j] || mass_ij(A, i, j) != 0.0 || A->lin_C[i * n + j] != 0.0)
-                w->sv_col[k++] = j;
+            if (A->prescribed[j] || mass_ij(A, i, j) != 0.0 || A->lin_C[i * n + j] != 0.0) {
+                w->sv_col[k] = j;
+                w->sv_m[k] = mass_ij(A, i, j);
+                w->sv_c[k] = A->lin_C[i * n + j];
+                w->sv_pre[k++] = A->prescribed[j] != 0;
+            }
     }
     w->sv_ptr[w->nf] = k;
 }
@@ -395,14 +404,14 @@ static void solve_real(const rc_model *A, double lam, const double *S, const int
         z[i] = r[i] / lam;
     for (int64_t a = 0; a < nf; a++) {
         int64_t i = w->free_idx[a];
-        const double *Ki = K + i * n, *Ci = A->lin_C + i * n;
+        const double *Ki = K + i * n;
         double acc = 0.0 * lam;
         for (int64_t k = w->sv_ptr[a]; k < w->sv_ptr[a + 1]; k++) {
             int64_t j = w->sv_col[k];
-            if (A->prescribed[j])
-                acc -= Ki[j] * z[j] + Ci[j] * z[n + j];
+            if (w->sv_pre[k])
+                acc -= Ki[j] * z[j] + w->sv_c[k] * z[n + j];
             else
-                acc += mass_ij(A, i, j) * v[j] + Ci[j] * r[j];
+                acc += w->sv_m[k] * v[j] + w->sv_c[k] * r[j];
         }
         rhs_f[a] = acc;
     }
@@ -430,17 +439,18 @@ static void solve_cx(const rc_model *A, cx lam, const cx *S, const int64_t *piv,
         z[i] = cx_div(r[i], lam);
     for (int64_t a = 0; a < nf; a++) {
         int64_t i = w->free_idx[a];
-        const double *Ki = K + i * n, *Ci = A->lin_C + i * n;
+        const double *Ki = K + i * n;
         cx acc = cx_mul(cx_real(0.0), lam);
         for (int64_t k = w->sv_ptr[a]; k < w->sv_ptr[a + 1]; k++) {
             int64_t j = w->sv_col[k];
-            if (A->prescribed[j]) {
-                acc.re -= Ki[j] * z[j].re + Ci[j] * z[n + j].re;
-                acc.im -= Ki[j] * z[j].im + Ci[j] * z[n + j].im;
+            double cij = w->sv_c[k];
+            if (w->sv_pre[k]) {
+                acc.re -= Ki[j] * z[j].re + cij * z[n + j].re;
+                acc.im -= Ki[j] * z[j].im + cij * z[n + j].im;
             } else {
-                double mij = mass_ij(A, i, j);
-                acc.re += mij * v[j].re + Ci[j] * r[j].re;
-                acc.im += mij * v[j].im + Ci[j] * r[j].im;
+                double mij = w->sv_m[k];
+                acc.re += mij * v[j].re + cij * r[j].re;
+                acc.im += mij * v[j].im + cij * r[j].im;
             }
         }
         rhs_f[a] = acc;
