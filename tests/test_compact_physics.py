@@ -204,7 +204,8 @@ def test_modes_report_the_declared_damping_ratio_and_the_layout_built():
     damped by exactly the preset zeta (its definition) when the input has no
     viscous friction; a viscous c at the input adds c / (2 J_in w); the
     Coulomb friction, constant while running, adds nothing; --set
-    drive_mode=1 load_mode=1 builds the test bench, input held."""
+    drive_mode=1 load_mode=1 builds the test bench, input held. The mode's
+    strain energy is all in the compact's one spring, the mesh."""
     from reducer_fmu import reducers
     from reducer_fmu.cli import modes_table
     preset = {p.name: p.default for p in reducers.get("compact").params}
@@ -212,6 +213,8 @@ def test_modes_report_the_declared_damping_ratio_and_the_layout_built():
     (mode,) = bare["modes"]
     assert bare["layout"] == "output held"
     assert mode["zeta"] == pytest.approx(preset["zeta"], rel=1e-12)
+    ((spring, share),) = [(s["element"], s["share"]) for s in mode["strain_energy"]]
+    assert spring == "mesh" and share == pytest.approx(1.0, rel=1e-12)
     c = 1e-3
     (visc,) = modes_table("compact", {"c_viscous": c, "tau_coulomb": 0.0})["modes"]
     w = 2 * math.pi * visc["f_Hz"]
