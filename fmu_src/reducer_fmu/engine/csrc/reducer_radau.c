@@ -373,13 +373,15 @@ static void solve_pattern(const rc_model *A, rc_radau *w)
     for (int64_t a = 0; a < w->nf; a++) {
         int64_t i = w->free_idx[a];
         w->sv_ptr[a] = k;
-        for (int64_t j = 0; j < n; j++)
-            if (A->prescribed[j] || mass_ij(A, i, j) != 0.0 || A->lin_C[i * n + j] != 0.0) {
+        for (int64_t j = 0; j < n; j++) {
+            double mij = mass_ij(A, i, j), cij = A->lin_C[i * n + j];
+            if (A->prescribed[j] || mij != 0.0 || cij != 0.0) {
                 w->sv_col[k] = j;
-                w->sv_m[k] = mass_ij(A, i, j);
-                w->sv_c[k] = A->lin_C[i * n + j];
+                w->sv_m[k] = mij;
+                w->sv_c[k] = cij;
                 w->sv_pre[k++] = A->prescribed[j] != 0;
             }
+        }
     }
     w->sv_ptr[w->nf] = k;
 }

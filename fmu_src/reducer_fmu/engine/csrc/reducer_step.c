@@ -20,7 +20,7 @@
 struct rc_work {
     int64_t n, m, ne;
     int stop_at_contact;      /* rc_advance returns at the first contact side change */
-    double *k[7], *yt, *yn, *yh, *kd, *L, *Kc, *wscr, *Qs, *els, *el_out0, *side0;
+    double *k[7], *yt, *yn, *yh, *kd, *ke, *L, *Kc, *wscr, *Qs, *els, *el_out0, *side0;
     int64_t *reg0, *reg1, *changed;
     double *block;
     int64_t *iblock;
@@ -33,7 +33,7 @@ rc_work *rc_work_new(const rc_model *A)
         return NULL;
     int64_t n = A->n, m = rc_n_state(A), ne = A->n_el;
     w->n = n; w->m = m; w->ne = ne;
-    size_t nd = 11 * (size_t)m + 2 * (size_t)(n * n) + 2 * (size_t)n + 2 * (size_t)(ne * RC_N_EL_OUT) +
+    size_t nd = 12 * (size_t)m + 2 * (size_t)(n * n) + 2 * (size_t)n + 2 * (size_t)(ne * RC_N_EL_OUT) +
                 (size_t)ne + 1;
     w->block = malloc(nd * sizeof(double));
     w->iblock = malloc((3 * (size_t)ne + 1) * sizeof(int64_t));
@@ -47,6 +47,7 @@ rc_work *rc_work_new(const rc_model *A)
     w->yn = p; p += m;
     w->yh = p; p += m;
     w->kd = p; p += m;
+    w->ke = p; p += m;
     w->L = p; p += n * n;
     w->Kc = p; p += n * n;
     w->wscr = p; p += n;
@@ -90,7 +91,7 @@ static const double D1 = -12715105075.0 / 11282082432.0, D3 = 87487479700.0 / 32
                     D6 = -1453857185.0 / 822651844.0, D7 = 69997945.0 / 29380423.0;
 
 static void dopri5_trial(const rc_model *A, const double *y, const double *u, double h, rc_work *w,
-                         double *Q, double *el_out, int64_t nc, int dense)
+                         double *Q, double *el_out, int64_t nc)
 {
     int64_t m = w->m;
     double *k1 = w->k[0], *k2 = w->k[1], *k3 = w->k[2], *k4 = w->k[3], *k5 = w->k[4],
@@ -113,13 +114,19 @@ static void dopri5_trial(const rc_model *A, const double *y, const double *u, do
     for (int64_t i = 0; i < m; i++)
         yn[i] = y[i] + h * (B1 * k1[i] + B3 * k3[i] + B4 * k4[i] + B5 * k5[i] + B6 * k6[i]);
     rc_rhs(A, yn, u, k7, Q, el_out);
-    if (dense)
-        for (int64_t i = 0; i < m; i++)
-            w->kd[i] = h * (D1 * k1[i] + D3 * k3[i] + D4 * k4[i] + D5 * k5[i] + D6 * k6[i] + D7 * k7[i]);
+    double *ke = w->ke;     /* the error estimate; the stages stay for the continuous extension */
     for (int64_t i = 0; i < nc; i++)
-        k6[i] = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
+        ke[i] = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
     for (int64_t i = 3 * A->n + 3; i < m; i++)     /* the hysteresis forces' error estimates */
-        k6[i] = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
+        ke[i] = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
+}
+
+/* The fifth term of the accepted step's continuous extension into w->kd. */
+static void dopri5_extension(rc_work *w, double h)
+{
+    const double *k1 = w->k[0], *k3 = w->k[2], *k4 = w->k[3], *k5 = w->k[4], *k6 = w->k[5], *k7 = w->k[6];
+    for (int64_t i = 0; i < w->m; i++)
+        w->kd[i] = h * (D1 * k1[i] + D3 * k3[i] + D4 * k4[i] + D5 * k5[i] + D6 * k6[i] + D7 * k7[i]);
 }
 
 /* ---- ROS2 (Verwer et al. 1999) ------------------------------------------ */
@@ -190,8 +197,8 @@ static void ros2_trial(const rc_model *A, const double *y, const double *u, doub
                        double *Q, double *el_out)
 {
     int64_t m = w->m, n = A->n;
-    double *k1 = w->k[0], *k2 = w->k[1], *k3 = w->k[2], *k4 = w->k[3], *k6 = w->k[5],
-           *k7 = w->k[6], *yt = w->yt, *yn = w->yn;
+    double *k1 = w->k[0], *k2 = w->k[1], *k3 = w->k[2], *k4 = w->k[3], *k7 = w->k[6],
+           *yt = w->yt, *yn = w->yn;
     rc_elastic_stiffness(A, y, w->el_out0, w->Kc);
     ros2_factor(A, h * ROS_G, w->L, w->Kc);
     ros2_w_solve(A, w->L, w->Kc, h * ROS_G, k1, k2, w->wscr, m);
@@ -203,7 +210,7 @@ static void ros2_trial(const rc_model *A, const double *y, const double *u, doub
     ros2_w_solve(A, w->L, w->Kc, h * ROS_G, k3, k4, w->wscr, m);
     for (int64_t i = 0; i < m; i++) {
         yn[i] = y[i] + 1.5 * h * k2[i] + 0.5 * h * k4[i];
-        k6[i] = 0.5 * h * (k2[i] + k4[i]);
+        w->ke[i] = 0.5 * h * (k2[i] + k4[i]);
     }
     rc_rhs(A, yn, u, k7, Q, el_out);
     for (int64_t i = 2 * n; i < m; i++)
@@ -328,7 +335,7 @@ static int explicit_run(const rc_model *A, rc_work *w_in, double *y, const doubl
     int64_t n = A->n, m = w->m, nc = 2 * n, ne = A->n_el;
     int stiff = A->stiff;
     double expo = stiff ? 0.5 : 0.2;
-    double *k1 = w->k[0], *k6 = w->k[5], *k7 = w->k[6], *yn = w->yn;
+    double *k1 = w->k[0], *ke = w->ke, *k7 = w->k[6], *yn = w->yn;
     int64_t *reg0 = w->reg0, *reg1 = w->reg1, k_out = 0;
     int retry_event = 0, fresh = 1, status = RC_OK;
     double h_resume = 0.0;
@@ -356,19 +363,19 @@ static int explicit_run(const rc_model *A, rc_work *w_in, double *y, const doubl
         if (stiff)
             ros2_trial(A, y, u, h, w, Q, el_out);
         else
-            dopri5_trial(A, y, u, h, w, Q, el_out, nc, n_out > 0);
+            dopri5_trial(A, y, u, h, w, Q, el_out, nc);
         double err = 0.0;
         int finite = 1;
         for (int64_t i = 0; i < nc; i++) {
             double sc = i < n ? tol * A->pos_scale[i] : tol * A->vel_scale[i - n];
-            double r = k6[i] / sc;
+            double r = ke[i] / sc;
             err += r * r;
             if (!isfinite(yn[i]))
                 finite = 0;
         }
         for (int64_t j = 0; j < A->n_hy; j++) {     /* hysteresis forces, on the scale of their saturation */
             int64_t i = 3 * n + 3 + j;
-            double r = k6[i] / (tol * rc_hysteresis_fc(A, j));
+            double r = ke[i] / (tol * rc_hysteresis_fc(A, j));
             err += r * r;
             if (!isfinite(yn[i]))
                 finite = 0;
@@ -403,6 +410,8 @@ static int explicit_run(const rc_model *A, rc_work *w_in, double *y, const doubl
         }
         if (err <= 1.0) {
             double t_new = last ? t1 : t + h;
+            if (k_out < n_out && t_out[k_out] < t_new)
+                dopri5_extension(w, h);
             for (; k_out < n_out && t_out[k_out] <= t_new; k_out++) {
                 double *row = y_out + k_out * m;
                 if (t_out[k_out] == t_new)

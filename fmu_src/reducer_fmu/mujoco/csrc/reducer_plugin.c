@@ -67,7 +67,7 @@ typedef struct {
     rcs_inst *c;
     int instance, act, out, jnt, qadr, dadr, nS;
     int v_tau_in, v_phi_out, v_w_out, v_tau_link, v_tau_out, v_J, v_max_step, v_out[RFP_NOUT];
-    int v_phi_in_ref, v_w_in_ref;
+    int v_phi_in_ref, v_w_in_ref, v_drive_mode, v_load_mode;
     int J_given, max_step_given, servo, gravcomp;
     size_t nbytes;            /* the layer's state */
     double *next;             /* cache: the plugin state after the step computed from the state */
@@ -228,7 +228,8 @@ static rfp_t *make_p(const mjModel *m, int instance, int with_actuator, char *er
         }
     }
     P->v_tau_in = idx[0]; P->v_phi_out = idx[1]; P->v_w_out = idx[2]; P->v_tau_link = idx[3];
-    P->v_tau_out = idx[4]; P->v_J = idx[5]; P->v_max_step = idx[6];
+    P->v_tau_out = idx[4]; P->v_J = idx[5]; P->v_max_step = idx[6]; P->v_drive_mode = idx[7];
+    P->v_load_mode = idx[8];
     P->v_phi_in_ref = rcs_var_find(P->M, "phi_in_ref");
     P->v_w_in_ref = rcs_var_find(P->M, "w_in_ref");
     for (int i = 0; i < RFP_NOUT; i++)
@@ -452,8 +453,8 @@ static void run(const mjModel *m, mjData *d, rfp_t *P, const double *S, double q
     if (S[RFP_STATUS] == RFP_NOT_STARTED) {
         rcs_reset(P->c);
         char err[1024];
-        rcs_set(P->c, rcs_var_find(P->M, "drive_mode"), 0.0);
-        rcs_set(P->c, rcs_var_find(P->M, "load_mode"), 2.0);
+        rcs_set(P->c, P->v_drive_mode, 0.0);
+        rcs_set(P->c, P->v_load_mode, 2.0);
         P->J_given = P->max_step_given = P->servo = P->gravcomp = 0;
         if (apply_config(m, P->instance, P, err, sizeof err) < 0) {
             snprintf(P->err, sizeof P->err, "%s", err);
