@@ -537,21 +537,18 @@ def test_strain_energy_shares_of_a_two_mass_chain_are_the_analytic_ones():
 
     k, mass, zeta, w_e = 1e4, 1e-2, (0.03, 0.08), (2e3, 5e3)
 
-    def chain(dampers):
-        b = ModelBuilder("chain")
-        i, j = b.body("a", mass), b.body("b", mass)
-        b.element("ground", [(i, 1.0, True)], Curve.linear(k), damping=dampers[0], deflection_scale=1e-4)
-        b.element("link", [(i, 1.0, True), (j, -1.0, False)], Curve.linear(k), damping=dampers[1],
-                  deflection_scale=1e-4)
-        return b.compile(ports={"input": i, "flange": j}, ratio=1.0)
-
-    m = chain([2 * z * k / w for z, w in zip(zeta, w_e)])
+    c_ground, c_link = (2 * z * k / w for z, w in zip(zeta, w_e))
+    b = ModelBuilder("chain")
+    i, j = b.body("a", mass), b.body("b", mass)
+    b.element("ground", [(i, 1.0, True)], Curve.linear(k), damping=c_ground, deflection_scale=1e-4)
+    b.element("link", [(i, 1.0, True), (j, -1.0, False)], Curve.linear(k), damping=c_link, deflection_scale=1e-4)
+    m = b.compile(ports={"input": i, "flange": j}, ratio=1.0)
     md = modes(m)
     w = 2 * np.pi * md.frequencies_hz
     np.testing.assert_allclose(w ** 2, np.array([3 - math.sqrt(5), 3 + math.sqrt(5)]) / 2 * k / mass, rtol=1e-12)
     s = strain_energy_shares(m, md)
-    a, b = (5 + math.sqrt(5)) / 10, (5 - math.sqrt(5)) / 10
-    np.testing.assert_allclose(s, [[a, b], [b, a]], rtol=1e-12)
+    hi, lo = (5 + math.sqrt(5)) / 10, (5 - math.sqrt(5)) / 10
+    np.testing.assert_allclose(s, [[hi, lo], [lo, hi]], rtol=1e-12)
     np.testing.assert_allclose(s.sum(axis=0), 1.0, rtol=1e-14)
     expected = [sum(z * s[e, kk] * w[kk] / w_e[e] for e, z in enumerate(zeta)) for kk in range(2)]
     np.testing.assert_allclose(damping_ratios(m, md), expected, rtol=1e-12)
