@@ -552,3 +552,26 @@ def test_strain_energy_shares_of_a_two_mass_chain_are_the_analytic_ones():
     np.testing.assert_allclose(s.sum(axis=0), 1.0, rtol=1e-14)
     expected = [sum(z * s[e, kk] * w[kk] / w_e[e] for e, z in enumerate(zeta)) for kk in range(2)]
     np.testing.assert_allclose(damping_ratios(m, md), expected, rtol=1e-12)
+
+
+def test_damping_shares_split_each_modes_zeta_between_its_dampers():
+    """Ground - k - m - k - m with a damper in each spring and a viscous
+    friction on the link's relative speed: each damper's share of a mode is
+    c (g . phi)^2 / phi^T C phi, with the shapes (1, phi) and (1, 1 - phi)
+    (phi the golden ratio), so (g . phi)^2 is 1 for the grounded spring and
+    (1 - phi)^2, phi^2 for the link and the friction in the two modes."""
+    from reducer_fmu.engine.modes import damping_shares
+
+    k, mass, c_ground, c_link, c_fric = 1e4, 1e-2, 0.3, 0.2, 0.1
+    b = ModelBuilder("chain")
+    i, j = b.body("a", mass), b.body("b", mass)
+    b.element("ground", [(i, 1.0, True)], Curve.linear(k), damping=c_ground, deflection_scale=1e-4)
+    b.element("link", [(i, 1.0, True), (j, -1.0, False)], Curve.linear(k), damping=c_link, deflection_scale=1e-4)
+    b.friction([(i, 1.0), (j, -1.0)], viscous=c_fric, name="slip")
+    m = b.compile(ports={"input": i, "flange": j}, ratio=1.0)
+    names, d = damping_shares(m, modes(m))
+    assert names == ("ground", "link", "slip")
+    golden = (1 + math.sqrt(5)) / 2
+    for col, rel in zip(d.T, ((1 - golden) ** 2, golden ** 2)):
+        raw = np.array([c_ground, c_link * rel, c_fric * rel])
+        np.testing.assert_allclose(col, raw / raw.sum(), rtol=1e-12)

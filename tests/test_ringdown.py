@@ -11,13 +11,17 @@ from reducer_fmu.engine.modes import damping_ratios, modes
 from reducer_fmu.engine.simulate import flange_torque
 
 
-@pytest.mark.parametrize("values, fit, t_end", [({}, (0.2, 1.0), 1.5), ({"zeta_coupling": 0.2}, (0.1, 0.45), 0.6)])
-def test_held_output_ring_down_decays_at_the_lowest_modes_rate(values, fit, t_end):
-    """Output held, TE off, a 1 N*m motor torque from the assembly: past 0.1 s
-    only the lowest mode rings (the others decay within milliseconds); the
-    log of its 50 ms envelope about the torque it settles to falls at
-    zeta_1 omega_1 to 5 %, at the default coupling damping (zeta_1 = 0.0011)
-    and at a sevenfold one."""
+@pytest.mark.parametrize("values, fit, window, t_end", [
+    ({}, (0.02, 0.1), 0.01, 0.3),
+    ({"zeta_windup": 0.0}, (0.2, 1.0), 0.05, 1.5),
+    ({"zeta_windup": 0.0, "zeta_coupling": 0.2}, (0.1, 0.45), 0.05, 0.6)])
+def test_held_output_ring_down_decays_at_the_lowest_modes_rate(values, fit, window, t_end):
+    """Output held, TE off, a 1 N*m motor torque from the assembly: once the
+    higher modes have decayed only the lowest mode rings; the log of its
+    envelope (the largest swing in each ``window``) about the torque it
+    settles to falls at zeta_1 omega_1 to 5 %: with the windup damper
+    (zeta_1 = 0.051), with the element dampers alone (zeta_1 = 0.0011) and
+    with a tenfold coupling damping."""
     m = reducers.get("planetary").build({"drive_mode": 0, "load_mode": 0, "te_scale": 0.0, **values})
     md = modes(m)
     zeta = damping_ratios(m, md)
@@ -33,7 +37,7 @@ def test_held_output_ring_down_decays_at_the_lowest_modes_rate(values, fit, t_en
         tau[i] = flange_torque(m, st)
     t = np.arange(1, n + 1) * dt
     x = tau - np.mean(tau[t > fit[1]])         # about the torque it settles to
-    windows = np.arange(fit[0], fit[1] - 1e-9, 0.05)
-    env = [np.abs(x[(t >= a) & (t < a + 0.05)]).max() for a in windows]
-    decay = -np.polyfit(windows + 0.025, np.log(env), 1)[0]
+    windows = np.arange(fit[0], fit[1] - 1e-9, window)
+    env = [np.abs(x[(t >= a) & (t < a + window)]).max() for a in windows]
+    decay = -np.polyfit(windows + window / 2, np.log(env), 1)[0]
     assert decay == pytest.approx(sigma, rel=0.05)

@@ -269,10 +269,10 @@ def modes_table(name: str, values=None) -> dict:
     """Natural frequencies of reducer ``name`` built with parameters
     ``values`` (SI; default the presets), the prescribed DOFs held: each
     mode's family, its three DOFs of largest kinetic-energy share, its three
-    elements of largest strain-energy share (engine.modes.strain_energy_shares:
-    the elements whose damping damps it) and its damping ratio while running
-    (engine.modes.damping_ratios)."""
-    from .engine.modes import damping_ratios, modes, strain_energy_shares
+    elements of largest strain-energy share (engine.modes.strain_energy_shares),
+    its damping ratio while running (engine.modes.damping_ratios) and the
+    three dampers of largest share in it (engine.modes.damping_shares)."""
+    from .engine.modes import damping_ratios, damping_shares, modes, strain_energy_shares
     spec = reducers.get(name)
     m = spec.build(dict(values or {}))
     md = modes(m)
@@ -280,13 +280,16 @@ def modes_table(name: str, values=None) -> dict:
     rows = []
     M = m.arrays.mfull if m.arrays.mfull.shape[0] else np.diag(m.arrays.mass)
     U = strain_energy_shares(m, md)
+    dampers, D = damping_shares(m, md)
     for k, (f, kind, zeta) in enumerate(zip(md.frequencies_hz, kinds, damping_ratios(m, md))):
         shape = md.shapes[:, k]
         top = np.argsort(-np.abs(shape * (M @ shape)))[:3]     # largest kinetic-energy shares
         strain = ([{"element": m.element_names[e], "share": float(U[e, k])} for e in np.argsort(-U[:, k])[:3]]
                   if f > 0 else [])
+        damped = ([{"damper": dampers[j], "share": float(D[j, k])} for j in np.argsort(-D[:, k])[:3]]
+                  if np.isfinite(D[:, k]).all() else [])
         rows.append({"mode": k + 1, "f_Hz": float(f), "zeta": zeta, "family": kind,
-                     "largest": [m.dof_names[i] for i in top], "strain_energy": strain})
+                     "largest": [m.dof_names[i] for i in top], "strain_energy": strain, "damping": damped})
     held = [m.dof_names[i] for i in np.flatnonzero(m.arrays.prescribed)]
     return {"model": spec.fmu_name, "layout": (f"{', '.join(held)} held" if held else "no DOF held"),
             "values": dict(values or {}), "modes": rows}
@@ -300,11 +303,13 @@ def cmd_modes(args) -> int:
     print(f"{t['model']} natural frequencies ({t['layout']}"
           + "".join(f"; {k} = {v:g}" for k, v in t["values"].items()) + "):")
     print(f"  {'mode':>4} {'f [Hz]':>12} {'zeta':>7}  {'family':<13}  {'largest kinetic-energy shares':<44}"
-          "  largest strain-energy shares (the elements whose damping damps the mode)")
+          f"  {'largest strain-energy shares':<52}  largest shares of zeta (the dampers that give it)")
     for r in t["modes"]:
         z = f"{r['zeta']:7.4f}" if r["zeta"] is not None else f"{'-':>7}"
         strain = ", ".join(f"{s['element']} {100 * s['share']:.0f} %" for s in r["strain_energy"]) or "-"
-        print(f"  {r['mode']:4d} {r['f_Hz']:12.1f} {z}  {r['family']:<13}  {', '.join(r['largest']):<44}  {strain}")
+        damped = ", ".join(f"{d['damper']} {100 * d['share']:.0f} %" for d in r["damping"]) or "-"
+        print(f"  {r['mode']:4d} {r['f_Hz']:12.1f} {z}  {r['family']:<13}  {', '.join(r['largest']):<44}  "
+              f"{strain:<52}  {damped}")
     return 0
 
 

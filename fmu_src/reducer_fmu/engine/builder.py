@@ -206,7 +206,7 @@ class ModelBuilder:
         self._els = []       # dicts
         self._ripple = []    # (el, order, amp, phase)
         self._te = []        # (el, cmb, order, amp, phase)
-        self._fric = []      # (terms, cv, tc, ueps, breakaway, stribeck speed)
+        self._fric = []      # (terms, cv, tc, ueps, breakaway, stribeck speed, cv from the stiffness, name)
         self._frame = []     # (dof_x, dof_y, mass, ox, oy, cmb)
         self._mcoup = []     # (i, j, m_ij) off-diagonal mass entries
         self._bias = []      # constant generalised force per DOF
@@ -444,17 +444,24 @@ class ModelBuilder:
         self._tp.append((name, field, int(index), float(coef)))
 
     def friction(self, terms, viscous: float = 0.0, coulomb: float = 0.0,
-                 speed_eps: float = 1e-3, breakaway: float = 0.0, stribeck_speed: float = 1.0) -> int:
+                 speed_eps: float = 1e-3, breakaway: float = 0.0, stribeck_speed: float = 1.0,
+                 viscous_from_stiffness: bool = False, name: str = "") -> int:
         """Friction on the speed w = sum(coef*v[dof]): tau = viscous*w +
         (coulomb + breakaway*exp(-(w/stribeck_speed)^2))*tanh(w/speed_eps)
-        (laws.friction_force; ``breakaway``: the rise above ``coulomb`` toward standstill)."""
+        (laws.friction_force; ``breakaway``: the rise above ``coulomb`` toward standstill).
+        ``viscous_from_stiffness``: ``viscous`` was set from a damping ratio
+        against the model's stiffness as built, so a native FMU's study
+        stiffness_scale s rescales it by sqrt(s), as it does element dampers.
+        ``name``: its label in :attr:`Model.friction_names` (default
+        ``friction<index>``)."""
         check_range("viscous friction", viscous, 0.0, INF)
         check_range("coulomb friction", coulomb, 0.0, INF)
         check_range("friction speed_eps", speed_eps, 0.0, INF, lo_open=True)
         check_range("friction breakaway", breakaway, 0.0, INF)
         check_range("friction stribeck_speed", stribeck_speed, 0.0, INF, lo_open=True)
         self._fric.append(([(int(d), float(c)) for d, c in terms], float(viscous), float(coulomb),
-                           float(speed_eps), float(breakaway), float(stribeck_speed)))
+                           float(speed_eps), float(breakaway), float(stribeck_speed),
+                           bool(viscous_from_stiffness), name or f"friction{len(self._fric)}"))
         return len(self._fric) - 1
 
     def rotating_frame(self, dof_x: int, dof_y: int, mass: float, speed, *, at=(0.0, 0.0)) -> int:
@@ -553,6 +560,7 @@ class ModelBuilder:
             hy_w=f64([e["hys"] for e in self._els if e.get("hys", 0.0) > 0.0]),
             fr_ts=f64([f[4] for f in self._fric]), fr_us=f64([f[5] for f in self._fric]),
             rp_cph=np.cos(f64([r[3] for r in ripple])), rp_sph=np.sin(f64([r[3] for r in ripple])),
+            fr_ks=i64([int(f[6]) for f in self._fric]),
         )
         for name, field, i, coef in self._tp:
             if getattr(A, field)[i] != coef * self._tp_values[name]:
@@ -649,6 +657,7 @@ class ModelBuilder:
         kin.setflags(write=False)
         return Model(name=self.name, arrays=A, dof_names=tuple(d[0] for d in self._dofs),
                      element_names=tuple(e["name"] for e in self._els), ports=dict(ports),
+                     friction_names=tuple(f[7] for f in self._fric),
                      ratio=float(ratio), omega_max=omega_max,
                      kinematics=kin, excitations=tuple(excitations), params=dict(params or {}),
                      layout=layout, packed=pack(A),

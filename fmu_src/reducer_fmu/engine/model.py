@@ -154,6 +154,8 @@ class ModelArrays(NamedTuple):
     # derived from rp_ph: the kernel forms cos(k x + ph) from cos(k x), sin(k x) by these
     rp_cph: np.ndarray        # [n_rp] cos(rp_ph)
     rp_sph: np.ndarray        # [n_rp] sin(rp_ph)
+    fr_ks: np.ndarray         # [n_fr] 1 where fr_cv was set from a damping ratio against the stiffness:
+                              #   a study's stiffness_scale s multiplies it by sqrt(s), as it does el_damp
 
 
 @dataclass(frozen=True)
@@ -216,6 +218,7 @@ class Model:
     method: str = "dopri5"            # integrator: "dopri5" | "ros2" | "radau" (builder.compile)
     orbits: tuple = ()                # Orbit, ...: pairs moving on a crank's circle (rigid)
     tunables: tuple = ()              # names of the law parameters in arrays.tp_* (ModelBuilder.tunable)
+    friction_names: tuple = ()        # one per friction element (ModelBuilder.friction)
 
     @property
     def excitation_orders(self) -> dict:

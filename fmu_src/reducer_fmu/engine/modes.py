@@ -81,3 +81,27 @@ def strain_energy_shares(model: Model, md: Modes) -> np.ndarray:
         shares = U / total
     shares[:, md.frequencies_hz <= 0.0] = np.nan
     return shares
+
+
+def damping_shares(model: Model, md: Modes) -> tuple:
+    """Each damper's share of each mode's damping ratio: c (g . phi)^2 /
+    phi^T C phi with the damping matrix of :func:`damping_ratios` (element
+    dampers along their gradients, frictions' viscous parts), so a mode's
+    zeta splits into the dampers that give it, each set by a parameter with
+    its source. Returns (names, shares): the element names then the friction
+    names, and an array (dampers, modes) whose columns sum to 1, NaN for a
+    rigid-body mode or an undamped one."""
+    A = model.arrays
+    q = np.zeros(model.n_dof)
+    ne, nf = A.el_kind.shape[0], A.fr_cv.shape[0]
+    D = np.zeros((ne + nf, md.shapes.shape[1]))
+    for e in range(ne):
+        for g in elements.gradients(A, e, q):
+            D[e] += A.el_damp[e] * (g @ md.shapes) ** 2
+    for r in range(nf):
+        D[ne + r] = A.fr_cv[r] * (elements.friction_gradient(A, r) @ md.shapes) ** 2
+    total = D.sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        shares = D / total
+    shares[:, (md.frequencies_hz <= 0.0) | (total <= 0.0)] = np.nan
+    return tuple(model.element_names) + tuple(model.friction_names), shares

@@ -14,6 +14,7 @@ The contract as a whole is written down in docs/fmu-contract.md.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -22,6 +23,7 @@ from ..engine.builder import Scales
 from ..engine.checks import ParameterError
 from ..engine.codes import OUT_ANGLE, OUT_EL_SUM, OUT_ELEMENT, OUT_PEAK_SHARE, OUT_POINT_ACC, OUT_SHARE
 from ..params import Param
+from .contract import coupling
 
 CONTRACT_PARAMS = (
     Param("drive_mode", 0, "", "0: input shaft driven by tau_in (co-simulation); "
@@ -91,8 +93,47 @@ def add_bench_damping(b, p: dict, input_dof: int, flange_dof: int, ratio: float)
     ratio, whose reaction the speed source holding the input takes; only in
     the test bench (drive_mode 1, load_mode 1)."""
     if p["bench_damping"] > 0 and p["drive_mode"] == 1 and p["load_mode"] == 1:
-        fr = b.friction([(flange_dof, 1.0), (input_dof, -1.0 / ratio)], viscous=p["bench_damping"])
+        fr = b.friction([(flange_dof, 1.0), (input_dof, -1.0 / ratio)], viscous=p["bench_damping"],
+                        name="bench")
         b.tunable("bench_damping", p["bench_damping"], "fr_cv", fr)
+
+
+def windup_param(default: float, source: str) -> Param:
+    """The ``zeta_windup`` parameter of a multi-element reducer (see
+    :func:`compile_with_windup_damper`)."""
+    return Param("zeta_windup", default, "1", "damping ratio of the reducer's windup mode (the input "
+                 "side on the reducer's output stiffness against a held output), from a damper across the "
+                 "reducer: torque -c (w_out - w_in/ratio) on the flange and its reaction on the input, "
+                 "c = zeta_windup x 2 sqrt(k J_in) (k, J_in: the contract's output stiffness and input "
+                 "inertia). Zero under rigid motion, so it carries no load; it is the damping of joints, "
+                 "splines and lubricant that the element dampers, each set on its own element's "
+                 "frequency, leave out of that mode", source, lo=0.0, hi=1.0)
+
+
+BEARING_DAMPING_SOURCE = ("continuous metal structures 2-4 % (Adams & Askenazi 1999): the low end, a "
+                          "rolling bearing's contacts carrying little lubricant film")
+
+WINDUP_SOURCE = ("metal structures with joints 3-7 % (Adams & Askenazi 1999); 0.05, the compact's "
+                 "windup damping (Kahraman & Singh 1990's mesh damping ratio on its one compliance)")
+
+
+def compile_with_windup_damper(b, p: dict, **compile_kw):
+    """``b.compile(**compile_kw)`` with the windup damper of ``p["zeta_windup"]``
+    (:func:`windup_param`) on w_flange - w_input / ratio (the ports and ratio
+    ``compile_kw`` gives): its coefficient comes from the model compiled
+    without it (the contract's :class:`~reducer_fmu.reducers.contract.Coupling`),
+    so the builder compiles twice. A native FMU keeps ``zeta_windup`` tunable
+    and rescales the coefficient with a study's stiffness_scale."""
+    model = b.compile(**compile_kw)
+    if p["zeta_windup"] == 0.0:
+        return model
+    cp = coupling(model)
+    coef = 2.0 * math.sqrt(cp.stiffness * cp.input_inertia)
+    ports = compile_kw["ports"]
+    fr = b.friction([(ports["flange"], 1.0), (ports["input"], -1.0 / compile_kw["ratio"])],
+                    viscous=p["zeta_windup"] * coef, viscous_from_stiffness=True, name="windup")
+    b.tunable("zeta_windup", p["zeta_windup"], "fr_cv", fr, coef)
+    return b.compile(**compile_kw)
 
 
 def flange_free(p: dict) -> bool:

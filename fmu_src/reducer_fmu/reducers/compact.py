@@ -164,7 +164,7 @@ def build(values: dict | None = None):
     breakaway = max(p["tau_breakaway"] - p["tau_coulomb"], 0.0)
     if p["tau_coulomb"] > 0.0 or p["c_viscous"] > 0.0 or breakaway > 0.0:
         fr = b.friction([(i_in, 1.0)], viscous=p["c_viscous"], coulomb=p["tau_coulomb"], speed_eps=p["w_eps"],
-                        breakaway=breakaway, stribeck_speed=p["w_stribeck"])
+                        breakaway=breakaway, stribeck_speed=p["w_stribeck"], name="input friction")
         b.tunable("c_viscous", p["c_viscous"], "fr_cv", fr)
         b.tunable("tau_coulomb", p["tau_coulomb"], "fr_tc", fr)
     per_input_rev = {0: 1.0, 1: 1.0 / abs(N)}

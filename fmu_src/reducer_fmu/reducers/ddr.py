@@ -36,8 +36,9 @@ from ..engine.model import Excitation
 from ..engine.spatial import AXES, bearing3d, bevel_normal, body3d, mesh3d
 from ..params import Param, resolve
 from ..units import DEG, KGMM2
-from .base import (CONTRACT_PARAMS, add_bench_damping, element_output, Output, ReducerSpec, check_ratings,
-                   flange_free, scales, torque_ratings)
+from .base import (CONTRACT_PARAMS, add_bench_damping, compile_with_windup_damper, element_output, Output,
+                   ReducerSpec, check_ratings, flange_free, scales, torque_ratings, windup_param, WINDUP_SOURCE,
+                   BEARING_DAMPING_SOURCE)
 from .ddr_kinematics import IncompatibleTeeth, ToothSet
 
 SRC = "DDR source paper (Double Differential Reducer for robot joints)"
@@ -94,8 +95,8 @@ PARAMS = (
           "benchmark planetary bearings 1e8 N/m (Lin & Parker 1999)", lo=1e5, hi=1e12),
     Param("k_axial", 5e7, "N/m", "axial stiffness of every gear and planet bearing",
           "chosen: half the radial (angular-contact pairs)", lo=1e5, hi=1e12),
-    Param("zeta_bearing", 0.02, "1", "bearing damping ratio", "chosen: rolling bearings 0.01-0.05",
-          lo=0.0, hi=1.0),
+    Param("zeta_bearing", 0.02, "1", "bearing damping ratio", BEARING_DAMPING_SOURCE, lo=0.0, hi=1.0),
+    windup_param(0.05, WINDUP_SOURCE),
     Param("clearance", 0.0, "m", "radial clearance of every bearing (the source's cases: 1 and 10 um)",
           "chosen: 0 (preloaded)", lo=0.0, hi=1e-4, display="um"),
     Param("k_shaft15", 4.2e4, "N.m/rad", "torsional stiffness of the input shaft between gears 1 and 5",
@@ -248,8 +249,9 @@ def build(values: dict | None = None, *, integrator: str = "radau"):
                    Excitation("output rotation", 1.0 / abs(N))]
     excitations += [Excitation(f"mesh {k} ({'/'.join(_pairs(k))})", v) for k, v in ords.items()]
     add_bench_damping(b, p, g1.th, g8.th, N)
-    return b.compile(ports={"input": g1.th, "flange": g8.th}, ratio=N, kinematics=kin,
-                     excitations=excitations, params=p, layout=lay, integrator=integrator)
+    return compile_with_windup_damper(b, p, ports={"input": g1.th, "flange": g8.th}, ratio=N,
+                                      kinematics=kin, excitations=excitations, params=p, layout=lay,
+                                      integrator=integrator)
 
 
 def _pairs(k):

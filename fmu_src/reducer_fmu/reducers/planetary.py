@@ -27,8 +27,9 @@ from ..engine.codes import EL_FORCE
 from ..params import Param, resolve
 from ..engine.model import Excitation
 from ..units import DEG, G, KGMM2
-from .base import (add_bench_damping, check_ratings, CONTRACT_PARAMS, element_output, flange_free, Output,
-                   point_acceleration, ReducerSpec, scales, share, torque_ratings)
+from .base import (add_bench_damping, check_ratings, compile_with_windup_damper, CONTRACT_PARAMS, element_output,
+                   flange_free, Output, point_acceleration, ReducerSpec, scales, share, torque_ratings, windup_param,
+                   WINDUP_SOURCE, BEARING_DAMPING_SOURCE)
 from .gear_geometry import GearPair, iso1328_tolerances, planetary_ratio
 from .planetary_stage import StageSpec, add_stage
 from .tooth_contact import MicroGeometry
@@ -98,14 +99,15 @@ PARAMS = (
           "(interference fit)", "chosen: a 10 mm x 10 mm steel shaft, G J / L = 7.8e3 N m/rad",
           lo=1e1, hi=1e9),
     Param("zeta_coupling", 0.02, "1", "damping ratio of the stage-1 carrier to stage-2 sun coupling, "
-          "referred to the output-side inertia it carries", "chosen: light structural damping of a "
-          "shrink-fit joint (0.01-0.05); referred to the carried inertia so that the bench's load "
-          "mode is damped by it (against the stage-2 sun alone it gave that mode zeta = 0.001)",
+          "referred to the output-side inertia it carries", "continuous metal structures 2-4 % (Adams & "
+          "Askenazi 1999), the low end for a shrink-fit joint; referred to the carried inertia so that the "
+          "bench's load mode is damped by it (against the stage-2 sun alone it gave that mode zeta = 0.001)",
           lo=0.0, hi=1.0),
     Param("zeta_mesh", 0.05, "1", "mesh damping ratio", "typical 0.05 (Kahraman & Singh 1990)",
           lo=0.0, hi=1.0),
-    Param("zeta_bearing", 0.02, "1", "bearing and support damping ratio", "chosen: light rolling-bearing "
-          "damping", lo=0.0, hi=1.0),
+    Param("zeta_bearing", 0.02, "1", "bearing and support damping ratio", BEARING_DAMPING_SOURCE,
+          lo=0.0, hi=1.0),
+    windup_param(0.05, WINDUP_SOURCE),
     Param("backlash", 20e-6, "m", "backlash along the line of action, every mesh", "chosen: ISO 1328 "
           "order of j_bn for m_n 0.8 mm (20-50 um)", lo=0.0, hi=1e-3),
     Param("te_amp", 1.0e-6, "m", "transmission error amplitude per mesh (first mesh harmonic)", "chosen: "
@@ -194,8 +196,8 @@ PARAMS = (
           "housing rotation, shared by both sections)", "chosen: as k_ring_tors; a calibration parameter",
           lo=1e2, hi=1e10),
     Param("zeta_mount", 0.05, "1", "damping ratio of the mounting (on each section's mass and on the "
-          "housing's rotation inertia)", "chosen: bolted joint damping (0.02-0.1); a calibration "
-          "parameter", lo=0.0, hi=2.0),
+          "housing's rotation inertia)", "metal structures with joints 3-7 % (Adams & Askenazi 1999): "
+          "the mid-range for a bolted mounting; a calibration parameter", lo=0.0, hi=2.0),
     Param("r_accel", 45e-3, "m", "radius of the housing accelerometer (on top of each stage's "
           "ring/housing section)", "chosen: half the 90 mm frame size of the 90AF25 series",
           lo=0.0, hi=1.0),
@@ -327,19 +329,21 @@ def build(values: dict | None = None, *, integrator: str = "radau"):
     # bench losses against the housing: they load the gears at 0 N*m too
     if p["drag_in"] > 0:
         b.tunable("drag_in", p["drag_in"], "fr_tc", b.friction([(d1.sun[2], 1.0)], coulomb=p["drag_in"],
-                                                                 speed_eps=0.1))
+                                                                 speed_eps=0.1, name="drag_in"))
     if p["drag_out"] > 0:
         b.tunable("drag_out", p["drag_out"], "fr_tc", b.friction([(d2.carrier[2], 1.0)], coulomb=p["drag_out"],
-                                                                   speed_eps=0.1))
+                                                                   speed_eps=0.1, name="drag_out"))
     if p["churning"] > 0:
-        b.tunable("churning", p["churning"], "fr_cv", b.friction([(d1.carrier[2], 1.0)], viscous=p["churning"]))
+        b.tunable("churning", p["churning"], "fr_cv",
+                  b.friction([(d1.carrier[2], 1.0)], viscous=p["churning"], name="churning"))
     for d in (d1, d2):
         for e in (*d.meshes_sp, *d.meshes_rp):
             b.tunable("efficiency", p["efficiency"], "el_eta", e)
     add_bench_damping(b, p, d1.sun[2], d2.carrier[2], ratio)
-    return b.compile(ports={"input": d1.sun[2], "flange": d2.carrier[2]}, ratio=ratio,
-                     integrator=integrator, kinematics=_kinematics(b, s1, s2, d1, d2, ratio),
-                     excitations=_orders(p, i1, i2), params=p, layout=(d1, d2))
+    return compile_with_windup_damper(
+        b, p, ports={"input": d1.sun[2], "flange": d2.carrier[2]}, ratio=ratio,
+        integrator=integrator, kinematics=_kinematics(b, s1, s2, d1, d2, ratio), excitations=_orders(p, i1, i2),
+        params=p, layout=(d1, d2))
 
 
 def _kinematics(b, s1, s2, d1, d2, ratio):

@@ -35,8 +35,9 @@ from ..engine.codes import EL_FORCE, EL_FX, EL_FY
 from ..engine.model import Excitation, Orbit
 from ..params import Param, resolve
 from ..units import DEG, RPM
-from .base import (add_bench_damping, angle, check_ratings, CONTRACT_PARAMS, element_output, element_sum,
-                   flange_free, Output, peak_share, ReducerSpec, scales, torque_ratings)
+from .base import (add_bench_damping, angle, check_ratings, compile_with_windup_damper, CONTRACT_PARAMS,
+                   element_output, element_sum, flange_free, Output, peak_share, ReducerSpec, scales, torque_ratings,
+                   windup_param, WINDUP_SOURCE, BEARING_DAMPING_SOURCE)
 from .ringplate_mechanism import InternalPair, counterweights, dead_point_margin, phase_difference
 
 T1 = "the source's Table 1, our reading (docs/ringplate.md)"
@@ -108,8 +109,8 @@ PARAMS = (
           "chosen: the eccentric bearings' class (not in the table)", lo=1e5, hi=1e12),
     Param("k_out_bearing", 3e8, "N/m", "housing-bearing stiffness of each output-shaft bearing",
           T1 + ": uncertain, 0.9e8-9e8; chosen near the geometric mean", lo=1e5, hi=1e12),
-    Param("zeta_bearing", 0.02, "1", "bearing damping ratio", "chosen: rolling bearings 0.01-0.05",
-          lo=0.0, hi=1.0),
+    Param("zeta_bearing", 0.02, "1", "bearing damping ratio", BEARING_DAMPING_SOURCE, lo=0.0, hi=1.0),
+    windup_param(0.05, WINDUP_SOURCE),
     Param("de_in1", 0.0, "m", "run-out error of the input crank's plate-1 eccentric (radius error)",
           "chosen: 0 (an error study parameter)", lo=-1e-3, hi=1e-3, display="um"),
     Param("de_in2", 0.0, "m", "run-out error of the input crank's plate-2 eccentric", "chosen: 0",
@@ -297,8 +298,9 @@ def build(values: dict | None = None, *, integrator: str = "dopri5"):
     excitations = [Excitation("input rotation", 1.0), Excitation("output rotation", 1.0 / abs(N)),
                    Excitation("mesh", float(p["z2"]))]
     add_bench_damping(b, p, th_in, th_o, N)
-    return b.compile(ports={"input": th_in, "flange": th_o}, ratio=N, kinematics=kin, excitations=excitations,
-                     params=p, layout=lay, integrator=integrator, orbits=orbits)
+    return compile_with_windup_damper(b, p, ports={"input": th_in, "flange": th_o}, ratio=N,
+                                      kinematics=kin, excitations=excitations, params=p, layout=lay,
+                                      integrator=integrator, orbits=orbits)
 
 
 def counterweight_set(p: dict) -> list:

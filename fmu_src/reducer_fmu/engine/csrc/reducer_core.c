@@ -74,7 +74,7 @@ int rc_unpack(const double *F, int64_t nF, const int64_t *I, int64_t nI, rc_mode
      * leave it out), on linear elements without a gap, one state each */
     if (len[RC_F_el_hy] != ne || len[RC_F_hy_w] != A->n_hy || (A->n_hy > 0 && A->stiff))
         return -1;
-    if (len[RC_F_fr_ts] != A->n_fr || len[RC_F_fr_us] != A->n_fr)
+    if (len[RC_F_fr_ts] != A->n_fr || len[RC_F_fr_us] != A->n_fr || len[RC_F_fr_ks] != A->n_fr)
         return -1;
     for (int64_t r = 0; r < A->n_fr; r++)
         if (!(A->fr_ts[r] >= 0.0 && A->fr_us[r] > 0.0))

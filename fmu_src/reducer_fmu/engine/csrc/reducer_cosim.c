@@ -256,7 +256,8 @@ static int64_t flen(const variant_t *m, int k) { return m->I[3 * k + 1]; }
  * instance's study scales and J_load: the built ones where all are as built,
  * else recomputed from the model's tunable fields (reducer_fields.h) as the
  * builder lays them out: slopes x s, curve breaks / s, damping x sqrt(s)
- * (those set from a damping ratio against an inertia that holds J_load also
+ * (element dampers and the frictions flagged fr_ks; those set from a damping
+ * ratio against an inertia that holds J_load also
  * x sqrt of its change), dead-zone gaps x b, TE amplitudes x te, lin_K x s,
  * lin_C by each element's damping change, J_load on its DOF's inertia, the
  * deflection scales, then minv, the velocity scales and the step limit from
@@ -316,6 +317,17 @@ static int apply_tunables(rcs_inst *c)
     for (int64_t t = 0; t < flen(m, RC_F_tp_par); t++)
         fld(c, (int)tpf[t])[tpi[t]] = tpc[t] * law[tpp[t]];
     memcpy(fld(c, RC_F_tp_built), law, (size_t)m->n_law * sizeof(double));   /* the values it now holds */
+    /* a friction whose viscous coefficient was set from a damping ratio
+     * against the stiffness: x sqrt(s), and so its law factor as the builder
+     * lays it out at s */
+    const int64_t *ks = ifld(m, RC_F_fr_ks);
+    double *cv = fld(c, RC_F_fr_cv), *tpcn = fld(c, RC_F_tp_coef);
+    for (int64_t r = 0; r < c->A.n_fr; r++)
+        if (ks[r])
+            cv[r] *= sq;
+    for (int64_t t = 0; t < flen(m, RC_F_tp_par); t++)
+        if (tpf[t] == RC_F_fr_cv && ks[tpi[t]])
+            tpcn[t] = tpc[t] * sq;
     double *lk = fld(c, RC_F_lin_K), *lc = fld(c, RC_F_lin_C);
     for (int64_t i = 0; i < flen(m, RC_F_lin_K); i++)
         lk[i] *= rs;
