@@ -44,7 +44,9 @@ from reducer_fmu.analysis.tasks import dask_client
 from reducer_fmu.engine.modes import damping_ratios, modes
 
 DATA = "fmu_src/reducer_fmu/data/lin2025_housing_pp.csv"
-HELD = {"m_housing1": 0.8, "m_housing2": 1.2, "te_amp": 0.0}
+# zeta_windup 0: on the bench the windup damper is bench_damping's own law, so the fits
+# hold it at 0 and bench_damping carries that path's damping (docs/calibration.md)
+HELD = {"m_housing1": 0.8, "m_housing2": 1.2, "te_amp": 0.0, "zeta_windup": 0.0}
 FITS = {    # docs/calibration.md
     "eccentric": {"zeta_mesh": 0.0791, "zeta_mount": 1.09, "lead_crown_s1": 0.950e-6, "lead_crown_s2": 0.280e-6,
                   "ecc_sun1": 1.50e-6},

@@ -205,7 +205,8 @@ def test_modes_report_the_declared_damping_ratio_and_the_layout_built():
     viscous friction; a viscous c at the input adds c / (2 J_in w); the
     Coulomb friction, constant while running, adds nothing; --set
     drive_mode=1 load_mode=1 builds the test bench, input held. The mode's
-    strain energy is all in the compact's one spring, the mesh."""
+    strain energy is all in the compact's one spring, the mesh, and its zeta
+    splits between the mesh and the input friction in those proportions."""
     from reducer_fmu import reducers
     from reducer_fmu.cli import modes_table
     preset = {p.name: p.default for p in reducers.get("compact").params}
@@ -219,6 +220,9 @@ def test_modes_report_the_declared_damping_ratio_and_the_layout_built():
     (visc,) = modes_table("compact", {"c_viscous": c, "tau_coulomb": 0.0})["modes"]
     w = 2 * math.pi * visc["f_Hz"]
     assert visc["zeta"] == pytest.approx(preset["zeta"] + c / (2 * preset["J_in"] * w), rel=1e-9)
+    shares = {d["damper"]: d["share"] for d in visc["damping"]}      # each damper's part of that zeta
+    assert shares["input friction"] == pytest.approx(c / (2 * preset["J_in"] * w) / visc["zeta"], rel=1e-9)
+    assert shares["mesh"] == pytest.approx(preset["zeta"] / visc["zeta"], rel=1e-9)
     (coul,) = modes_table("compact", {"c_viscous": 0.0, "tau_coulomb": 1.0})["modes"]
     assert coul["zeta"] == pytest.approx(preset["zeta"], rel=1e-12)
     assert modes_table("compact", {"drive_mode": 1, "load_mode": 1})["layout"] == "input held"
