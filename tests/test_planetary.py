@@ -102,7 +102,7 @@ def test_cli_modes_and_info_for_the_planetary():
 def test_mean_output_speed_is_input_over_25():
     """Full preset (TE, ripple, backlash) at 1000 rpm / 30 N m: the steady
     response repeats every 1/8 s (mesh frequencies 240 and 56 Hz, gcd 8 Hz), so
-    over whole periods after the load mode has decayed (zeta ~ 0.01, 1/e in 60 ms)
+    over whole periods after the load mode has decayed (zeta ~ 0.05, 1/e in 12 ms)
     the mean output speed is the input speed / 25. The mean speed does not
     depend on vibration accuracy, hence the loose tolerance."""
     w = 1000 * RPM
