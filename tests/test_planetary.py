@@ -95,6 +95,10 @@ def test_cli_modes_and_info_for_the_planetary():
     assert len(t["modes"]) == 35 and {r["family"] for r in t["modes"]} == {"rotational", "translational"}
     d = info("planetary")
     assert d["ratio"] == 25.0
+    k, j_in = d["effective_output_stiffness_Nm_per_rad"], d["input_inertia_at_output_kg_m2"]
+    assert d["windup_damper_Nms_per_rad"] == pytest.approx(d["zeta_windup"] * 2 * math.sqrt(k * j_in), rel=1e-12)
+    assert d["damping_ratios (flange held, input free)"][0] == pytest.approx(t["modes"][0]["zeta"], rel=1e-12)
+    assert info("compact")["windup_damper_Nms_per_rad"] is None      # its one compliance is the windup
     assert d["excitation_Hz_per_1000rpm_input"]["stage-1 mesh"] == pytest.approx(240.0)
     assert d["excitation_Hz_per_1000rpm_input"]["stage-2 mesh"] == pytest.approx(56.0)
 

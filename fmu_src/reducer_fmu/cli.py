@@ -217,7 +217,7 @@ def parameter_table(spec, values: dict) -> dict:
 
 
 def info(name: str, params: bool = False) -> dict:
-    from .engine.modes import modes
+    from .engine.modes import damping_ratios, modes
     from .reducers.contract import coupling, lost_motion
     spec = reducers.get(name)
     cosim = spec.build({})
@@ -234,6 +234,10 @@ def info(name: str, params: bool = False) -> dict:
         "input_inertia_at_output_kg_m2": c.input_inertia,
         "flange_inertia_kg_m2": c.flange_inertia,
         "natural_frequencies_Hz (flange held, input free)": [float(f) for f in md.frequencies_hz[:6]],
+        "damping_ratios (flange held, input free)": damping_ratios(cosim, md)[:6],
+        "windup_damper_Nms_per_rad": (float(cosim.arrays.fr_cv[cosim.friction_names.index("windup")])
+                                      if "windup" in cosim.friction_names else None),
+        "zeta_windup": cosim.params.get("zeta_windup"),
         "highest_frequency_Hz": cosim.omega_max / (2 * math.pi),
         "excitation_Hz_per_1000rpm_input": {k: v * 1000.0 / 60.0 for k, v in orders.items()},
         **extra,
@@ -255,6 +259,12 @@ def cmd_info(args) -> int:
           f"output member {d['flange_inertia_kg_m2']:.4g} kg·m²")
     fr = d["natural_frequencies_Hz (flange held, input free)"]
     print("  natural frequencies, flange held, input free [Hz]: " + ", ".join(f"{f:.1f}" for f in fr))
+    zs = d["damping_ratios (flange held, input free)"]
+    print("  their damping ratios [%]: " + ", ".join("-" if z is None else f"{100 * z:.2f}" for z in zs)
+          + " (reducer-fmu modes: the dampers that give them; docs/damping.md)")
+    if d["windup_damper_Nms_per_rad"] is not None:
+        print(f"  windup damper across the reducer: {d['windup_damper_Nms_per_rad']:.4g} N·m·s/rad at the output "
+              f"(zeta_windup = {d['zeta_windup']:g})")
     print("  excitation frequencies per 1000 rpm input [Hz]:")
     for k, v in d["excitation_Hz_per_1000rpm_input"].items():
         print(f"    {k:<26} {v:10.3f}")
