@@ -61,6 +61,28 @@ def damping_ratios(model: Model, md: Modes) -> list:
             for k, f in enumerate(md.frequencies_hz)]
 
 
+def _element_projections(model: Model, md: Modes) -> np.ndarray:
+    """(g . phi)^2 summed over each element's deflection gradients g at the
+    assembly, for every mode: an array (elements, modes)."""
+    A = model.arrays
+    q = np.zeros(model.n_dof)
+    G = np.zeros((A.el_kind.shape[0], md.shapes.shape[1]))
+    for e in range(A.el_kind.shape[0]):
+        for g in elements.gradients(A, e, q):
+            G[e] += (g @ md.shapes) ** 2
+    return G
+
+
+def _column_shares(parts: np.ndarray, md: Modes) -> np.ndarray:
+    """Each row's share of its column's sum; NaN for a rigid-body mode or a
+    column that sums to 0."""
+    total = parts.sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        shares = parts / total
+    shares[:, (md.frequencies_hz <= 0.0) | (total <= 0.0)] = np.nan
+    return shares
+
+
 def strain_energy_shares(model: Model, md: Modes) -> np.ndarray:
     """Each element's share of each mode's strain energy, K1_e (g . phi)^2
     summed over the element's deflection gradients g at the assembly and
@@ -70,17 +92,7 @@ def strain_energy_shares(model: Model, md: Modes) -> np.ndarray:
     damps it: a mode gets sum_e zeta_e s_e w / w_e from element dampers
     c_e = 2 zeta_e k_e / w_e, so a low mode whose energy sits in stiff
     elements defined on their own high w_e is damped far below zeta_e."""
-    A = model.arrays
-    q = np.zeros(model.n_dof)
-    U = np.zeros((A.el_kind.shape[0], md.shapes.shape[1]))
-    for e in range(A.el_kind.shape[0]):
-        for g in elements.gradients(A, e, q):
-            U[e] += A.el_k[e, 0] * (g @ md.shapes) ** 2
-    total = U.sum(axis=0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        shares = U / total
-    shares[:, md.frequencies_hz <= 0.0] = np.nan
-    return shares
+    return _column_shares(model.arrays.el_k[:, :1] * _element_projections(model, md), md)
 
 
 def damping_shares(model: Model, md: Modes) -> tuple:
@@ -92,16 +104,6 @@ def damping_shares(model: Model, md: Modes) -> tuple:
     names, and an array (dampers, modes) whose columns sum to 1, NaN for a
     rigid-body mode or an undamped one."""
     A = model.arrays
-    q = np.zeros(model.n_dof)
-    ne, nf = A.el_kind.shape[0], A.fr_cv.shape[0]
-    D = np.zeros((ne + nf, md.shapes.shape[1]))
-    for e in range(ne):
-        for g in elements.gradients(A, e, q):
-            D[e] += A.el_damp[e] * (g @ md.shapes) ** 2
-    for r in range(nf):
-        D[ne + r] = A.fr_cv[r] * (elements.friction_gradient(A, r) @ md.shapes) ** 2
-    total = D.sum(axis=0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        shares = D / total
-    shares[:, (md.frequencies_hz <= 0.0) | (total <= 0.0)] = np.nan
-    return tuple(model.element_names) + tuple(model.friction_names), shares
+    fr = [A.fr_cv[r] * (elements.friction_gradient(A, r) @ md.shapes) ** 2 for r in range(A.fr_cv.shape[0])]
+    parts = np.vstack([A.el_damp[:, None] * _element_projections(model, md), *fr])
+    return tuple(model.element_names) + tuple(model.friction_names), _column_shares(parts, md)
