@@ -19,6 +19,32 @@ QUIET = {"ripple": 0.0, "te1_amp": 0.0, "te2_amp": 0.0}   # no parametric excita
 LOSSLESS = {"efficiency": 1.0, "tau_coulomb": 0.0, "c_viscous": 0.0}
 
 
+def orbit_rattle(onset: float = 0.0, damping: float = 0.0):
+    """A ring-plate's internal pair (51/53 teeth, module 4) whose ring rides a
+    crank's eccentric (5.2 mm) at 157 rad/s, the pinion free and started 0.1 %
+    off its rigid speed so the flanks meet and part within 20 ms. Returns
+    (model, state, mesh element, crank DOF, pinion DOF)."""
+    from reducer_fmu.engine.builder import Curve, ModelBuilder
+    e = 5.2e-3
+    rb1, rb2 = 4e-3 * 51 / 2 * math.cos(math.radians(20)), 4e-3 * 53 / 2 * math.cos(math.radians(20))
+    b = ModelBuilder("orbit-rattle")
+    th = b.body("crank", 1e-3, prescribed=True)
+    phi = b.body("pinion", 0.2)
+    x, y, g = b.body("ring.x", 3.0), b.body("ring.y", 3.0), b.body("ring.g", 0.1)
+    b.eccentric("ecc", [(x, 1.0)], [(y, 1.0)], th, e, 5e8, offset=(e, 0.0))
+    b.element("ring.hold", [(g, 1.0, False)], Curve.linear(1e6))
+    el = b.orbit_mesh("mesh", [(phi, rb1), (g, -rb2)], ([(x, 1.0)], e), ([(y, 1.0)], 0.0),
+                      ([(th, 1.0)], 0.0), (rb1, rb2), 5.21e-3, Curve.linear(1.4e9), backlash=5e-6,
+                      damping=damping, onset=onset)
+    model = b.compile(ports={"input": th, "flange": phi}, ratio=-51 / 2)
+    w = 157.0
+    st = State.initial(model)
+    st.y[model.n_dof + th] = w
+    st.y[model.n_dof + y] = e * w
+    st.y[model.n_dof + phi] = -w * 2 / 51 * 1.001
+    return model, st, el, th, phi
+
+
 def compact(**overrides):
     """Co-simulation layout: input driven by torque, output flange prescribed."""
     return reducers.get("compact").build(overrides)

@@ -117,9 +117,11 @@ def test_the_tunables_recompute_the_model_the_builder_lays_out(name, factor):
     p = built.params
     tuned = {"stiffness_scale": factor, "backlash_scale": factor, "te_scale": factor,
              "J_load": factor * p["J_load"]}
-    for law in built.tunables:         # the declared law parameters: efficiencies, friction
+    hi = {q.name: q.hi for q in spec.all_params}
+    for law in built.tunables:         # the declared law parameters: efficiencies, friction, onsets
         v = p[law]
-        tuned[law] = 1.0 - (1.0 - v) * factor if law == "efficiency" else (v * factor if v > 0 else 0.1 * factor)
+        tuned[law] = (1.0 - (1.0 - v) * factor if law == "efficiency"
+                      else (v * factor if v > 0 else 0.1 * factor * min(1.0, hi[law])))
     assert "bench_damping" in built.tunables
     c = cosim.Cosim(cosim.CosimModel(built_model_bytes(spec, built, SOLVER)))
     for k, v in tuned.items():

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers import orbit_rattle
 
 from reducer_fmu import State, simulate, step
 from reducer_fmu.engine import simulate as sim
@@ -278,22 +279,7 @@ def test_orbit_mesh_free_ring_and_pinion_keep_their_energy():
     constant speed through its eccentric bearing, no damping: the mesh forces
     are conservative, so kinetic + potential energy changes only by the work
     the crank's source does, to the integration tolerance."""
-    e = 5.2e-3
-    rb1, rb2 = 4e-3 * 51 / 2 * math.cos(20 * DEG), 4e-3 * 53 / 2 * math.cos(20 * DEG)
-    b = ModelBuilder("orbit-energy")
-    th = b.body("crank", 1e-3, prescribed=True)
-    phi = b.body("pinion", 0.2)
-    x, y, g = b.body("ring.x", 3.0), b.body("ring.y", 3.0), b.body("ring.g", 0.1)
-    b.eccentric("ecc", [(x, 1.0)], [(y, 1.0)], th, e, 5e8, offset=(e, 0.0))
-    b.element("ring.hold", [(g, 1.0, False)], Curve.linear(1e6))
-    el = b.orbit_mesh("mesh", [(phi, rb1), (g, -rb2)], ([(x, 1.0)], e), ([(y, 1.0)], 0.0),
-                      ([(th, 1.0)], 0.0), (rb1, rb2), 5.21e-3, Curve.linear(1.4e9), backlash=5e-6)
-    model = b.compile(ports={"input": th, "flange": phi}, ratio=-51 / 2)
-    w = 157.0
-    st = State.initial(model)
-    st.y[model.n_dof + th] = w
-    st.y[model.n_dof + y] = e * w
-    st.y[model.n_dof + phi] = -w * 2 / 51 * 1.001      # off the rigid speed: impacts in the backlash
+    model, st, el, th, phi = orbit_rattle()
     E0 = sim.total_energy(model, st)
     f_max = 0.0
     for _ in range(200):

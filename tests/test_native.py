@@ -225,7 +225,7 @@ def test_j_load_is_tunable_and_follows_the_python_fmu(both, factor):
 
 def test_law_parameters_are_tunable_and_follow_the_python_fmu(both):
     """The law parameters a reducer declares (mesh efficiencies, friction
-    coefficients: ModelBuilder.tunable) are parameters of its native FMU,
+    coefficients, contact onsets: ModelBuilder.tunable) are parameters of its native FMU,
     not constants; changed, a bench run gives the Python FMU's (which
     rebuilds the model) within the Python FMU's own integration error. A
     reducer that declares none keeps them constants."""
@@ -240,8 +240,10 @@ def test_law_parameters_are_tunable_and_follow_the_python_fmu(both):
     if not m.tunables:
         pytest.skip(f"{spec.name} declares no law parameter at its defaults")
     p = m.params
+    hi = {q.name: q.hi for q in spec.all_params}
     laws = {n: (1.0 - (1.0 - p[n]) * 3.0 if n == "efficiency" and p[n] < 1.0 else
-                0.9 if n == "efficiency" else (3.0 * p[n] if p[n] > 0 else 0.1)) for n in m.tunables}
+                0.9 if n == "efficiency" else (3.0 * p[n] if p[n] > 0 else 0.1 * min(1.0, hi[n])))
+            for n in m.tunables}
     params = {"drive_mode": 1, "load_mode": 1, **laws}
     a, b = _pair(both, **params)
     ref = Instance(nat, nat_dir)

@@ -238,7 +238,7 @@ class ModelBuilder:
                 damping: float = 0.0, offset: float = 0.0, efficiency: float = 1.0,
                 phase=None, ripple=(), te=(), deflection_scale: float | None = None,
                 loss_force_eps: float = 1.0, loss_speed_eps: float = 1e-3, damping_inertia=None,
-                hysteresis: float = 0.0) -> int:
+                hysteresis: float = 0.0, onset: float = 0.0) -> int:
         """Add a force element.
 
         terms: [(dof, coef, drives)] -- deflection = sum(coef*q) + offset + TE;
@@ -260,8 +260,21 @@ class ModelBuilder:
             deflection units (0: elastic): a Dahl hysteresis force, saturating
             at first slope x width / 2 (engine/laws.py hysteresis_rate). Needs
             backlash = 0 and the explicit integrator.
+        onset: width of the contact's onset, in deflection units (0: the whole
+            face at once): each flank's contact spreads across the face over
+            this approach, as a helix slope deviation of that size makes it
+            (engine/laws.py onset). Needs backlash > 0 (without a gap the
+            element is a two-sided spring) and the curve's first slope over
+            half the width.
         """
         check_range(f"{name}.backlash", backlash, 0.0, INF)
+        check_range(f"{name}.onset", onset, 0.0, INF)
+        if onset > 0.0 and not backlash > 0.0:
+            raise ValueError(f"{name}: onset = {onset!r} needs backlash > 0 (got {backlash!r}): without a gap "
+                             "the element is a two-sided spring, whose flanks never separate")
+        if onset > 0.0 and curve.s[0] < 0.5 * onset:
+            raise ValueError(f"{name}: onset = {onset!r} must be at most twice the curve's first break "
+                             f"s1 = {curve.s[0]!r}: the onset spreads the first slope across the face")
         check_range(f"{name}.hysteresis", hysteresis, 0.0, INF)
         if hysteresis > 0.0 and backlash > 0.0:
             raise ValueError(f"{name}: hysteresis = {hysteresis!r} needs backlash = 0 (got {backlash!r}): the "
@@ -302,7 +315,8 @@ class ModelBuilder:
                               feps=float(loss_force_eps), veps=float(loss_speed_eps),
                               phase=-1 if phase is None else int(phase),
                               scale=float(deflection_scale), ycmb=-1, kind=KIND_LINEAR,
-                              par=(0.0, 0.0, 0.0), ref=(-1, -1, -1), hys=float(hysteresis)))
+                              par=(0.0, 0.0, 0.0), ref=(-1, -1, -1), hys=float(hysteresis),
+                              onset=float(onset)))
         return idx
 
     def radial_bearing(self, name: str, x_terms, y_terms, stiffness: float, *, damping: float = 0.0,
@@ -353,7 +367,8 @@ class ModelBuilder:
 
     def orbit_mesh(self, name: str, terms, ring_x, ring_y, reference, base_radii, centre_distance: float,
                    curve: Curve, *, backlash: float = 0.0, damping: float = 0.0, phase=None, order: float = 0.0,
-                   ripple=(), te=(), deflection_scale: float | None = None, damping_inertia=None) -> int:
+                   ripple=(), te=(), deflection_scale: float | None = None, damping_inertia=None,
+                   onset: float = 0.0) -> int:
         """An internal involute gear pair whose ring centre orbits the pinion
         centre (a ring-plate's internal gear on a translating plate).
 
@@ -368,7 +383,8 @@ class ModelBuilder:
         backlash: total backlash along the line of action at that distance;
         phase: combination (or term list) of the mesh phase's nominal part;
             ``order`` z: the kernel adds z (beta - reference), so ripple and TE
-            follow the actual line of centres. docs/engine.md, ORBIT_MESH."""
+            follow the actual line of centres; onset: as :meth:`element`'s (each
+            flank is one-sided, so it needs no backlash). docs/engine.md, ORBIT_MESH."""
         rb1, rb2 = (float(r) for r in base_radii)
         check_range(f"{name}.r_b1", rb1, 0.0, INF, lo_open=True)
         check_range(f"{name}.r_b2", rb2, rb1, INF, lo_open=True)
@@ -384,8 +400,9 @@ class ModelBuilder:
         idx = self.element(name, [(d, c, False) for d, c in terms], curve, backlash=backlash, damping=damping,
                            offset=-c_b * beta0, phase=phase, ripple=ripple, te=te,
                            deflection_scale=deflection_scale, damping_inertia=damping_inertia)
+        check_range(f"{name}.onset", onset, 0.0, 2.0 * self._els[idx]["curve"].s[0])
         self._els[idx].update(kind=KIND_ORBIT_MESH, par=(c_b, math.tan(alpha) - alpha, float(order)),
-                              ref=(cx, cy, ref))
+                              ref=(cx, cy, ref), onset=float(onset))
         return idx
 
     def unbalance(self, name: str, shaft: int, mass: float, radius: float, *, phase: float = 0.0,
@@ -430,12 +447,13 @@ class ModelBuilder:
             raise ValueError(f"J_load is already held by DOF {self._dofs[self._load[0]][0]!r}")
         self._load = (int(dof), float(j_load))
 
-    TUNABLE_FIELDS = ("el_eta", "fr_cv", "fr_tc")
+    TUNABLE_FIELDS = ("el_eta", "fr_cv", "fr_tc", "el_onset")
 
     def tunable(self, name: str, value: float, field: str, index: int, coef: float = 1.0) -> None:
         """Declare that entry ``index`` of ``field`` (an element's efficiency
-        ``el_eta``, a friction's viscous ``fr_cv`` or Coulomb ``fr_tc``
-        coefficient) is ``coef`` x the parameter ``name`` (value ``value``):
+        ``el_eta`` or contact onset width ``el_onset``, a friction's viscous
+        ``fr_cv`` or Coulomb ``fr_tc`` coefficient) is ``coef`` x the parameter
+        ``name`` (value ``value``):
         a native FMU keeps that parameter tunable."""
         if field not in self.TUNABLE_FIELDS:
             raise ValueError(f"{field!r}: a law parameter is one of {', '.join(self.TUNABLE_FIELDS)}")
@@ -561,6 +579,7 @@ class ModelBuilder:
             fr_ts=f64([f[4] for f in self._fric]), fr_us=f64([f[5] for f in self._fric]),
             rp_cph=np.cos(f64([r[3] for r in ripple])), rp_sph=np.sin(f64([r[3] for r in ripple])),
             fr_ks=i64([int(f[6]) for f in self._fric]),
+            el_onset=f64([e.get("onset", 0.0) for e in self._els]),
         )
         for name, field, i, coef in self._tp:
             if getattr(A, field)[i] != coef * self._tp_values[name]:

@@ -128,6 +128,10 @@ def lib():
         L.rc_dead_zone.restype = ctypes.c_double
         L.rc_contact_force.argtypes = [ctypes.c_double, ctypes.c_double, ctypes.c_int64, ctypes.c_int64]
         L.rc_contact_force.restype = ctypes.c_double
+        L.rc_onset.argtypes = [ctypes.c_double, ctypes.c_double, ctypes.POINTER(ctypes.c_double)]
+        L.rc_onset.restype = ctypes.c_double
+        L.rc_onset_energy.argtypes = [ctypes.c_double] * 7
+        L.rc_onset_energy.restype = ctypes.c_double
         _lib = L
     return _lib
 

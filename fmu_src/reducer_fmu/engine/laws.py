@@ -43,6 +43,35 @@ def dead_zone(d, gap) -> tuple:
     return lib().rc_dead_zone(d, gap, ctypes.byref(side)), side.value
 
 
+def onset(x, width) -> tuple:
+    """One flank's elastic deflection when its contact spreads across the face
+    over an approach ``width`` > 0, and its slope (the share of the face in
+    contact): ``x`` is the approach beyond the hard contact point (``d - gap``
+    on the forward flank, ``-d - gap`` on the reverse). With ``u = x +
+    width/2`` the approach from first contact,
+
+        s = u^2 / (2 width)   for 0 < u < width,   s = x   beyond,
+
+    so the contact force k s and the stiffness k ds/dx rise continuously from
+    first contact and reach the hard law's line at full face contact. This is
+    the thin-slice model of a helix slope deviation f_beta = ``width``: the
+    separation grows linearly across the face, and the face in contact grows
+    with the approach (``reducers/tooth_contact.py``, whose slice model this
+    equals). A mesh element's damping acts in proportion to the slope, as its
+    stiffness does. ``width`` = 0 is the hard onset ``max(x, 0)``."""
+    slope = ctypes.c_double()
+    return lib().rc_onset(x, width, ctypes.byref(slope)), slope.value
+
+
+def onset_energy(x, width, k1, k2=None, k3=None, s1=float("inf"), s2=float("inf")) -> float:
+    """Potential energy of :func:`onset`'s flank under :func:`curve_force`
+    (its first slope ``k1`` spanning the onset), the integral of the force
+    over the approach from first contact [J]."""
+    k2 = k1 if k2 is None else k2
+    k3 = k2 if k3 is None else k3
+    return lib().rc_onset_energy(x, width, k1, k2, k3, s1, s2)
+
+
 def contact_force(fc, fd, side, has_gap) -> float:
     """Combine spring force ``fc`` and damper force ``fd`` of a contact.
 

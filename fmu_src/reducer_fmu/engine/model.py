@@ -156,6 +156,8 @@ class ModelArrays(NamedTuple):
     rp_sph: np.ndarray        # [n_rp] sin(rp_ph)
     fr_ks: np.ndarray         # [n_fr] 1 where fr_cv was set from a damping ratio against the stiffness:
                               #   a study's stiffness_scale s multiplies it by sqrt(s), as it does el_damp
+    el_onset: np.ndarray      # [n_el] width of a contact's onset [m or rad]: the approach over which the
+                              #   flank's contact spreads across the face (laws.onset); 0 = at once
 
 
 @dataclass(frozen=True)

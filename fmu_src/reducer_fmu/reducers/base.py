@@ -110,6 +110,25 @@ def windup_param(default: float, source: str) -> Param:
                  "frequency, leave out of that mode", source, lo=0.0, hi=1.0)
 
 
+def helix_slope_param() -> Param:
+    """The ``helix_slope`` parameter of a reducer with gear meshes: each
+    mesh's contact onset width (engine/laws.py onset), tunable in a native
+    FMU (:func:`tune_helix_slope`)."""
+    return Param("helix_slope", 0.0, "m", "helix slope deviation f_Hbeta across the face width, every mesh: "
+                 "the separation grows linearly across the face, so each flank's contact spreads over this "
+                 "approach (force (x + f/2)^2 / (2 f) k from first contact, the hard law's line from full "
+                 "face contact). Needs backlash > 0",
+                 "chosen: 0, a perfect lead (the whole face takes up load at once, the model of the source "
+                 "papers' tables); ISO 1328-1 tolerates a few micrometres at grade 5", lo=0.0, hi=50e-6,
+                 display="um")
+
+
+def tune_helix_slope(b, p: dict, meshes) -> None:
+    """Declare ``helix_slope`` the tunable onset width of every mesh element in ``meshes``."""
+    for e in meshes:
+        b.tunable("helix_slope", p["helix_slope"], "el_onset", e)
+
+
 BEARING_DAMPING_SOURCE = ("continuous metal structures 2-4 % (Adams & Askenazi 1999): the low end, a "
                           "rolling bearing's contacts carrying little lubricant film")
 

@@ -38,7 +38,7 @@ from ..params import Param, resolve
 from ..units import DEG, KGMM2
 from .base import (CONTRACT_PARAMS, add_bench_damping, compile_with_windup_damper, element_output, Output,
                    ReducerSpec, check_ratings, flange_free, scales, torque_ratings, windup_param, WINDUP_SOURCE,
-                   BEARING_DAMPING_SOURCE)
+                   BEARING_DAMPING_SOURCE, helix_slope_param, tune_helix_slope)
 from .ddr_kinematics import IncompatibleTeeth, ToothSet
 
 SRC = "DDR source paper (Double Differential Reducer for robot joints)"
@@ -86,6 +86,7 @@ PARAMS = (
           lo=0.0, hi=1e-3, display="um"),
     Param("te_mean", 0.0, "m", "static transmission error, mean part, every mesh (along the normal)",
           "chosen: 0 (a mean error only shifts the contact)", lo=-1e-4, hi=1e-4, display="um"),
+    helix_slope_param(),
     Param("te_amp", 2e-6, "m", "static transmission error, harmonic amplitude at the mesh frequency",
           "chosen: half the ISO 1328-1 grade-5 tooth-to-tooth composite error (about 4 um at "
           "m = 1.5 mm; the source's prototype is grade 5)", lo=0.0, hi=1e-4, display="um"),
@@ -232,7 +233,7 @@ def build(values: dict | None = None, *, integrator: str = "radau"):
         # one had deflected by the difference (docs/ddr.md)
         inner = side in "58"
         lash = p["backlash"] * (p["z6"] / p["z2"] if inner else 1.0)
-        kw = dict(backlash=lash, damping=2 * p["zeta_mesh"] * math.sqrt(k_mean * m_eq),
+        kw = dict(backlash=lash, onset=p["helix_slope"], damping=2 * p["zeta_mesh"] * math.sqrt(k_mean * m_eq),
                   offset=p["te_mean"], phase=phase if ripple else None, ripple=ripple, te=te,
                   deflection_scale=1e-6)
         lay[mesh] = mesh3d(b, f"mesh{mesh}", side_body, planet, normal, point, point,
@@ -248,6 +249,7 @@ def build(values: dict | None = None, *, integrator: str = "radau"):
     excitations = [Excitation("input rotation", 1.0), Excitation("carrier rotation", ts.carrier),
                    Excitation("output rotation", 1.0 / abs(N))]
     excitations += [Excitation(f"mesh {k} ({'/'.join(_pairs(k))})", v) for k, v in ords.items()]
+    tune_helix_slope(b, p, [lay[k] for k in MESHES])
     add_bench_damping(b, p, g1.th, g8.th, N)
     return compile_with_windup_damper(b, p, ports={"input": g1.th, "flange": g8.th}, ratio=N,
                                       kinematics=kin, excitations=excitations, params=p, layout=lay,

@@ -29,7 +29,7 @@ from ..engine.model import Excitation
 from ..units import DEG, G, KGMM2
 from .base import (add_bench_damping, check_ratings, compile_with_windup_damper, CONTRACT_PARAMS, element_output,
                    flange_free, Output, point_acceleration, ReducerSpec, scales, share, torque_ratings, windup_param,
-                   WINDUP_SOURCE, BEARING_DAMPING_SOURCE)
+                   WINDUP_SOURCE, BEARING_DAMPING_SOURCE, helix_slope_param, tune_helix_slope)
 from .gear_geometry import GearPair, iso1328_tolerances, planetary_ratio
 from .planetary_stage import StageSpec, add_stage
 from .tooth_contact import MicroGeometry
@@ -110,6 +110,7 @@ PARAMS = (
     windup_param(0.05, WINDUP_SOURCE),
     Param("backlash", 20e-6, "m", "backlash along the line of action, every mesh", "chosen: ISO 1328 "
           "order of j_bn for m_n 0.8 mm (20-50 um)", lo=0.0, hi=1e-3),
+    helix_slope_param(),
     Param("te_amp", 1.0e-6, "m", "transmission error amplitude per mesh (first mesh harmonic)", "chosen: "
           "~1 um, ISO 1328 grade-5 gears (the grade the double-differential reducer's paper machines to)", lo=0.0, hi=1e-4),
     Param("gamma_sr", 0.0, "rad", "phase between ring and sun mesh TE (section B's gamma_sr)",
@@ -234,7 +235,7 @@ def _stage(p, k, prescribed_carrier):
         I_s=p[f"I_s{k}"] + (p["J_in_extra"] if k == 1 else 0.0), I_p=p[f"I_p{k}"], I_c=p[f"I_c{k}"],
         I_r=p[f"I_r{k}"], k_sp=k_mesh, k_rp=k_mesh, k_bearing=p["k_bearing"], k_sun=p["k_sun"],
         k_carrier=p["k_carrier"], k_ring=p["k_ring"], k_ring_tors=p["k_ring_tors"], z_s=z_s, z_r=z_r,
-        zeta_mesh=p["zeta_mesh"], zeta_bearing=p["zeta_bearing"], backlash=p["backlash"],
+        zeta_mesh=p["zeta_mesh"], zeta_bearing=p["zeta_bearing"], backlash=p["backlash"], helix_slope=p["helix_slope"],
         contact_ratio_sp=sp.transverse_contact_ratio, contact_ratio_rp=rp.transverse_contact_ratio,
         overlap_sp=sp.overlap_ratio, overlap_rp=rp.overlap_ratio,
         n_harmonics=p["n_harmonics"], efficiency=p["efficiency"],
@@ -339,6 +340,7 @@ def build(values: dict | None = None, *, integrator: str = "radau"):
     for d in (d1, d2):
         for e in (*d.meshes_sp, *d.meshes_rp):
             b.tunable("efficiency", p["efficiency"], "el_eta", e)
+        tune_helix_slope(b, p, (*d.meshes_sp, *d.meshes_rp))
     add_bench_damping(b, p, d1.sun[2], d2.carrier[2], ratio)
     return compile_with_windup_damper(
         b, p, ports={"input": d1.sun[2], "flange": d2.carrier[2]}, ratio=ratio,

@@ -83,6 +83,7 @@ class StageSpec:
     zeta_mesh: float = 0.0      # mesh damping ratio
     zeta_bearing: float = 0.0   # bearing/support damping ratio (on the member's mass)
     backlash: float = 0.0       # along the line of action [m]
+    helix_slope: float = 0.0    # helix slope deviation, the meshes' contact onset width [m]
     contact_ratio_sp: float = 0.0   # transverse contact ratio eps_alpha (0: constant stiffness)
     contact_ratio_rp: float = 0.0
     overlap_sp: float = 0.0     # overlap ratio eps_beta (0: spur, rectangular wave)
@@ -294,7 +295,7 @@ def add_stage(b: ModelBuilder, prefix: str, s: StageSpec, housing_th: int | None
             [(sun[0], -sa, True), (sun[1], ca, True), (xp, sa, False), (yp, -ca, False),
              (sun[2], s.r_bs, True), (th_c, -s.r_bs, True), (thp, s.r_bp, False), (th_c, -s.r_bp, False)]
             + ax_sp,
-            curve_sp, backlash=s.backlash, efficiency=s.efficiency,
+            curve_sp, backlash=s.backlash, efficiency=s.efficiency, onset=s.helix_slope,
             damping=2 * s.zeta_mesh * math.sqrt(k_sp * m_eq_sp),
             phase=ph_sp if rip_sp else None, ripple=rip_sp, te=te_sp, deflection_scale=1e-6))
         dofs.meshes_rp.append(b.element(
@@ -302,7 +303,7 @@ def add_stage(b: ModelBuilder, prefix: str, s: StageSpec, housing_th: int | None
             [(ring[0], -sr, False), (ring[1], cr, False), (xp, sr, True), (yp, -cr, True),
              (ring[2], s.r_br, False), (th_c, -s.r_br, False), (thp, -s.r_bp, True), (th_c, s.r_bp, True)]
             + ax_rp,
-            curve_rp, backlash=s.backlash, efficiency=s.efficiency,
+            curve_rp, backlash=s.backlash, efficiency=s.efficiency, onset=s.helix_slope,
             damping=2 * s.zeta_mesh * math.sqrt(k_rp * m_eq_rp),
             phase=ph_rp if rip_rp else None, ripple=rip_rp, te=te_rp, deflection_scale=1e-6))
     return dofs

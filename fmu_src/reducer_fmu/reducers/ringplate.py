@@ -37,7 +37,7 @@ from ..params import Param, resolve
 from ..units import DEG, RPM
 from .base import (add_bench_damping, angle, check_ratings, compile_with_windup_damper, CONTRACT_PARAMS,
                    element_output, element_sum, flange_free, Output, peak_share, ReducerSpec, scales, torque_ratings,
-                   windup_param, WINDUP_SOURCE, BEARING_DAMPING_SOURCE)
+                   windup_param, WINDUP_SOURCE, BEARING_DAMPING_SOURCE, helix_slope_param, tune_helix_slope)
 from .ringplate_mechanism import InternalPair, counterweights, dead_point_margin, phase_difference
 
 T1 = "the source's Table 1, our reading (docs/ringplate.md)"
@@ -94,6 +94,7 @@ PARAMS = (
           lo=1e6, hi=1e12),
     Param("k_var", 0.1, "1", "mesh-stiffness fluctuation amplitude over the mesh cycle (fraction of the mean)",
           "chosen: the table gives only the mean", lo=0.0, hi=0.9),
+    helix_slope_param(),
     Param("te_amp", 3e-6, "m", "static transmission error of each internal pair, amplitude at the mesh "
           "frequency (along the line of action)", "chosen: about half the tooth-to-tooth composite error "
           "of an ISO 1328 grade-6 gear of module 4", lo=0.0, hi=1e-4, display="um"),
@@ -272,8 +273,10 @@ def build(values: dict | None = None, *, integrator: str = "dopri5"):
             ([(Y, 1.0)] + [(d, -c) for d, c in oy], e * math.sin(ph)),
             ([(th_in, 1.0)], ph), (rb1, rb2), e, Curve.linear(k_mean),
             backlash=gp.backlash(e) + p["backlash_extra"], damping=2 * p["zeta_mesh"] * math.sqrt(k_mean * m_e),
-            damping_inertia=m_e_law, phase=phase_terms, order=float(p["z2"]), ripple=ripple, te=te, deflection_scale=1e-6))
+            damping_inertia=m_e_law, phase=phase_terms, order=float(p["z2"]), ripple=ripple, te=te, deflection_scale=1e-6,
+            onset=p["helix_slope"]))
     lay["meshes"] = tuple(meshes)
+    tune_helix_slope(b, p, meshes)
     cws, cw_stations = [], []
     for cw in counterweight_set(p) if p["counterweights"] else ():
         th, st = (th_in, st_in) if cw.crank == "input" else (th_s, st_s)

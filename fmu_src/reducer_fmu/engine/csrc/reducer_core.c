@@ -63,7 +63,7 @@ int rc_unpack(const double *F, int64_t nF, const int64_t *I, int64_t nI, rc_mode
     for (int64_t k = 0; k < len[RC_F_tp_par]; k++) {
         int64_t f = A->tp_fld[k];
         if (A->tp_par[k] < 0 || A->tp_par[k] >= len[RC_F_tp_built]
-            || !(f == RC_F_el_eta || f == RC_F_fr_cv || f == RC_F_fr_tc) || A->tp_idx[k] < 0
+            || !(f == RC_F_el_eta || f == RC_F_fr_cv || f == RC_F_fr_tc || f == RC_F_el_onset) || A->tp_idx[k] < 0
             || A->tp_idx[k] >= len[f])
             return -1;
     }
@@ -74,8 +74,13 @@ int rc_unpack(const double *F, int64_t nF, const int64_t *I, int64_t nI, rc_mode
      * leave it out), on linear elements without a gap, one state each */
     if (len[RC_F_el_hy] != ne || len[RC_F_hy_w] != A->n_hy || (A->n_hy > 0 && A->stiff))
         return -1;
-    if (len[RC_F_fr_ts] != A->n_fr || len[RC_F_fr_us] != A->n_fr || len[RC_F_fr_ks] != A->n_fr)
+    if (len[RC_F_fr_ts] != A->n_fr || len[RC_F_fr_us] != A->n_fr || len[RC_F_fr_ks] != A->n_fr
+        || len[RC_F_el_onset] != ne)
         return -1;
+    for (int64_t e = 0; e < ne; e++)          /* an onset on a mesh's linear first slope only */
+        if (!(A->el_onset[e] >= 0.0) || (A->el_onset[e] > 0.0 && (A->el_s[2 * e] < 0.5 * A->el_onset[e]
+            || !(A->el_kind[e] == RC_KIND_LINEAR || A->el_kind[e] == RC_KIND_ORBIT_MESH))))
+            return -1;
     for (int64_t r = 0; r < A->n_fr; r++)
         if (!(A->fr_ts[r] >= 0.0 && A->fr_us[r] > 0.0))
             return -1;
@@ -173,6 +178,41 @@ static double dead_zone(double d, double gap, int *side)
     return 0.0;
 }
 
+/* One flank's elastic deflection s at approach x beyond the face-centre's
+ * gap (x = d - gap on the forward flank, -d - gap on the reverse) when the
+ * contact spreads across the face over an approach of width wdt > 0 (a
+ * helix slope deviation): s = (x + wdt/2)^2 / (2 wdt) for |x| < wdt/2, x
+ * beyond, so force and stiffness rise continuously from first contact;
+ * ds/dx into *slope (the share of the face in contact). */
+static double onset(double x, double wdt, double *slope)
+{
+    double hw = 0.5 * wdt;
+    if (x >= hw) {
+        *slope = 1.0;
+        return x;
+    }
+    if (x <= -hw) {
+        *slope = 0.0;
+        return 0.0;
+    }
+    double u = x + hw;
+    *slope = u / wdt;
+    return 0.5 * u * u / wdt;
+}
+
+/* Potential energy of onset's flank at approach x, its curve linear (k1) over
+ * the onset (the builder checks s1 >= wdt / 2) */
+static double onset_energy(double x, double wdt, double k1, double k2, double k3, double s1, double s2)
+{
+    double hw = 0.5 * wdt;
+    if (x >= hw)
+        return curve_energy(x, k1, k2, k3, s1, s2) + k1 * wdt * wdt / 24.0;
+    if (x <= -hw)
+        return 0.0;
+    double u = x + hw;
+    return k1 * u * u * u / (6.0 * wdt);
+}
+
 static double contact_force(double fc, double fd, int side, int has_gap)
 {
     if (!has_gap)
@@ -242,6 +282,16 @@ double rc_dead_zone(double d, double gap, int64_t *side)
     double r = dead_zone(d, gap, &sd);
     *side = sd;
     return r;
+}
+
+double rc_onset(double x, double wdt, double *slope)
+{
+    return onset(x, wdt, slope);
+}
+
+double rc_onset_energy(double x, double wdt, double k1, double k2, double k3, double s1, double s2)
+{
+    return onset_energy(x, wdt, k1, k2, k3, s1, s2);
 }
 
 double rc_contact_force(double fc, double fd, int64_t side, int64_t has_gap)
@@ -540,15 +590,24 @@ static void orbit_mesh(const rc_model *A, int64_t e, const double *y, int64_t n,
     double k1 = A->el_k[3 * e] * kscale, k2 = A->el_k[3 * e + 1] * kscale, k3 = A->el_k[3 * e + 2] * kscale;
     double s1 = A->el_s[2 * e], s2 = A->el_s[2 * e + 1];
     double damp = A->el_damp[e];
-    double dp = d + w, dm = d - w;
-    double sp = dp > gap ? dp - gap : 0.0;
-    double sm = dm < -gap ? dm + gap : 0.0;
-    int side_p = dp > gap ? 1 : 0;
-    int side_m = dm < -gap ? -1 : 0;
+    double dp = d + w, dm = d - w, wdt = A->el_onset[e], slp = 1.0, slm = 1.0;
+    double sp, sm;
+    int side_p, side_m;
+    if (wdt > 0.0) {
+        sp = onset(dp - gap, wdt, &slp);
+        sm = -onset(-dm - gap, wdt, &slm);
+        side_p = sp > 0.0 ? 1 : 0;
+        side_m = sm < 0.0 ? -1 : 0;
+    } else {
+        sp = dp > gap ? dp - gap : 0.0;
+        sm = dm < -gap ? dm + gap : 0.0;
+        side_p = dp > gap ? 1 : 0;
+        side_m = dm < -gap ? -1 : 0;
+    }
     double fcp = curve_force(sp, k1, k2, k3, s1, s2);
     double fcm = curve_force(sm, k1, k2, k3, s1, s2);
-    double fdp = side_p != 0 ? damp * (dd + wd) : 0.0;
-    double fdm = side_m != 0 ? damp * (dd - wd) : 0.0;
+    double fdp = side_p != 0 ? damp * (dd + wd) * slp : 0.0;
+    double fdm = side_m != 0 ? damp * (dd - wd) * slm : 0.0;
     double fp = contact_force(fcp, fdp, side_p, 1);
     double fm = contact_force(fcm, fdm, side_m, 1);
     double f = fp + fm;
@@ -575,7 +634,9 @@ static void orbit_mesh(const rc_model *A, int64_t e, const double *y, int64_t n,
     *pd = (fp - fcp) * (dd + wd) + (fm - fcm) * (dd - wd);
     *pp = 0.0;
     if (kdot != 0.0)
-        *pp = kdot / kscale * (curve_energy(sp, k1, k2, k3, s1, s2) + curve_energy(sm, k1, k2, k3, s1, s2));
+        *pp = kdot / kscale * (wdt > 0.0 ? onset_energy(dp - gap, wdt, k1, k2, k3, s1, s2) +
+                                           onset_energy(-dm - gap, wdt, k1, k2, k3, s1, s2)
+                                         : curve_energy(sp, k1, k2, k3, s1, s2) + curve_energy(sm, k1, k2, k3, s1, s2));
     ELO(e, RC_EL_DEFLECTION) = d;
     ELO(e, RC_EL_FORCE) = f;
     ELO(e, RC_EL_SIDE) = side_p != 0 ? side_p : side_m;
@@ -583,10 +644,11 @@ static void orbit_mesh(const rc_model *A, int64_t e, const double *y, int64_t n,
     ELO(e, RC_EL_RATE) = dd;
     ELO(e, RC_EL_DEPTH) = w;
     if (full) {
-        ELO(e, RC_EL_STIFFNESS) = side_p != 0 ? curve_slope(sp, k1, k2, k3, s1, s2) : 0.0;
-        ELO(e, RC_EL_STIFFNESS_NEG) = side_m != 0 ? curve_slope(sm, k1, k2, k3, s1, s2) : 0.0;
-        ELO(e, RC_EL_REGION) = 32 * law_region(sp, side_p, fcp, fdp, 1, s1, s2) +
-            law_region(sm, side_m, fcm, fdm, 1, s1, s2);
+        ELO(e, RC_EL_STIFFNESS) = side_p != 0 ? curve_slope(sp, k1, k2, k3, s1, s2) * slp : 0.0;
+        ELO(e, RC_EL_STIFFNESS_NEG) = side_m != 0 ? curve_slope(sm, k1, k2, k3, s1, s2) * slm : 0.0;
+        ELO(e, RC_EL_REGION) = wdt > 0.0 ? 3 * law_region(sp, 0, 0.0, 0.0, 0, s1, s2) + law_region(sm, 0, 0.0, 0.0, 0, s1, s2)
+                                         : 32 * law_region(sp, side_p, fcp, fdp, 1, s1, s2) +
+                                           law_region(sm, side_m, fcm, fdm, 1, s1, s2);
     }
     ELO(e, RC_EL_FX) = frx;
     ELO(e, RC_EL_FY) = fry;
@@ -620,9 +682,24 @@ static void linear_element(const rc_model *A, int64_t e, const double *y, int64_
         side = d >= 0.0 ? 1 : -1;
     double k1 = A->el_k[3 * e] * kscale, k2 = A->el_k[3 * e + 1] * kscale, k3 = A->el_k[3 * e + 2] * kscale;
     double s1 = A->el_s[2 * e], s2 = A->el_s[2 * e + 1];
-    double fc = curve_force(s, k1, k2, k3, s1, s2);
-    double fd = (has_gap && side == 0) ? 0.0 : A->el_damp[e] * dd;
-    double f = contact_force(fc, fd, side, has_gap);
+    double fc, fd, f, wdt = has_gap ? A->el_onset[e] : 0.0, k_loc = 0.0;
+    if (wdt > 0.0) {
+        /* each flank on its own onset (with a wide onset both may touch) */
+        double slp, slm, sp = onset(d - gap, wdt, &slp), sm = onset(-d - gap, wdt, &slm);
+        double fcp = curve_force(sp, k1, k2, k3, s1, s2), fcm = curve_force(sm, k1, k2, k3, s1, s2);
+        double fp = contact_force(fcp, A->el_damp[e] * dd * slp, sp > 0.0, 1);
+        double fm = contact_force(fcm, -A->el_damp[e] * dd * slm, sm > 0.0, 1);
+        s = sp - sm;
+        fc = fcp - fcm;
+        fd = 0.0;
+        f = fp - fm;
+        side = sp > 0.0 ? 1 : (sm > 0.0 ? -1 : 0);
+        k_loc = curve_slope(sp, k1, k2, k3, s1, s2) * slp + curve_slope(sm, k1, k2, k3, s1, s2) * slm;
+    } else {
+        fc = curve_force(s, k1, k2, k3, s1, s2);
+        fd = (has_gap && side == 0) ? 0.0 : A->el_damp[e] * dd;
+        f = contact_force(fc, fd, side, has_gap);
+    }
     /* Dahl's hysteresis force z acts with the spring and damper; of its power
      * z dd, which (f - fc) dd below counts whole, z^2 |dd| / fc is dissipated
      * and the rest stored (rc_energy) */
@@ -649,15 +726,26 @@ static void linear_element(const rc_model *A, int64_t e, const double *y, int64_
             Q[A->cmb_dof[j]] -= f * gr * A->cmb_coef[j];
     }
     *pd = (f - fc) * dd + (g - 1.0) * f * wdrive + p_hys;
-    *pp = kdot != 0.0 ? kdot / kscale * curve_energy(s, k1, k2, k3, s1, s2) : 0.0;
+    if (kdot == 0.0)
+        *pp = 0.0;
+    else if (wdt > 0.0)
+        *pp = kdot / kscale * (onset_energy(d - gap, wdt, k1, k2, k3, s1, s2) +
+                               onset_energy(-d - gap, wdt, k1, k2, k3, s1, s2));
+    else
+        *pp = kdot / kscale * curve_energy(s, k1, k2, k3, s1, s2);
     ELO(e, RC_EL_DEFLECTION) = d;
     ELO(e, RC_EL_FORCE) = f;
     ELO(e, RC_EL_SIDE) = side;
     ELO(e, RC_EL_KSCALE) = kscale;
     ELO(e, RC_EL_RATE) = dd;
     if (full) {
-        ELO(e, RC_EL_STIFFNESS) = (has_gap && side == 0) ? 0.0 : curve_slope(s, k1, k2, k3, s1, s2);
-        ELO(e, RC_EL_REGION) = law_region(s, side, fc, fd, has_gap, s1, s2);
+        if (wdt > 0.0) {
+            ELO(e, RC_EL_STIFFNESS) = k_loc;
+            ELO(e, RC_EL_REGION) = law_region(s, side, 0.0, 0.0, 0, s1, s2);
+        } else {
+            ELO(e, RC_EL_STIFFNESS) = (has_gap && side == 0) ? 0.0 : curve_slope(s, k1, k2, k3, s1, s2);
+            ELO(e, RC_EL_REGION) = law_region(s, side, fc, fd, has_gap, s1, s2);
+        }
     }
     ELO(e, RC_EL_FX) = f;
     ELO(e, RC_EL_FY) = 0.0;
@@ -867,14 +955,26 @@ double rc_energy(const rc_model *A, const double *y, double *Q, double *el_out)
         double s1 = A->el_s[2 * e], s2 = A->el_s[2 * e + 1];
         if (A->el_kind[e] == RC_KIND_ORBIT_MESH) {
             double d = ELO(e, RC_EL_DEFLECTION), w = ELO(e, RC_EL_DEPTH), gap = A->el_gap[e];
+            double wdt = A->el_onset[e];
+            if (wdt > 0.0) {
+                v_pot += onset_energy(d + w - gap, wdt, k1, k2, k3, s1, s2);
+                v_pot += onset_energy(-(d - w) - gap, wdt, k1, k2, k3, s1, s2);
+                continue;
+            }
             double sp = d + w > gap ? d + w - gap : 0.0;
             double sm = d - w < -gap ? d - w + gap : 0.0;
             v_pot += curve_energy(sp, k1, k2, k3, s1, s2);
             v_pot += curve_energy(sm, k1, k2, k3, s1, s2);
             continue;
         }
+        double d = ELO(e, RC_EL_DEFLECTION), gap = A->el_gap[e];
+        if (A->el_kind[e] == RC_KIND_LINEAR && gap > 0.0 && A->el_onset[e] > 0.0) {
+            double wdt = A->el_onset[e];
+            v_pot += onset_energy(d - gap, wdt, k1, k2, k3, s1, s2) + onset_energy(-d - gap, wdt, k1, k2, k3, s1, s2);
+            continue;
+        }
         int side;
-        double s = dead_zone(ELO(e, RC_EL_DEFLECTION), A->el_gap[e], &side);
+        double s = dead_zone(d, gap, &side);
         v_pot += curve_energy(s, k1, k2, k3, s1, s2);
     }
     return t_kin + v_pot;

@@ -73,6 +73,8 @@ double rc_curve_energy(double s, double k1, double k2, double k3, double s1, dou
 double rc_curve_slope(double s, double k1, double k2, double k3, double s1, double s2);
 double rc_dead_zone(double d, double gap, int64_t *side);
 double rc_contact_force(double fc, double fd, int64_t side, int64_t has_gap);
+double rc_onset(double x, double wdt, double *slope);
+double rc_onset_energy(double x, double wdt, double k1, double k2, double k3, double s1, double s2);
 double rc_loss_factor(double force, double drive_speed, double eta, double feps, double veps);
 double rc_friction_force(double u, double cv, double tc, double ueps, double ts, double us);
 

@@ -33,6 +33,7 @@ struct rcs_inst {
     double *rate_start;       /* rate outputs: their rate_of at the last step's start */
     double applied[N_STUDY + 1 + RCS_MAX_LAW];   /* the tunables F was computed for, */
     int applied_ok;                              /*   if F is current for them */
+    int bad_var;                                 /* the tunable that apply_tunables refused, or -1 */
     snap_t s;
     char *errors;   /* MSG bytes per variable; "" = no error */
 };
@@ -317,6 +318,14 @@ static int apply_tunables(rcs_inst *c)
     for (int64_t t = 0; t < flen(m, RC_F_tp_par); t++)
         fld(c, (int)tpf[t])[tpi[t]] = tpc[t] * law[tpp[t]];
     memcpy(fld(c, RC_F_tp_built), law, (size_t)m->n_law * sizeof(double));   /* the values it now holds */
+    const double *onw = fld(c, RC_F_el_onset);
+    for (int64_t e = 0; e < ne; e++)        /* an onset spans the first slope only (rc_unpack's rule) */
+        if (onw[e] > 0.0 && sb[2 * e] < 0.5 * onw[e]) {
+            for (int64_t t = 0; t < flen(m, RC_F_tp_par); t++)
+                if (tpf[t] == RC_F_el_onset && tpi[t] == e)
+                    c->bad_var = (int)m->law_var[tpp[t]];
+            return 2;
+        }
     /* a friction whose viscous coefficient was set from a damping ratio
      * against the stiffness: x sqrt(s), and so its law factor as the builder
      * lays it out at s */
@@ -429,8 +438,9 @@ static int select_variant(rcs_inst *c)
             memcpy(key + N_STUDY + 1, c->s.law, sizeof c->s.law);
             if (!(c->applied_ok && memcmp(key, c->applied, sizeof key) == 0)) {
                 c->applied_ok = 0;
-                if (apply_tunables(c) != 0)
-                    return -2;
+                int bad = apply_tunables(c);
+                if (bad != 0)
+                    return bad == 2 ? -3 : -2;
                 memcpy(c->applied, key, sizeof key);
                 c->applied_ok = 1;
             }
@@ -479,8 +489,17 @@ static int periodic_start(rcs_inst *c)
 
 int rcs_init(rcs_inst *c)
 {
+    c->bad_var = -1;
     int sel = select_variant(c);
-    if (sel == -2) {
+    if (sel == -3 && c->bad_var >= 0) {
+        int vr = c->bad_var;
+        snprintf(c->errors + (size_t)vr * MSG, MSG, "%s = %g m spreads a contact's onset beyond its stiffness "
+                 "curve's first break (allowed: at most twice that break; lower it or stiffness_scale)",
+                 c->M->vars[vr].name, c->s.law[c->M->vars[vr].index]);
+        logf_(c, RCS_ERROR, "cannot build the model: %s", c->errors + (size_t)vr * MSG);
+        return RCS_ERROR;
+    }
+    if (sel == -2 || sel == -3) {
         int vr = var_of(c, RCS_ROLE_JLOAD, 0);
         snprintf(c->errors + (size_t)vr * MSG, MSG, "J_load = %g kg.m2 gives no positive definite mass "
                  "matrix or no positive damping (allowed: J_load > 0 within its range)", c->s.J_load);

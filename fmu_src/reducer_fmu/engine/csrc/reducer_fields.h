@@ -25,7 +25,7 @@
     X(tp_par, int64_t) X(tp_fld, int64_t) X(tp_idx, int64_t) X(tp_coef, double) X(tp_built, double) \
     X(fg_ptr, int64_t) X(fg_idx, int64_t) X(fg_val, double) \
     X(el_hy, int64_t) X(hy_el, int64_t) X(hy_w, double) X(fr_ts, double) X(fr_us, double) \
-    X(rp_cph, double) X(rp_sph, double) X(fr_ks, int64_t)
+    X(rp_cph, double) X(rp_sph, double) X(fr_ks, int64_t) X(el_onset, double)
 
 /* RC_F_<name>: the field's index in the layout; RC_N_FIELDS: their count */
 #define RC_FIELD_INDEX(name, type) RC_F_##name,
