@@ -171,3 +171,26 @@ def test_the_layer_refuses_an_onset_beyond_a_crowned_curves_first_break_by_name(
     assert any("helix_slope = 1e-06 m" in msg and "first break" in msg for msg in log), log
     ok = cosim.Cosim(cosim.CosimModel(built_model_bytes(spec, m, {"tolerance": 1e-5, "max_step": 0.0})))
     assert ok.set(ok.model.index["helix_slope"], 1e-7) == cosim.OK and ok.init() == cosim.OK
+
+
+def test_the_testbench_sets_helix_slope_on_a_native_fmu_and_refuses_what_it_cannot_set(native_fmus):
+    """`reducer-fmu testbench --set`: a native FMU's tunable helix_slope takes
+    effect at light load, where the flanks now touch up to w/2 before the
+    hard contact point (the lost motion shrinks, by less than w/2 over the
+    half backlash of it); a built-in constant, a bench-owned input and an
+    unknown name are refused by name."""
+    from pathlib import Path
+
+    from reducer_fmu.bench import testbench
+    from reducer_fmu.cli import _bench_values
+    fmu = Path(native_fmus["planetary"])
+    w = 5e-6
+    assert _bench_values(fmu, {"helix_slope": w}) == {"helix_slope": w}
+    te = [testbench(fmu, speed_rpm=500, load_nm=2, duration=0.05, start_values=v, progress=False)
+          .summary()["te_mean_arcmin"] for v in ({}, {"helix_slope": w})]
+    gap = reducers.get("planetary").build().arrays.el_gap.max()
+    assert abs(te[1]) < abs(te[0]) and abs(te[0]) - abs(te[1]) < 0.5 * w / gap * abs(te[0])
+    for name, msg in (("te_amp", "built in as a constant"), ("tau_load", "the bench sets"),
+                      ("nope", "has no variable 'nope'")):
+        with pytest.raises(ValueError, match=msg):
+            _bench_values(fmu, {name: 1e-6})

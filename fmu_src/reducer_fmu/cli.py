@@ -337,6 +337,30 @@ def _print_matrix(rows) -> None:
         print("(TE in arcmin; accelerations in m/s²)")
 
 
+BENCH_OWNED = ("drive_mode", "load_mode", "w_in_ref", "tau_load")
+
+
+def _bench_values(path, values: dict) -> dict:
+    """``values`` as start values of the FMU at ``path``: each must be one of
+    its parameters (a native FMU's physical parameters are built in) and not
+    one the bench sets itself."""
+    from fmpy import read_model_description
+    md = read_model_description(str(path))
+    kind = {v.name: (v.causality, v.variability) for v in md.modelVariables}
+    for name in values:
+        if name in BENCH_OWNED:
+            raise ValueError(f"--set {name}: the bench sets {', '.join(BENCH_OWNED)} itself "
+                             "(use --speed-rpm, --load-nm)")
+        if name not in kind:
+            raise ValueError(f"--set {name}: {path.name} has no variable {name!r}")
+        if kind[name][0] != "parameter":
+            hint = (f"; rebuild it with `reducer-fmu build --native --set {name}=...`"
+                    if kind[name] == ("local", "constant") else "")
+            raise ValueError(f"--set {name}: not a parameter of {path.name} (built in as a constant{hint})"
+                             if hint else f"--set {name}: not a parameter of {path.name}")
+    return values
+
+
 def cmd_testbench(args) -> int:
     from .bench import matrix, testbench
     path = _fmu_path(args.model, args.build_dir / "native" if args.native else args.build_dir)
@@ -344,8 +368,13 @@ def cmd_testbench(args) -> int:
         print(f"error: {path} does not exist; run `reducer-fmu build{' --native' if args.native else ''}` "
               "first", file=sys.stderr)
         return 2
+    try:
+        values = _bench_values(path, parse_assignments(args.set))
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     if args.matrix:
-        kw = {}
+        kw = {"start_values": values}
         if args.speeds:
             kw["speeds_rpm"] = args.speeds
         if args.loads:
@@ -358,6 +387,7 @@ def cmd_testbench(args) -> int:
             _print_matrix(rows)
         return 0
     sv = {} if args.start_loaded is None else {"start_loaded": args.start_loaded}
+    sv.update(values)
     res = testbench(path, speed_rpm=args.speed_rpm, load_nm=args.load_nm, duration=args.duration,
                     dt=args.dt, transient=args.transient, start_values=sv)
     s = res.summary()
@@ -754,6 +784,8 @@ def main(argv=None) -> int:
     t.add_argument("--start-loaded", type=int, choices=(0, 1, 2), default=None,
                    help="the FMU's start: 0 rigid assembly, 1 static equilibrium, 2 the periodic steady "
                    "state (default: the reducer's bench, the ring-plate's 2, the others' 1)")
+    t.add_argument("--set", action="append", metavar="NAME=VALUE", help="a parameter of the FMU (SI; a native "
+                   "FMU's tunables only, its physical parameters are built in)")
     t.add_argument("--json", action="store_true")
     t.add_argument("--matrix", action="store_true", help="run every speed x load of the paper's test "
                    "matrix (500-2000 rpm x 0-135 N·m, or --speeds/--loads) and print the table")
