@@ -174,18 +174,21 @@ def test_the_layer_refuses_an_onset_beyond_a_crowned_curves_first_break_by_name(
 
 
 def test_the_testbench_sets_helix_slope_on_a_native_fmu_and_refuses_what_it_cannot_set(native_fmus):
-    """`reducer-fmu testbench --set`: a native FMU's tunable helix_slope takes
-    effect at light load, where the flanks now touch up to w/2 before the
-    hard contact point (the lost motion shrinks, by less than w/2 over the
-    half backlash of it); a built-in constant, a bench-owned input and an
-    unknown name are refused by name."""
+    """bench.testbench's start values (`reducer-fmu testbench --set`): a
+    native FMU's tunable helix_slope takes effect at light load, where the
+    flanks now touch up to w/2 before the hard contact point (the lost
+    motion shrinks, by less than w/2 over the half backlash of it); a
+    built-in constant, a bench-owned input and an unknown name are refused
+    by name, by check_start_values and by testbench itself."""
     from pathlib import Path
 
-    from reducer_fmu.bench import testbench
-    from reducer_fmu.cli import _bench_values
+    from fmpy import read_model_description
+
+    from reducer_fmu.bench import check_start_values, testbench
     fmu = Path(native_fmus["planetary"])
+    md = read_model_description(str(fmu))
     w = 5e-6
-    assert _bench_values(fmu, {"helix_slope": w}) == {"helix_slope": w}
+    check_start_values(md, {"helix_slope": w}, fmu.name)
     te = [testbench(fmu, speed_rpm=500, load_nm=2, duration=0.05, start_values=v, progress=False)
           .summary()["te_mean_arcmin"] for v in ({}, {"helix_slope": w})]
     gap = reducers.get("planetary").build().arrays.el_gap.max()
@@ -193,4 +196,6 @@ def test_the_testbench_sets_helix_slope_on_a_native_fmu_and_refuses_what_it_cann
     for name, msg in (("te_amp", "built in as a constant"), ("tau_load", "the bench sets"),
                       ("nope", "has no variable 'nope'")):
         with pytest.raises(ValueError, match=msg):
-            _bench_values(fmu, {name: 1e-6})
+            check_start_values(md, {name: 1e-6}, fmu.name)
+        with pytest.raises(ValueError, match=msg):
+            testbench(fmu, duration=0.01, start_values={name: 1e-6}, progress=False)

@@ -22,7 +22,31 @@ def fmu_parameters(fmu_path) -> dict:
     """Start values of the FMU's parameters, from its modelDescription.xml
     (with the constants a native FMU bakes its physical parameters into)."""
     from fmpy import read_model_description
-    md = read_model_description(str(fmu_path))
+    return _parameters(read_model_description(str(fmu_path)))
+
+
+BENCH_INPUTS = ("drive_mode", "load_mode", "w_in_ref", "tau_load")   # what the bench sets itself
+
+
+def check_start_values(md, values: dict, fmu_name: str) -> None:
+    """Each of ``values`` must be a parameter of the FMU whose model
+    description is ``md`` (a native FMU's physical parameters are built in as
+    constants) and not one of the bench's own inputs."""
+    kind = {v.name: (v.causality, v.variability) for v in md.modelVariables}
+    for name in values:
+        if name in BENCH_INPUTS:
+            raise ValueError(f"{name}: the bench sets {', '.join(BENCH_INPUTS)} itself "
+                             "(speed_rpm, load_nm; --speed-rpm, --load-nm)")
+        if name not in kind:
+            raise ValueError(f"{name}: {fmu_name} has no variable {name!r}")
+        if kind[name] == ("local", "constant"):
+            raise ValueError(f"{name}: not a parameter of {fmu_name} (built in as a constant; rebuild it with "
+                             f"`reducer-fmu build --native --set {name}=...`)")
+        if kind[name][0] != "parameter":
+            raise ValueError(f"{name}: not a parameter of {fmu_name}")
+
+
+def _parameters(md) -> dict:
     out = {}
     for v in md.modelVariables:
         baked = v.causality == "local" and v.variability == "constant"
@@ -181,7 +205,9 @@ def testbench(fmu_path, *, speed_rpm: float | None = None, load_nm: float | None
     know); the first ``transient`` seconds (default 40 % of the run) are
     discarded from the metrics. The run starts as the reducer's bench does
     (``ReducerSpec.bench_start``: the static equilibrium, or the periodic
-    steady state); ``start_values`` may set start_loaded. ``label`` names the
+    steady state); ``start_values`` may set start_loaded and any other
+    parameter of the FMU, not the bench's own inputs (:func:`check_start_values`
+    refuses them by name). ``label`` names the
     run in the progress bar and the overload messages (default: the FMU's name)."""
     spec = spec_of(fmu_path)
     if speed_rpm is None:
@@ -196,7 +222,10 @@ def testbench(fmu_path, *, speed_rpm: float | None = None, load_nm: float | None
     transient = 0.4 * duration if transient is None else transient
     if not 0.0 <= transient < duration - 10 * dt:
         raise ValueError(f"transient = {transient!r} must be in [0, duration - 10*dt)")
-    params = fmu_parameters(fmu_path)
+    from fmpy import read_model_description
+    md = read_model_description(str(fmu_path))
+    check_start_values(md, start_values or {}, Path(fmu_path).name)
+    params = _parameters(md)
     sv = {"start_loaded": spec.bench_start if spec is not None else 1}
     if spec is not None and spec.bench_J_load is not None:
         sv["J_load"] = spec.bench_J_load

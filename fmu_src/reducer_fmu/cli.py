@@ -337,30 +337,6 @@ def _print_matrix(rows) -> None:
         print("(TE in arcmin; accelerations in m/s²)")
 
 
-BENCH_OWNED = ("drive_mode", "load_mode", "w_in_ref", "tau_load")
-
-
-def _bench_values(path, values: dict) -> dict:
-    """``values`` as start values of the FMU at ``path``: each must be one of
-    its parameters (a native FMU's physical parameters are built in) and not
-    one the bench sets itself."""
-    from fmpy import read_model_description
-    md = read_model_description(str(path))
-    kind = {v.name: (v.causality, v.variability) for v in md.modelVariables}
-    for name in values:
-        if name in BENCH_OWNED:
-            raise ValueError(f"--set {name}: the bench sets {', '.join(BENCH_OWNED)} itself "
-                             "(use --speed-rpm, --load-nm)")
-        if name not in kind:
-            raise ValueError(f"--set {name}: {path.name} has no variable {name!r}")
-        if kind[name][0] != "parameter":
-            hint = (f"; rebuild it with `reducer-fmu build --native --set {name}=...`"
-                    if kind[name] == ("local", "constant") else "")
-            raise ValueError(f"--set {name}: not a parameter of {path.name} (built in as a constant{hint})"
-                             if hint else f"--set {name}: not a parameter of {path.name}")
-    return values
-
-
 def cmd_testbench(args) -> int:
     from .bench import matrix, testbench
     path = _fmu_path(args.model, args.build_dir / "native" if args.native else args.build_dir)
@@ -368,11 +344,7 @@ def cmd_testbench(args) -> int:
         print(f"error: {path} does not exist; run `reducer-fmu build{' --native' if args.native else ''}` "
               "first", file=sys.stderr)
         return 2
-    try:
-        values = _bench_values(path, parse_assignments(args.set))
-    except ValueError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+    values = parse_assignments(args.set)      # bench.testbench refuses what the FMU cannot take
     if args.matrix:
         kw = {"start_values": values}
         if args.speeds:

@@ -195,6 +195,16 @@ def _minv_pattern(mfull, prescribed) -> dict:
     return {"minv_ptr": np.array(ptr, dtype=np.int64), "minv_col": np.array(col, dtype=np.int64)}
 
 
+def _check_onset(name: str, onset: float, curve) -> None:
+    """A contact onset (laws.onset) spreads the first slope of ``curve`` (as
+    compiled, after the stiffness scale) across the face: 0 <= onset <= 2 s1
+    (the C core's rc_onset_misfit)."""
+    check_range(f"{name}.onset", onset, 0.0, INF)
+    if onset > 0.0 and curve.s[0] < 0.5 * onset:
+        raise ValueError(f"{name}: onset = {onset!r} must be at most twice the curve's first break "
+                         f"s1 = {curve.s[0]!r}: the onset spreads the first slope across the face")
+
+
 class ModelBuilder:
     """Collects components; :meth:`compile` turns them into flat arrays."""
 
@@ -268,13 +278,9 @@ class ModelBuilder:
             half the width.
         """
         check_range(f"{name}.backlash", backlash, 0.0, INF)
-        check_range(f"{name}.onset", onset, 0.0, INF)
         if onset > 0.0 and not backlash > 0.0:
             raise ValueError(f"{name}: onset = {onset!r} needs backlash > 0 (got {backlash!r}): without a gap "
                              "the element is a two-sided spring, whose flanks never separate")
-        if onset > 0.0 and curve.s[0] < 0.5 * onset:
-            raise ValueError(f"{name}: onset = {onset!r} must be at most twice the curve's first break "
-                             f"s1 = {curve.s[0]!r}: the onset spreads the first slope across the face")
         check_range(f"{name}.hysteresis", hysteresis, 0.0, INF)
         if hysteresis > 0.0 and backlash > 0.0:
             raise ValueError(f"{name}: hysteresis = {hysteresis!r} needs backlash = 0 (got {backlash!r}): the "
@@ -283,6 +289,7 @@ class ModelBuilder:
         check_range(f"{name}.efficiency", efficiency, 0.0, 1.0, lo_open=True)
         sc = self.scales
         curve = curve.scaled(sc.stiffness) if sc.stiffness != 1.0 else curve
+        _check_onset(name, onset, curve)
         damping *= math.sqrt(sc.stiffness)
         backlash *= sc.backlash
         te = [(ref, order, amp * sc.te, ph) for ref, order, amp, ph in te]
@@ -400,7 +407,7 @@ class ModelBuilder:
         idx = self.element(name, [(d, c, False) for d, c in terms], curve, backlash=backlash, damping=damping,
                            offset=-c_b * beta0, phase=phase, ripple=ripple, te=te,
                            deflection_scale=deflection_scale, damping_inertia=damping_inertia)
-        check_range(f"{name}.onset", onset, 0.0, 2.0 * self._els[idx]["curve"].s[0])
+        _check_onset(name, onset, self._els[idx]["curve"])
         self._els[idx].update(kind=KIND_ORBIT_MESH, par=(c_b, math.tan(alpha) - alpha, float(order)),
                               ref=(cx, cy, ref), onset=float(onset))
         return idx

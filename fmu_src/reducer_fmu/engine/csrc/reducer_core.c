@@ -77,10 +77,8 @@ int rc_unpack(const double *F, int64_t nF, const int64_t *I, int64_t nI, rc_mode
     if (len[RC_F_fr_ts] != A->n_fr || len[RC_F_fr_us] != A->n_fr || len[RC_F_fr_ks] != A->n_fr
         || len[RC_F_el_onset] != ne)
         return -1;
-    for (int64_t e = 0; e < ne; e++)          /* an onset on a mesh's linear first slope only */
-        if (!(A->el_onset[e] >= 0.0) || (A->el_onset[e] > 0.0 && (A->el_s[2 * e] < 0.5 * A->el_onset[e]
-            || !(A->el_kind[e] == RC_KIND_LINEAR || A->el_kind[e] == RC_KIND_ORBIT_MESH))))
-            return -1;
+    if (rc_onset_misfit(A) >= 0)
+        return -1;
     for (int64_t r = 0; r < A->n_fr; r++)
         if (!(A->fr_ts[r] >= 0.0 && A->fr_us[r] > 0.0))
             return -1;
@@ -198,6 +196,22 @@ static double onset(double x, double wdt, double *slope)
     double u = x + hw;
     *slope = u / wdt;
     return 0.5 * u * u / wdt;
+}
+
+int64_t rc_onset_misfit(const rc_model *A)
+{
+    for (int64_t e = 0; e < A->n_el; e++)
+        if (!(A->el_onset[e] >= 0.0) || (A->el_onset[e] > 0.0 && (A->el_s[2 * e] < 0.5 * A->el_onset[e]
+            || !(A->el_kind[e] == RC_KIND_LINEAR || A->el_kind[e] == RC_KIND_ORBIT_MESH))))
+            return e;
+    return -1;
+}
+
+/* The onset width a linear element integrates: its el_onset with a gap; none
+ * without (a two-sided spring, whose flanks never separate) */
+static double linear_onset(const rc_model *A, int64_t e)
+{
+    return A->el_gap[e] > 0.0 ? A->el_onset[e] : 0.0;
 }
 
 /* Potential energy of onset's flank at approach x, its curve linear (k1) over
@@ -682,7 +696,7 @@ static void linear_element(const rc_model *A, int64_t e, const double *y, int64_
         side = d >= 0.0 ? 1 : -1;
     double k1 = A->el_k[3 * e] * kscale, k2 = A->el_k[3 * e + 1] * kscale, k3 = A->el_k[3 * e + 2] * kscale;
     double s1 = A->el_s[2 * e], s2 = A->el_s[2 * e + 1];
-    double fc, fd, f, wdt = has_gap ? A->el_onset[e] : 0.0, k_loc = 0.0;
+    double fc, fd, f, wdt = linear_onset(A, e), k_loc = 0.0;
     if (wdt > 0.0) {
         /* each flank on its own onset (with a wide onset both may touch) */
         double slp, slm, sp = onset(d - gap, wdt, &slp), sm = onset(-d - gap, wdt, &slm);
@@ -967,9 +981,8 @@ double rc_energy(const rc_model *A, const double *y, double *Q, double *el_out)
             v_pot += curve_energy(sm, k1, k2, k3, s1, s2);
             continue;
         }
-        double d = ELO(e, RC_EL_DEFLECTION), gap = A->el_gap[e];
-        if (A->el_kind[e] == RC_KIND_LINEAR && gap > 0.0 && A->el_onset[e] > 0.0) {
-            double wdt = A->el_onset[e];
+        double d = ELO(e, RC_EL_DEFLECTION), gap = A->el_gap[e], wdt = linear_onset(A, e);
+        if (wdt > 0.0) {
             v_pot += onset_energy(d - gap, wdt, k1, k2, k3, s1, s2) + onset_energy(-d - gap, wdt, k1, k2, k3, s1, s2);
             continue;
         }

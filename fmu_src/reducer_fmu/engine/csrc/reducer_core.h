@@ -74,6 +74,9 @@ double rc_curve_slope(double s, double k1, double k2, double k3, double s1, doub
 double rc_dead_zone(double d, double gap, int64_t *side);
 double rc_contact_force(double fc, double fd, int64_t side, int64_t has_gap);
 double rc_onset(double x, double wdt, double *slope);
+/* the first element whose contact onset is negative, wider than twice its
+ * curve's first break, or on a kind without one; -1 if none */
+int64_t rc_onset_misfit(const rc_model *A);
 double rc_onset_energy(double x, double wdt, double k1, double k2, double k3, double s1, double s2);
 double rc_loss_factor(double force, double drive_speed, double eta, double feps, double veps);
 double rc_friction_force(double u, double cv, double tc, double ueps, double ts, double us);

@@ -318,14 +318,13 @@ static int apply_tunables(rcs_inst *c)
     for (int64_t t = 0; t < flen(m, RC_F_tp_par); t++)
         fld(c, (int)tpf[t])[tpi[t]] = tpc[t] * law[tpp[t]];
     memcpy(fld(c, RC_F_tp_built), law, (size_t)m->n_law * sizeof(double));   /* the values it now holds */
-    const double *onw = fld(c, RC_F_el_onset);
-    for (int64_t e = 0; e < ne; e++)        /* an onset spans the first slope only (rc_unpack's rule) */
-        if (onw[e] > 0.0 && sb[2 * e] < 0.5 * onw[e]) {
-            for (int64_t t = 0; t < flen(m, RC_F_tp_par); t++)
-                if (tpf[t] == RC_F_el_onset && tpi[t] == e)
-                    c->bad_var = (int)m->law_var[tpp[t]];
-            return 2;
-        }
+    int64_t bad = rc_onset_misfit(&c->A);      /* c->A reads the fields just written */
+    if (bad >= 0) {
+        for (int64_t t = 0; t < flen(m, RC_F_tp_par); t++)
+            if (tpf[t] == RC_F_el_onset && tpi[t] == bad)
+                c->bad_var = (int)m->law_var[tpp[t]];
+        return 2;
+    }
     /* a friction whose viscous coefficient was set from a damping ratio
      * against the stiffness: x sqrt(s), and so its law factor as the builder
      * lays it out at s */
