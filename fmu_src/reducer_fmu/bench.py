@@ -95,6 +95,7 @@ class BenchResult:
     ratio: float
     excitations: list = field(default_factory=list)
     extra: dict = field(default_factory=dict)   # reducer-specific outputs (accelerometers) [SI]
+    start_values: dict = field(default_factory=dict)   # the caller's start values, as given
 
     def summary(self) -> dict:
         k = self.steady
@@ -251,7 +252,7 @@ def testbench(fmu_path, *, speed_rpm: float | None = None, load_nm: float | None
     exc = excitations(spec, params, speed_rpm) if spec is not None else []
     return BenchResult(str(fmu_path), speed_rpm, load_nm, dt, t, res["w_in"], res["w_load"],
                        res["tau_out"], res["tau_motor"], res["te"], res["phi_load"], t >= transient, ratio, exc,
-                       {name: np.asarray(res[name], dtype=float) for name in extra})
+                       {name: np.asarray(res[name], dtype=float) for name in extra}, dict(start_values or {}))
 
 
 # the test matrix of Lin et al. 2025, Machines 13(3) 245: input speeds and loads, plus the rated 135 N m

@@ -5,6 +5,9 @@ moments with and without counterweights, over two input revolutions."""
 from __future__ import annotations
 
 import math
+import sys
+import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +27,30 @@ def _last_two_revolutions(res, rev):
     k = res.t >= res.t[-1] - 2 * rev
     ang = np.degrees(np.unwrap(_series(res, "crank_angle")[k]))
     return k, ang - 360.0 * math.floor(ang[0] / 360.0)
+
+
+@contextmanager
+def _without_counterweights(fmu_path, params: dict, start_values: dict):
+    """(FMU, start values) of the bench run without counterweights: the same
+    FMU with counterweights = 0 where it is a parameter (a Python FMU); for a
+    native FMU, which builds it in, a temporary native twin built from the
+    FMU's own values with counterweights = 0."""
+    from fmpy import read_model_description
+    md = read_model_description(str(fmu_path))
+    var = {v.name: v for v in md.modelVariables}["counterweights"]
+    if var.causality == "parameter":
+        yield fmu_path, {**start_values, "counterweights": 0}
+        return
+    from .bench import spec_of
+    from .fmu.native import build_native
+    spec = spec_of(fmu_path)
+    names = {q.name for q in spec.all_params}
+    values = {k: v for k, v in params.items() if k in names}
+    values["counterweights"] = 0
+    print(f"building a native {spec.fmu_name} without counterweights for the shaking-moment comparison",
+          file=sys.stderr)
+    with tempfile.TemporaryDirectory(prefix="reducer_fmu_bare_") as tmp:
+        yield build_native(spec, tmp, values, fmi=2 if md.fmiVersion.startswith("2") else 3), start_values
 
 
 def ringplate_report(fmu_path, res, out_dir, title: str) -> list:
@@ -80,9 +107,10 @@ def ringplate_report(fmu_path, res, out_dir, title: str) -> list:
     save(fig, ax, "bearing_reactions.png")
 
     duration = float(res.t[-1] + res.dt)
-    bare = testbench(fmu_path, speed_rpm=res.speed_rpm, load_nm=res.load_nm, duration=duration, dt=res.dt,
-                     start_values={"counterweights": 0}, progress=False,
-                     label=f"{Path(fmu_path).stem} without counterweights (the shaking-moment comparison)")
+    with _without_counterweights(fmu_path, p, res.start_values) as (bare_path, sv):
+        bare = testbench(bare_path, speed_rpm=res.speed_rpm, load_nm=res.load_nm, duration=duration, dt=res.dt,
+                         start_values=sv, progress=False,
+                         label=f"{Path(fmu_path).stem} without counterweights (the shaking-moment comparison)")
     kb, ang_b = _last_two_revolutions(bare, rev)
     fig, ax = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
     for a, comp in zip(ax, ("Mx", "My")):
