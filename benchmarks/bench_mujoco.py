@@ -18,8 +18,8 @@
    2 s at its 3 ms RK4 timestep with PlanetaryReducer plugins on both knees
    and both hip pitch joints: the joints' PD inside the drives (`--servo`,
    drive_mode 2 at 2 kHz), and the PD computed at the timestep on the motor
-   torque, which hunts across the backlash (docs/mujoco.md, "Servo").
-   Target: >= 1x real time.
+   torque, which a disturbance can set hunting across the backlash of a
+   lightly damped reducer (docs/mujoco.md, "Servo"). Target: >= 1x real time.
 
 Cases alternate within each repetition; the fastest of ``--repeat`` counts.
 """

@@ -75,6 +75,24 @@ def test_static_windup_is_the_torsion_curve_at_the_gravity_torque():
         assert abs(tr.te[-1]) > 0.5 * lost_motion(spec)
 
 
+def test_a_start_outside_the_range_starts_at_rest_at_the_moved_reference():
+    """The humanoid's qpos0 has straight knees, beyond their range: the
+    references move to the range's end and so does the start pose, so the
+    held knee moves by no more than the reducer's lost motion and its twist
+    at the gravity torque (at the straight knee a fraction of a N m) instead
+    of falling from outside its range onto the limit."""
+    spec = reducers.get("compact")
+    r = run_robot(HUMANOID, {j: "compact" for j in KNEES}, fix_base=True, scenario="hold", duration=0.3)
+    assert set(KNEES) <= set(r.reference_moved) and r.stable
+    m = mujoco.MjModel.from_xml_path(str(HUMANOID))
+    for j in KNEES:
+        tr = r.joints[j]
+        lo, hi = m.jnt_range[m.joint(j).id]
+        assert tr.q_ref[0] in (lo, hi) and tr.q[0] == tr.q_ref[0]
+        bound = lost_motion(spec) + abs(torsion_angle(spec, np.max(np.abs(tr.tau_static))))
+        assert np.max(np.abs(tr.q - tr.q_ref)) < bound
+
+
 def test_sine_across_zero_torque_shows_the_lost_motion():
     """The hips' torque changes sign over the sine: the TE jumps between the
     flanks by the reducer's lost motion (plus the elastic twist of the

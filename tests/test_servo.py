@@ -91,13 +91,19 @@ def test_the_plugin_servo_is_the_fmu_servo_bit_for_bit(native_fmus):
 def test_the_loop_inside_the_drive_settles_where_a_pd_at_the_timestep_hunts():
     """The planetary without its windup damper (zeta_windup = 0: the windup
     mode at the element dampers' 0.1 %) on the humanoid's right knee, hold at
-    the model's 3 ms: the motor PD sampled at the timestep hunts across the
+    the model's 3 ms, the knee started at 0.1 rad/s (the same kick for both):
+    the motor PD sampled at the timestep falls into hunting across the
     backlash (the reducer torque jumps by more than the static torque from
     step to step, between contact and free flight); the same law inside the
     drive at 2 kHz settles: no step-to-step jump beyond 1 % of it."""
     light = {"right_knee": Reducer("planetary", {"zeta_windup": 0.0})}
-    pd = run_robot(HUMANOID, light, fix_base=True, scenario="hold", duration=1.0)
-    sv = run_robot(HUMANOID, light, fix_base=True, scenario="hold", duration=1.0, servo=True)
+    spec = mujoco.MjSpec.from_file(str(HUMANOID))
+    m = spec.compile()
+    qvel = np.zeros(m.nv)
+    qvel[m.jnt_dofadr[m.joint("right_knee").id]] = 0.1
+    spec.keys[0].qvel = qvel
+    pd = run_robot(spec.copy(), light, fix_base=True, scenario="hold", duration=1.0)
+    sv = run_robot(spec, light, fix_base=True, scenario="hold", duration=1.0, servo=True)
     for r in (pd, sv):
         assert r.stable and r.timestep == pytest.approx(0.003)
     late = slice(len(pd.t) // 2, None)

@@ -8,7 +8,8 @@ Scenarios, about the model's first keyframe (qpos0 without one):
 - ``sine``: the reducer joints move q0 + amplitude sin(2 pi f t), the others held.
 
 A reference outside a joint's range (e.g. a knee whose qpos0 sits beyond
-its limit) is moved to the nearest end of the range, and the result says so.
+its limit) is moved to the nearest end of the range, the start pose with it
+(the run starts at rest at its references), and the result says so.
 
 Control: a reducer joint's motor torque is tau_joint / ratio with tau_joint
 = kp (q_ref - q_enc) + kd (qd_ref - qd_enc) + J qdd_ref + qfrc_bias -
@@ -24,9 +25,9 @@ inside each MuJoCo step): the master gives it the motor angle reference
 ratio x q_ref and the feedforward (qfrc_bias - qfrc_spring) / ratio at the
 step start, its gains the same law's on the motor side (/ ratio^2), limited
 by the loop's sampling instead of the timestep; the plugin's control is then
-q_ref (MJCF config drive_mode 2, gravcomp 1). A PD sampled at a robot's
-timestep (2-5 ms) hunts across a reducer's backlash at light load; the loop
-inside the drive does not.
+q_ref (MJCF config drive_mode 2, gravcomp 1). Disturbed at light load, a PD
+sampled at a robot's timestep (2-5 ms) can fall into hunting across a
+lightly damped reducer's backlash; the loop inside the drive does not.
 """
 from __future__ import annotations
 
@@ -234,9 +235,10 @@ def _compile(spec, joints, mode, values, build_dir, servo=None):
 
 
 def _started(xml, fix_base, timestep, joints, mode, values, build_dir, servo=None):
-    """(model, data at its first keyframe or qpos0 after mj_forward, joints,
-    plugin drives, contracts, FMU paths): the robot ``xml`` with the reducers
-    attached (_compile)."""
+    """(model, data at its first keyframe or qpos0, moved into the joints'
+    ranges, after mj_forward, joints, plugin drives, contracts, FMU paths,
+    references (_references)): the robot ``xml`` with the reducers attached
+    (_compile)."""
     spec = robot_spec(xml, fix_base=fix_base)
     if timestep is not None:
         spec.option.timestep = float(timestep)
@@ -244,8 +246,9 @@ def _started(xml, fix_base, timestep, joints, mode, values, build_dir, servo=Non
     d = mujoco.MjData(m)
     if m.nkey:
         mujoco.mj_resetDataKeyframe(m, d, 0)
+    refs = _references(m, d)
     mujoco.mj_forward(m, d)
-    return m, d, joints, found, contracts, paths
+    return m, d, joints, found, contracts, paths, refs
 
 
 def _controller(m, d, held, contracts, bandwidth, servo_rate=None):
@@ -260,7 +263,9 @@ def _controller(m, d, held, contracts, bandwidth, servo_rate=None):
 
 def _references(m, d):
     """(hinge and slide joints, their references: the pose in d, moved into
-    the joint's range where it lies outside; the joints so moved)."""
+    the joint's range where it lies outside; the joints so moved). The pose
+    in d moves with them: the run starts at rest at its references, not
+    against a limit that MuJoCo's constraint would first push it back from."""
     held = [m.joint(i).name for i in range(m.njnt)
             if int(m.jnt_type[i]) in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))]
     q0, moved = {}, []
@@ -271,6 +276,7 @@ def _references(m, d):
             lo, hi = map(float, m.jnt_range[jid])
             if not lo <= q <= hi:
                 q = min(max(q, lo), hi)
+                d.qpos[m.jnt_qposadr[jid]] = q
                 moved.append(n)
         q0[n] = q
     return held, q0, moved
@@ -299,10 +305,9 @@ def run_robot(xml, joints: dict, *, mode: str = "plugin", fix_base: bool = False
                          "actuators take drive_mode 2 and their gains in their MJCF config")
     servo_cfg = _servo_config(xml, fix_base, timestep, joints, mode, values, build_dir, bandwidth, servo_rate) \
         if servo else None        # before robot_spec, which changes a given MjSpec
-    m, d, joints, found, contracts, paths = _started(xml, fix_base, timestep, joints, mode, values, build_dir,
-                                                     servo_cfg if mode == "plugin" else None)
+    m, d, joints, found, contracts, paths, (held, q0, moved) = _started(
+        xml, fix_base, timestep, joints, mode, values, build_dir, servo_cfg if mode == "plugin" else None)
     H = float(m.opt.timestep)
-    held, q0, moved = _references(m, d)
     qadr = {n: int(m.jnt_qposadr[m.joint(n).id]) for n in held}
     dadr = {n: int(m.jnt_dofadr[m.joint(n).id]) for n in held}
 
@@ -409,8 +414,8 @@ def _servo_config(xml, fix_base, timestep, joints, mode, values, build_dir, band
     """{joint: drive_mode 2 settings}: the PD law's gains (_Controller, at the
     loop's sample period) on the motor side, from the robot with the reducers
     attached as torque drives (their inertias and ratios)."""
-    m, d, joints, _, contracts, paths = _started(xml.copy() if isinstance(xml, mujoco.MjSpec) else xml, fix_base,
-                                                 timestep, joints, mode, values, build_dir)
+    m, d, joints, _, contracts, paths, (held, _, _) = _started(
+        xml.copy() if isinstance(xml, mujoco.MjSpec) else xml, fix_base, timestep, joints, mode, values, build_dir)
     for j in paths:       # FMU mode: the contracts as the run's FMUs give them
         J = link_inertia(m, d, int(m.jnt_dofadr[m.joint(j).id]))
         f = ReducerFMU(paths[j], params=dict(values, load_mode=2, J_load=J), name=f"{j}_probe")
@@ -418,7 +423,6 @@ def _servo_config(xml, fix_base, timestep, joints, mode, values, build_dir, band
             contracts[j] = f.contract()
         finally:
             f.close()
-    held, _, _ = _references(m, d)
     ctl = _controller(m, d, held, contracts, bandwidth, servo_rate)
     out = {}
     for j in joints:
