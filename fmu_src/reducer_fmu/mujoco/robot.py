@@ -9,7 +9,7 @@ Scenarios, about the model's first keyframe (qpos0 without one):
 
 A reference outside a joint's range (e.g. a knee whose qpos0 sits beyond
 its limit) is moved to the nearest end of the range, the start pose with it
-(the run starts at rest at its references), and the result says so.
+(the run starts at its references), and the result says so.
 
 Control: a reducer joint's motor torque is tau_joint / ratio with tau_joint
 = kp (q_ref - q_enc) + kd (qd_ref - qd_enc) + J qdd_ref + qfrc_bias -
@@ -264,7 +264,7 @@ def _controller(m, d, held, contracts, bandwidth, servo_rate=None):
 def _references(m, d):
     """(hinge and slide joints, their references: the pose in d, moved into
     the joint's range where it lies outside; the joints so moved). The pose
-    in d moves with them: the run starts at rest at its references, not
+    in d moves with them: the run starts at its references, not
     against a limit that MuJoCo's constraint would first push it back from."""
     held = [m.joint(i).name for i in range(m.njnt)
             if int(m.jnt_type[i]) in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))]
