@@ -56,13 +56,21 @@ def main() -> int:
         spec = reducers.get(args.reducer)
     except KeyError as e:
         sys.exit(f"error: {e.args[0]}")
-    tols, (ref_tol,) = _floats(args.tols, "--tols"), _floats(args.reference, "--reference")
+    tols, refs = _floats(args.tols, "--tols"), _floats(args.reference, "--reference")
+    if len(refs) != 1:
+        sys.exit(f"error: --reference = {args.reference!r}; allowed: one tolerance")
+    ref_tol = refs[0]
     if not args.duration > 0:
         sys.exit(f"error: --duration {args.duration}; allowed: > 0 [s]")
     report = {"reducer": spec.fmu_name, "default_tol": spec.default_tol, "reference_tol": ref_tol, "scenarios": {}}
+    scenarios = args.scenarios.split(",")
+    try:
+        inertias = {scen: link_inertias(scen)["knee"] for scen in scenarios}
+    except FileNotFoundError as e:
+        sys.exit(f"error: --scenarios: {e}")
     with tempfile.TemporaryDirectory(prefix="cosim_tolerance_") as tmp:
-        for scen in args.scenarios.split(","):
-            fmu = build_native(spec, f"{tmp}/{scen}", values={"J_load": link_inertias(scen)["knee"]})
+        for scen in scenarios:
+            fmu = build_native(spec, f"{tmp}/{scen}", values={"J_load": inertias[scen]})
             print(f"{scen}: reference at tol {ref_tol:g} ...", file=sys.stderr)
             ref = run(scen, fmu=fmu, reducer={"tolerance": ref_tol}, duration=args.duration)
             s0, q0 = stats(ref), np.asarray(ref.q["knee"])

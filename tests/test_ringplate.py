@@ -222,11 +222,11 @@ def test_loaded_start_moves_the_plates_at_their_rigid_centripetal_acceleration()
 def test_the_bench_report_runs_without_counterweights_on_either_fmu(reducer_fmus, native_fmus):
     """The shaking-moment comparison of ``testbench ringplate --plot``: a
     Python FMU takes counterweights = 0 as a start value; a native FMU, which
-    builds it in, gets a temporary twin built from its own values with only
-    counterweights changed, and the caller's start values pass through. The
-    twin's shaking moment is the Python FMU's without counterweights (to the
-    layer's arithmetic at the bench's J_load, docs/fmu-contract.md), far from
-    the one with them."""
+    builds it in, gets a temporary twin built from its own values (its layer
+    settings too) with only counterweights changed, and the caller's start
+    values pass through. The twin's shaking moment is the Python FMU's
+    without counterweights at the same tolerance (to the layer's arithmetic
+    at the bench's J_load, docs/fmu-contract.md), far from the one with them."""
     from reducer_fmu.bench import fmu_parameters, testbench
     from reducer_fmu.bench_reports import _without_counterweights
     sv = {"helix_slope": 1e-6, "start_loaded": 1}
@@ -234,7 +234,7 @@ def test_the_bench_report_runs_without_counterweights_on_either_fmu(reducer_fmus
     with _without_counterweights(py, fmu_parameters(py), sv) as (path, values):
         assert path == py and values == {**sv, "counterweights": 0}
     nat = native_fmus["ringplate"]
-    p = fmu_parameters(nat)
+    p = {**fmu_parameters(nat), "tolerance": 2e-5}       # as if built with --set tolerance=2e-5
     kw = {"speed_rpm": 1500.0, "load_nm": 4000.0, "duration": 0.004, "dt": 1e-4, "progress": False}
     with _without_counterweights(nat, p, sv) as (path, values):
         assert values == sv
@@ -242,8 +242,8 @@ def test_the_bench_report_runs_without_counterweights_on_either_fmu(reducer_fmus
         assert twin.pop("counterweights") == 0 and p.pop("counterweights") == 1
         assert twin == p
         bare_native = testbench(path, start_values=values, **kw).extra["shaking.Mx"]
-    bare_py = testbench(py, start_values={**sv, "counterweights": 0}, **kw).extra["shaking.Mx"]
-    with_cw = testbench(py, start_values=sv, **kw).extra["shaking.Mx"]
+    bare_py = testbench(py, start_values={**sv, "counterweights": 0, "tolerance": 2e-5}, **kw).extra["shaking.Mx"]
+    with_cw = testbench(py, start_values={**sv, "tolerance": 2e-5}, **kw).extra["shaking.Mx"]
     swing = np.ptp(bare_py)
     assert np.abs(bare_native - bare_py).max() < 1e-9 * swing
     assert np.abs(with_cw - bare_py).max() > 0.1 * swing

@@ -34,7 +34,8 @@ def _without_counterweights(fmu_path, params: dict, start_values: dict):
     """(FMU, start values) of the bench run without counterweights: the same
     FMU with counterweights = 0 where it is a parameter (a Python FMU); for a
     native FMU, which builds it in, a temporary native twin built from the
-    FMU's own values with counterweights = 0."""
+    FMU's own values (its physical parameters and its layer settings, e.g.
+    the tolerance) with counterweights = 0."""
     from fmpy import read_model_description
     md = read_model_description(str(fmu_path))
     var = {v.name: v for v in md.modelVariables}["counterweights"]
@@ -43,8 +44,9 @@ def _without_counterweights(fmu_path, params: dict, start_values: dict):
         return
     from .bench import spec_of
     from .fmu.native import build_native
+    from .fmu.ports import layer_params
     spec = spec_of(fmu_path)
-    names = {q.name for q in spec.all_params}
+    names = {q.name for q in (*spec.all_params, *layer_params(spec))}
     values = {k: v for k, v in params.items() if k in names}
     values["counterweights"] = 0
     print(f"building a native {spec.fmu_name} without counterweights for the shaking-moment comparison",
